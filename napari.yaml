@@ -1,0 +1,4 @@
+name: napari-tissue-cartography
+display_name: Tissue Cartography
+contributions:
+  commands: []

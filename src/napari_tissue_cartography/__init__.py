@@ -1,0 +1,76 @@
+"""napari-tissue-cartography: tissue cartography for napari and Python.
+
+Segment the surface of a curved tissue in a 3D/4D microscopy volume, mesh it, unwrap it to a
+UV map, project the volume onto the UV plane in several layers along the normals, carry the
+map through a time-lapse, and measure in 2D with the map's distortion corrected.
+
+All public names live here and import without Qt or napari::
+
+    import napari_tissue_cartography as ntc
+
+Coordinates: volumes are (C, Z, Y, X); ``spacing`` is µm per voxel (Z, Y, X); mesh vertices
+are µm in (Z, Y, X) order with voxel ``i`` at ``i * spacing``; UVs live in the unit square.
+"""
+
+from ._version import __version__
+from .types import InputError, Mesh, Projection, TissueCartographyError, Volume
+from .mesh import (
+    boundary_loops,
+    connected_components,
+    face_areas,
+    largest_component,
+    mesh_hash,
+    orient_outward,
+    remove_unreferenced_vertices,
+    split_seams,
+    surface_area,
+    vertex_normals,
+)
+from .io import read_ilastik, read_obj, read_volume, write_obj, write_projection, write_projection_btc
+from .segment import segment
+from .surface import marching_cubes, mesh_quality
+from .uv import uv_quality
+from .project import project, project_vertices, uv_to_3d
+from .transfer import transfer_uv
+from .measure import area_factor, measure_labels
+from .calculus import surface_curl, surface_divergence, surface_gradient
+from . import datasets
+
+__all__ = [
+    "__version__",
+    "InputError",
+    "TissueCartographyError",
+    "Mesh",
+    "Volume",
+    "Projection",
+    "read_volume",
+    "read_ilastik",
+    "read_obj",
+    "write_obj",
+    "write_projection",
+    "write_projection_btc",
+    "segment",
+    "marching_cubes",
+    "mesh_quality",
+    "uv_quality",
+    "uv_to_3d",
+    "project",
+    "project_vertices",
+    "transfer_uv",
+    "area_factor",
+    "measure_labels",
+    "surface_gradient",
+    "surface_divergence",
+    "surface_curl",
+    "boundary_loops",
+    "connected_components",
+    "face_areas",
+    "largest_component",
+    "mesh_hash",
+    "orient_outward",
+    "remove_unreferenced_vertices",
+    "split_seams",
+    "surface_area",
+    "vertex_normals",
+    "datasets",
+]

@@ -1,0 +1,7 @@
+"""File formats: Wavefront OBJ meshes, tif / h5 / ilastik volumes, projection tifs."""
+
+from .obj import read_obj, write_obj
+from .volume import read_ilastik, read_volume
+from .projection import write_projection, write_projection_btc
+
+__all__ = ["read_obj", "write_obj", "read_volume", "read_ilastik", "write_projection", "write_projection_btc"]

@@ -1,0 +1,365 @@
+"""Mesh utilities every stage needs: normals, areas, cleanup, components, orientation, seams.
+
+Pure functions over arrays or :class:`~napari_tissue_cartography.types.Mesh`. Orientation is
+the right-hand rule of the cross product in the stored (Z, Y, X) order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components as _cc
+
+from .types import InputError, Mesh
+
+__all__ = [
+    "face_normals",
+    "face_areas",
+    "vertex_normals",
+    "corner_normals_to_vertex_normals",
+    "remove_unreferenced_vertices",
+    "connected_components",
+    "largest_component",
+    "signed_volume",
+    "orient_outward",
+    "orient_consistently",
+    "split_seams",
+    "boundary_edges",
+    "boundary_loops",
+    "mesh_hash",
+    "surface_area",
+]
+
+
+def _tri(vertices: np.ndarray, faces: np.ndarray):
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    return v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+
+
+def face_normals(vertices, faces, normalize: bool = True) -> np.ndarray:
+    """(F, 3) face normals; unnormalised, their length is twice the face area."""
+    a, b, c = _tri(vertices, faces)
+    n = np.cross(b - a, c - a)
+    if normalize:
+        ln = np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+    return n
+
+
+def face_areas(vertices, faces) -> np.ndarray:
+    """(F,) triangle areas (µm² for µm vertices)."""
+    return 0.5 * np.linalg.norm(face_normals(vertices, faces, normalize=False), axis=1)
+
+
+def surface_area(mesh: Mesh) -> float:
+    """Total area of a mesh, µm²."""
+    return float(face_areas(mesh.vertices, mesh.faces).sum())
+
+
+def vertex_normals(vertices, faces) -> np.ndarray:
+    """(V, 3) area-weighted unit vertex normals (zero for unreferenced vertices)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    fn = face_normals(v, f, normalize=False)  # length = 2 * area: area weighting for free
+    # bincount is much faster than np.add.at for scatter-adds
+    n = np.stack(
+        [np.bincount(f.ravel(), weights=np.repeat(fn[:, d], 3), minlength=len(v)) for d in range(3)],
+        axis=1,
+    )
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+
+
+def corner_normals_to_vertex_normals(n_vertices: int, faces, corner_normals, normal_faces) -> np.ndarray:
+    """btc's rule for per-vertex normals from an OBJ's ``vn``.
+
+    Per face the mean of its corner normals, then per vertex the mean over the faces around it,
+    then normalised. Faces without normals are ignored; vertices with none get zero.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    nf = np.asarray(normal_faces, dtype=np.int64)
+    cn = np.asarray(corner_normals, dtype=np.float64)
+    has = np.all(nf >= 0, axis=1)
+    f = f[has]
+    per_face = cn[nf[has]].mean(axis=1)  # (F, 3)
+    count = np.bincount(f.ravel(), minlength=n_vertices).astype(np.float64)
+    n = np.stack(
+        [np.bincount(f.ravel(), weights=np.repeat(per_face[:, d], 3), minlength=n_vertices) for d in range(3)],
+        axis=1,
+    )
+    n = np.divide(n, count[:, None], out=np.zeros_like(n), where=count[:, None] > 0)
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+
+
+def remove_unreferenced_vertices(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
+    """Drop vertices no face uses (and UVs no face uses).
+
+    Returns
+    -------
+    mesh : Mesh
+    old_to_new : (V_old,) int64
+        New index of each old vertex, -1 where removed.
+    """
+    used = np.zeros(mesh.n_vertices, dtype=bool)
+    used[mesh.faces.ravel()] = True
+    old_to_new = np.full(mesh.n_vertices, -1, dtype=np.int64)
+    old_to_new[used] = np.arange(used.sum())
+    kw = {}
+    if mesh.uv is not None:
+        uused = np.zeros(len(mesh.uv), dtype=bool)
+        uf = mesh.uv_faces
+        uused[uf[uf >= 0]] = True
+        umap = np.full(len(mesh.uv), -1, dtype=np.int64)
+        umap[uused] = np.arange(uused.sum())
+        kw["uv"] = mesh.uv[uused]
+        kw["uv_faces"] = np.where(uf >= 0, umap[np.maximum(uf, 0)], -1)
+    out = Mesh(
+        mesh.vertices[used],
+        old_to_new[mesh.faces],
+        normals=None if not mesh.has_file_normals else mesh.normals[used],
+        corner_normals=mesh.corner_normals,
+        normal_faces=mesh.normal_faces,
+        face_polygon=mesh.face_polygon,
+        objects=mesh.objects,
+        name=mesh.name,
+        **kw,
+    )
+    return out, old_to_new
+
+
+def _vertex_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
+    f = np.asarray(faces, dtype=np.int64)
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    return sp.csr_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n_vertices, n_vertices))
+
+
+def connected_components(mesh: Mesh) -> tuple[int, np.ndarray]:
+    """Connected components by shared vertices.
+
+    Returns
+    -------
+    n : int
+    face_labels : (F,) int64
+        Component of each face, 0..n-1, ordered by decreasing face count.
+    """
+    if mesh.n_faces == 0:
+        return 0, np.zeros(0, dtype=np.int64)
+    _, vlab = _cc(_vertex_adjacency(mesh.n_vertices, mesh.faces), directed=False)
+    flab = vlab[mesh.faces[:, 0]]
+    uniq, inv, counts = np.unique(flab, return_inverse=True, return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return len(uniq), rank[inv].astype(np.int64)
+
+
+def submesh(mesh: Mesh, face_mask) -> Mesh:
+    """The faces selected by ``face_mask`` (bool (F,) or indices), unreferenced vertices dropped."""
+    idx = np.arange(mesh.n_faces)[face_mask]
+    kw = {}
+    if mesh.uv is not None:
+        kw = dict(uv=mesh.uv, uv_faces=mesh.uv_faces[idx])
+    m = Mesh(
+        mesh.vertices,
+        mesh.faces[idx],
+        normals=mesh.normals if mesh.has_file_normals else None,
+        name=mesh.name,
+        **kw,
+    )
+    return remove_unreferenced_vertices(m)[0]
+
+
+def largest_component(mesh: Mesh) -> Mesh:
+    """The connected component with the most faces."""
+    n, lab = connected_components(mesh)
+    if n <= 1:
+        return mesh
+    return submesh(mesh, lab == 0)
+
+
+def signed_volume(vertices, faces) -> float:
+    """Signed enclosed volume (µm³); positive for outward (counter-clockwise) orientation."""
+    a, b, c = _tri(vertices, faces)
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def orient_consistently(mesh: Mesh) -> Mesh:
+    """Flip faces so that neighbours agree (each edge used in opposite directions).
+
+    Uses a breadth-first walk over the face adjacency of each component; for a non-orientable
+    component the result is as consistent as the walk can make it.
+    """
+    f = mesh.faces
+    nf = len(f)
+    if nf == 0:
+        return mesh
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])  # directed edges, corner order
+    face_of = np.tile(np.arange(nf), 3)
+    key = np.sort(e, axis=1)
+    kid = key[:, 0] * (mesh.n_vertices + 1) + key[:, 1]
+    order = np.argsort(kid, kind="stable")
+    ks = kid[order]
+    same = ks[1:] == ks[:-1]
+    a, b = order[:-1][same], order[1:][same]  # pairs of half-edges on the same edge (manifold)
+    # the two faces agree when the half-edges run in opposite directions
+    agree = e[a, 0] == e[b, 1]
+    fa, fb = face_of[a], face_of[b]
+    g = sp.csr_matrix((np.where(agree, 1, 2).astype(np.int8), (fa, fb)), shape=(nf, nf))
+    g = (g + g.T).tocsr()
+    flip = np.zeros(nf, dtype=bool)
+    seen = np.zeros(nf, dtype=bool)
+    indptr, indices, data = g.indptr, g.indices, g.data
+    from collections import deque
+
+    for start in range(nf):
+        if seen[start]:
+            continue
+        seen[start] = True
+        q = deque([start])
+        while q:
+            x = q.popleft()
+            for k in range(indptr[x], indptr[x + 1]):
+                y = indices[k]
+                if seen[y]:
+                    continue
+                seen[y] = True
+                # data 1: same orientation; 2 (or 3 for both on a non-manifold edge): opposite
+                flip[y] = flip[x] ^ (data[k] >= 2)
+                q.append(y)
+    if not flip.any():
+        return mesh
+    return _flip_faces(mesh, flip)
+
+
+def _flip_faces(mesh: Mesh, flip: np.ndarray) -> Mesh:
+    def sw(a):
+        if a is None:
+            return None
+        a = a.copy()
+        a[flip] = a[flip][:, [0, 2, 1]]
+        return a
+
+    out = mesh.copy()
+    out.faces = sw(mesh.faces)
+    out.uv_faces = sw(mesh.uv_faces)
+    out.normal_faces = sw(mesh.normal_faces)
+    out.face_polygon = None if flip.any() else mesh.face_polygon
+    out._cache = {}
+    return out
+
+
+def orient_outward(mesh: Mesh) -> Mesh:
+    """Orient every connected component counter-clockwise seen from outside.
+
+    Faces are first made consistent, then each closed (or nearly closed) component whose
+    signed volume is negative is flipped whole. For an open surface the sign of the volume
+    relative to its centroid decides, which is the intuitive "outside" for cups and tubes.
+    File normals, when present, are flipped with the faces.
+    """
+    m = orient_consistently(mesh)
+    n, lab = connected_components(m)
+    flip = np.zeros(m.n_faces, dtype=bool)
+    for c in range(n):
+        sel = lab == c
+        v = m.vertices - m.vertices[np.unique(m.faces[sel])].mean(axis=0)
+        if signed_volume(v, m.faces[sel]) < 0:
+            flip |= sel
+    if not flip.any():
+        return m
+    out = _flip_faces(m, flip)
+    if mesh.has_file_normals and flip.all():
+        out._normals = -m.normals
+        if out.corner_normals is not None:
+            out.corner_normals = -out.corner_normals
+    elif mesh.has_file_normals:
+        out._normals = None
+    return out
+
+
+def boundary_edges(faces) -> np.ndarray:
+    """(E, 2) directed boundary edges (used by exactly one face), in face order."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    key = np.sort(e, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return e[cnt[inv.ravel()] == 1]
+
+
+def boundary_loops(faces) -> list[np.ndarray]:
+    """Boundary loops as vertex index arrays, longest first."""
+    be = boundary_edges(faces)
+    if len(be) == 0:
+        return []
+    nxt = dict(zip(be[:, 0].tolist(), be[:, 1].tolist()))
+    loops = []
+    while nxt:
+        start, cur = next(iter(nxt.items()))
+        loop = [start]
+        del nxt[start]
+        while cur != start and cur in nxt:
+            loop.append(cur)
+            cur = nxt.pop(cur)
+        loops.append(np.asarray(loop, dtype=np.int64))
+    loops.sort(key=len, reverse=True)
+    return loops
+
+
+def split_seams(mesh: Mesh) -> tuple[Mesh, np.ndarray, np.ndarray]:
+    """One vertex per distinct (vertex, uv) pair, so that per-vertex UVs can texture the mesh.
+
+    napari's Surface ``texcoords`` are per vertex; a seam (a vertex with several UV copies)
+    needs duplicated vertices.
+
+    Returns
+    -------
+    split : Mesh
+        ``uv`` has one row per vertex and ``uv_faces == faces``.
+    new_to_old : (V_new,) int64
+        Original vertex of each new vertex.
+    old_to_new : list of arrays
+        For each original vertex, its copies (use ``first_copy`` for a single index).
+    """
+    if mesh.uv is None:
+        raise InputError("split_seams: the mesh has no UV map")
+    uvf = mesh.uv_faces.copy()
+    missing = uvf < 0
+    # faces without UV get a private "no uv" id so that they share plain vertices
+    uvf[missing] = -1
+    pairs = np.stack([mesh.faces.ravel(), uvf.ravel()], axis=1)
+    uniq, inv = np.unique(pairs, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    new_to_old = uniq[:, 0]
+    uv_new = np.where(uniq[:, 1:2] >= 0, mesh.uv[np.maximum(uniq[:, 1], 0)], np.nan)
+    faces_new = inv.reshape(-1, 3)
+    # vertices not used by any face keep a copy so indices stay meaningful
+    unused = np.setdiff1d(np.arange(mesh.n_vertices), new_to_old)
+    if len(unused):
+        new_to_old = np.concatenate([new_to_old, unused])
+        uv_new = np.concatenate([uv_new, np.full((len(unused), 2), np.nan)])
+    uv_fill = np.nan_to_num(uv_new, nan=0.0)
+    split = Mesh(
+        mesh.vertices[new_to_old],
+        faces_new,
+        uv=uv_fill,
+        uv_faces=np.where(missing, -1, faces_new),
+        normals=mesh.normals[new_to_old],
+        name=mesh.name,
+    )
+    order = np.argsort(new_to_old, kind="stable")
+    bounds = np.searchsorted(new_to_old[order], np.arange(mesh.n_vertices + 1))
+    old_to_new = [order[bounds[i] : bounds[i + 1]] for i in range(mesh.n_vertices)]
+    return split, new_to_old, old_to_new
+
+
+def mesh_hash(mesh: Mesh) -> str:
+    """A short stable hash of geometry and UVs, for provenance in sidecars."""
+    h = hashlib.sha256()
+    for a in (mesh.vertices, mesh.faces, mesh.uv, mesh.uv_faces):
+        if a is not None:
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]

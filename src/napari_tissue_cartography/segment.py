@@ -1,0 +1,5 @@
+"""PLACEHOLDER: being written (replace this whole file)."""
+
+
+def segment(*args, **kwargs):
+    raise NotImplementedError("segment")

@@ -1,0 +1,5 @@
+"""PLACEHOLDER: being written (replace this whole file)."""
+
+
+def transfer_uv(*args, **kwargs):
+    raise NotImplementedError("transfer_uv")
