@@ -1,0 +1,380 @@
+"""Compiled hot loops of the projection stage, each with a plain numpy reference.
+
+The numba kernels (``*_kernel``) do the work; the ``*_reference`` functions compute the same
+thing with vectorised numpy, slowly but obviously, and the tests compare the two.
+
+UV grids are described by an affine map from pixel index to UV coordinate::
+
+    u = au * j + bu        (column j)
+    v = av * i + bv        (row i, av < 0: row 0 at the top)
+
+so that the kernels do not need to know the grid convention (see :func:`grid_affine`).
+
+Conventions: ``corner_uv`` is (F, 3, 2) float64 (the UV of each face corner), ``corner_values``
+is (F, 3, K) float64 (a K-vector per face corner, e.g. positions and normals), outputs are
+(K, H, W) arrays initialised to NaN by the caller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "grid_affine",
+    "rasterize_kernel",
+    "boundary_band_kernel",
+    "sample_kernel",
+    "rasterize_reference",
+    "boundary_band_reference",
+    "sample_reference",
+]
+
+# A pixel whose barycentrics are all >= -INSIDE_TOL counts as inside the triangle: a small
+# tolerance so that pixels exactly on an edge shared by two triangles are never dropped by
+# rounding on both sides.
+INSIDE_TOL = 1e-10
+# Two triangles overlap at a pixel when it lies inside both by more than this margin
+# (barycentrics > OVERLAP_TOL), which excludes pixels on shared edges and vertices.
+OVERLAP_TOL = 1e-6
+
+
+def grid_affine(h: int, w: int, grid: str) -> tuple[float, float, float, float]:
+    """(au, bu, av, bv) of the UV grid: ``u = au*j + bu``, ``v = av*i + bv``.
+
+    ``"center"``: pixel centres, u = (j + 0.5)/W, v = 1 - (i + 0.5)/H.
+    ``"btc"``: both ends included, u = j/(W-1), v = 1 - i/(H-1) (a single row/column sits at 0 / 1).
+    """
+    if grid == "center":
+        return 1.0 / w, 0.5 / w, -1.0 / h, 1.0 - 0.5 / h
+    au = 1.0 / (w - 1) if w > 1 else 0.0
+    av = -1.0 / (h - 1) if h > 1 else 0.0
+    return au, 0.0, av, 1.0
+
+
+@njit(cache=True, inline="always")
+def _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d):
+    l1 = ((u - u0) * (v2 - v0) - (u2 - u0) * (v - v0)) * inv_d
+    l2 = ((u1 - u0) * (v - v0) - (u - u0) * (v1 - v0)) * inv_d
+    return 1.0 - l1 - l2, l1, l2
+
+
+@njit(cache=True)
+def _index_range(lo, hi, a, b, n, margin):
+    """Pixel indices k with a*k + b in [lo, hi] (a may be negative), widened by margin, clipped."""
+    if a == 0.0:
+        if b >= lo - 1e-12 and b <= hi + 1e-12:
+            return 0, n - 1
+        return 0, -1
+    k0 = (lo - b) / a
+    k1 = (hi - b) / a
+    if k0 > k1:
+        k0, k1 = k1, k0
+    s = max(int(np.floor(k0)) - margin, 0)
+    e = min(int(np.ceil(k1)) + margin, n - 1)
+    return s, e
+
+
+@njit(cache=True)
+def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, face_id, renorm_from):
+    """Rasterise UV triangles; each covered pixel gets the barycentric mix of corner values.
+
+    Faces are drawn in index order and a pixel keeps the first face that covers it, so on
+    overlaps the lowest face index wins (deterministic).
+
+    Parameters
+    ----------
+    corner_uv : (F, 3, 2) float64
+    corner_values : (F, 3, K) float64
+    face_ok : (F,) bool
+        Faces to draw (False: no UV, or degenerate).
+    au, bu, av, bv : float
+        Grid affine map, see :func:`grid_affine`.
+    out : (K, H, W) float array, NaN on entry
+        Written in place where covered.
+    face_id : (H, W) int32, -1 on entry
+        Written in place: index of the covering face.
+    renorm_from : int
+        Components ``renorm_from:renorm_from+3`` are rescaled to unit length (normals);
+        -1 for none.
+
+    Returns
+    -------
+    n_overlap : int
+        Pixels that lie strictly inside two or more triangles.
+    """
+    nf = corner_uv.shape[0]
+    k_dim = corner_values.shape[2]
+    h = out.shape[1]
+    w = out.shape[2]
+    n_overlap = 0
+    for f in range(nf):
+        if not face_ok[f]:
+            continue
+        u0 = corner_uv[f, 0, 0]
+        v0 = corner_uv[f, 0, 1]
+        u1 = corner_uv[f, 1, 0]
+        v1 = corner_uv[f, 1, 1]
+        u2 = corner_uv[f, 2, 0]
+        v2 = corner_uv[f, 2, 1]
+        d = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
+        if d == 0.0:
+            continue
+        inv_d = 1.0 / d
+        j0, j1 = _index_range(min(u0, u1, u2), max(u0, u1, u2), au, bu, w, 1)
+        i0, i1 = _index_range(min(v0, v1, v2), max(v0, v1, v2), av, bv, h, 1)
+        for i in range(i0, i1 + 1):
+            v = av * i + bv
+            for j in range(j0, j1 + 1):
+                u = au * j + bu
+                l0, l1, l2 = _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d)
+                if l0 < -INSIDE_TOL or l1 < -INSIDE_TOL or l2 < -INSIDE_TOL:
+                    continue
+                g = face_id[i, j]
+                if g >= 0:
+                    if min(l0, l1, l2) > OVERLAP_TOL:
+                        gu0 = corner_uv[g, 0, 0]
+                        gv0 = corner_uv[g, 0, 1]
+                        gu1 = corner_uv[g, 1, 0]
+                        gv1 = corner_uv[g, 1, 1]
+                        gu2 = corner_uv[g, 2, 0]
+                        gv2 = corner_uv[g, 2, 1]
+                        gd = (gu1 - gu0) * (gv2 - gv0) - (gu2 - gu0) * (gv1 - gv0)
+                        m0, m1, m2 = _bary(u, v, gu0, gv0, gu1, gv1, gu2, gv2, 1.0 / gd)
+                        if min(m0, m1, m2) > OVERLAP_TOL:
+                            n_overlap += 1
+                    continue
+                face_id[i, j] = f
+                for k in range(k_dim):
+                    out[k, i, j] = (
+                        l0 * corner_values[f, 0, k] + l1 * corner_values[f, 1, k] + l2 * corner_values[f, 2, k]
+                    )
+                if renorm_from >= 0:
+                    r = renorm_from
+                    a = out[r, i, j]
+                    b = out[r + 1, i, j]
+                    c = out[r + 2, i, j]
+                    nrm = np.sqrt(a * a + b * b + c * c)
+                    if nrm > 0:
+                        out[r, i, j] = a / nrm
+                        out[r + 1, i, j] = b / nrm
+                        out[r + 2, i, j] = c / nrm
+    return n_overlap
+
+
+@njit(cache=True)
+def boundary_band_kernel(edge_uv, edge_values, au, bu, av, bv, max_d2, out, face_id, best_d2):
+    """btc's boundary band: uncovered pixels within ``sqrt(max_d2)`` UV of a boundary edge.
+
+    Each such pixel takes the value at the closest point of the closest boundary edge (linear
+    interpolation of the edge's two corner values), as btc's closest-point bake does.
+
+    Parameters
+    ----------
+    edge_uv : (E, 2, 2) float64
+        UV of both ends of each boundary edge of the UV layout.
+    edge_values : (E, 2, K) float64
+        Corner values at both ends.
+    max_d2 : float
+        Squared UV distance threshold (btc: 1e-4); pixels at distance² <= max_d2 are filled.
+    out : (K, H, W) float array
+    face_id : (H, W) int32
+        Coverage from :func:`rasterize_kernel`; pixels >= 0 are left alone.
+    best_d2 : (H, W) float64, +inf on entry
+        Squared distance of the best edge so far (scratch).
+
+    Returns
+    -------
+    n_band : int
+        Number of band pixels written at least once.
+    """
+    ne = edge_uv.shape[0]
+    k_dim = edge_values.shape[2]
+    h = out.shape[1]
+    w = out.shape[2]
+    r = np.sqrt(max_d2)
+    n_band = 0
+    for e in range(ne):
+        ua = edge_uv[e, 0, 0]
+        va = edge_uv[e, 0, 1]
+        ub = edge_uv[e, 1, 0]
+        vb = edge_uv[e, 1, 1]
+        du = ub - ua
+        dv = vb - va
+        ll = du * du + dv * dv
+        j0, j1 = _index_range(min(ua, ub) - r, max(ua, ub) + r, au, bu, w, 1)
+        i0, i1 = _index_range(min(va, vb) - r, max(va, vb) + r, av, bv, h, 1)
+        for i in range(i0, i1 + 1):
+            v = av * i + bv
+            for j in range(j0, j1 + 1):
+                if face_id[i, j] >= 0:
+                    continue
+                u = au * j + bu
+                if ll > 0:
+                    t = ((u - ua) * du + (v - va) * dv) / ll
+                    t = min(max(t, 0.0), 1.0)
+                else:
+                    t = 0.0
+                pu = ua + t * du - u
+                pv = va + t * dv - v
+                d2 = pu * pu + pv * pv
+                if d2 <= max_d2 and d2 < best_d2[i, j]:
+                    if best_d2[i, j] == np.inf:
+                        n_band += 1
+                    best_d2[i, j] = d2
+                    for k in range(k_dim):
+                        out[k, i, j] = (1.0 - t) * edge_values[e, 0, k] + t * edge_values[e, 1, k]
+    return n_band
+
+
+@njit(cache=True, inline="always")
+def _axis(q, n, order):
+    """Lower index and weight along one axis; index -1 when outside [0, n-1]."""
+    if not (q >= 0.0 and q <= n - 1):  # also catches NaN
+        return -1, 0.0
+    if order == 0:
+        return int(np.floor(q + 0.5)), 0.0
+    i0 = int(np.floor(q))
+    if i0 >= n - 1:
+        i0 = n - 2 if n >= 2 else 0
+    f = q - i0
+    if n == 1:
+        f = 0.0
+    return i0, f
+
+
+@njit(cache=True, parallel=True)
+def sample_kernel(vol, positions, normals, offsets, spacing, order, out):
+    """Sample a 3D volume at ``(position + offset * n̂) / spacing`` for every pixel and layer.
+
+    Trilinear (``order=1``) or nearest (``order=0``) interpolation; NaN where the point is
+    outside ``[0, n-1]`` along any axis or the pixel's position is NaN. The normal is rescaled
+    to unit length here, so un-normalised (btc) normals give the same sample points as btc.
+
+    Parameters
+    ----------
+    vol : (Z, Y, X) array, any real dtype
+    positions, normals : (3, H, W) float arrays, µm
+    offsets : (L,) float64, µm
+    spacing : (3,) float64, µm per voxel
+    order : int, 0 or 1
+    out : (L, H, W) float32, written in place
+    """
+    nz, ny, nx = vol.shape
+    h = positions.shape[1]
+    w = positions.shape[2]
+    nl = offsets.shape[0]
+    sz, sy, sx = spacing[0], spacing[1], spacing[2]
+    for i in prange(h):
+        for j in range(w):
+            pz = np.float64(positions[0, i, j])
+            py = np.float64(positions[1, i, j])
+            px = np.float64(positions[2, i, j])
+            nz_ = np.float64(normals[0, i, j])
+            ny_ = np.float64(normals[1, i, j])
+            nx_ = np.float64(normals[2, i, j])
+            nn = np.sqrt(nz_ * nz_ + ny_ * ny_ + nx_ * nx_)
+            if nn > 0:
+                nz_ /= nn
+                ny_ /= nn
+                nx_ /= nn
+            for li in range(nl):
+                o = offsets[li]
+                qz = (pz + o * nz_) / sz
+                qy = (py + o * ny_) / sy
+                qx = (px + o * nx_) / sx
+                iz, fz = _axis(qz, nz, order)
+                iy, fy = _axis(qy, ny, order)
+                ix, fx = _axis(qx, nx, order)
+                if iz < 0 or iy < 0 or ix < 0:
+                    out[li, i, j] = np.nan
+                    continue
+                if order == 0:
+                    out[li, i, j] = vol[iz, iy, ix]
+                    continue
+                jz = iz + 1 if nz > 1 else iz
+                jy = iy + 1 if ny > 1 else iy
+                jx = ix + 1 if nx > 1 else ix
+                c00 = (1.0 - fx) * vol[iz, iy, ix] + fx * vol[iz, iy, jx]
+                c01 = (1.0 - fx) * vol[iz, jy, ix] + fx * vol[iz, jy, jx]
+                c10 = (1.0 - fx) * vol[jz, iy, ix] + fx * vol[jz, iy, jx]
+                c11 = (1.0 - fx) * vol[jz, jy, ix] + fx * vol[jz, jy, jx]
+                c0 = (1.0 - fy) * c00 + fy * c01
+                c1 = (1.0 - fy) * c10 + fy * c11
+                out[li, i, j] = (1.0 - fz) * c0 + fz * c1
+
+
+# -- numpy references ----------------------------------------------------------------------
+
+
+def rasterize_reference(corner_uv, corner_values, face_ok, h, w, grid, renormalize=None):
+    """Numpy version of :func:`rasterize_kernel` (lowest face index wins); returns (out, face_id)."""
+    au, bu, av, bv = grid_affine(h, w, grid)
+    k_dim = corner_values.shape[2]
+    out = np.full((k_dim, h, w), np.nan)
+    face_id = np.full((h, w), -1, np.int64)
+    u = au * np.arange(w) + bu
+    v = av * np.arange(h) + bv
+    U, V = np.meshgrid(u, v)
+    for f in np.flatnonzero(face_ok):
+        (u0, v0), (u1, v1), (u2, v2) = corner_uv[f]
+        d = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
+        if d == 0:
+            continue
+        l1 = ((U - u0) * (v2 - v0) - (u2 - u0) * (V - v0)) / d
+        l2 = ((u1 - u0) * (V - v0) - (U - u0) * (v1 - v0)) / d
+        l0 = 1 - l1 - l2
+        m = (l0 >= -INSIDE_TOL) & (l1 >= -INSIDE_TOL) & (l2 >= -INSIDE_TOL) & (face_id < 0)
+        face_id[m] = f
+        lam = np.stack([l0[m], l1[m], l2[m]], axis=1)  # (n, 3)
+        out[:, m] = (lam @ corner_values[f]).T
+    if renormalize is not None:
+        r = renormalize
+        n = out[r : r + 3]
+        out[r : r + 3] = n / np.linalg.norm(n, axis=0)
+    return out, face_id
+
+
+def boundary_band_reference(edge_uv, edge_values, h, w, grid, max_d2, out, face_id):
+    """Numpy version of :func:`boundary_band_kernel`: brute force over all edges, in place."""
+    au, bu, av, bv = grid_affine(h, w, grid)
+    ii, jj = np.nonzero(face_id < 0)
+    if len(ii) == 0 or len(edge_uv) == 0:
+        return
+    q = np.stack([au * jj + bu, av * ii + bv], axis=1)  # (n, 2)
+    a = edge_uv[:, 0]  # (E, 2)
+    d = edge_uv[:, 1] - a
+    ll = (d**2).sum(1)
+    t = np.einsum("nek,ek->ne", q[:, None, :] - a[None], d) / np.where(ll > 0, ll, 1.0)
+    t = np.clip(np.where(ll > 0, t, 0.0), 0.0, 1.0)
+    p = a[None] + t[..., None] * d[None]
+    d2 = ((p - q[:, None, :]) ** 2).sum(-1)
+    e = np.argmin(d2, axis=1)
+    n = np.arange(len(q))
+    keep = d2[n, e] <= max_d2
+    te = t[n, e][keep]
+    vals = (1 - te)[:, None] * edge_values[e[keep], 0] + te[:, None] * edge_values[e[keep], 1]
+    out[:, ii[keep], jj[keep]] = vals.T
+
+
+def sample_reference(vol, positions, normals, offsets, spacing):
+    """Trilinear sampling with ``scipy.ndimage.map_coordinates(order=1)``, NaN outside.
+
+    Same meaning as :func:`sample_kernel`; returns (L, H, W) float64.
+    """
+    from scipy.ndimage import map_coordinates
+
+    vol = np.asarray(vol, dtype=np.float64)
+    p = np.asarray(positions, np.float64)
+    n = np.asarray(normals, np.float64)
+    n = n / np.linalg.norm(n, axis=0)
+    shape = np.asarray(vol.shape)[:, None, None]
+    sp = np.asarray(spacing, np.float64)[:, None, None]
+    res = []
+    for o in np.asarray(offsets, np.float64):
+        q = (p + o * n) / sp
+        inside = np.all((q >= 0) & (q <= shape - 1), axis=0)
+        qq = np.where(np.isfinite(q), q, 0.0)
+        val = map_coordinates(vol, qq.reshape(3, -1), order=1, mode="nearest").reshape(q.shape[1:])
+        res.append(np.where(inside, val, np.nan))
+    return np.stack(res)
