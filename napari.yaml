@@ -1,4 +1,91 @@
 name: napari-tissue-cartography
 display_name: Tissue Cartography
+visibility: public
+categories: ["IO", "Segmentation", "Measurement", "Visualization"]
 contributions:
-  commands: []
+  commands:
+    # readers
+    - id: napari-tissue-cartography.get_reader
+      title: Open OBJ meshes and ilastik maps
+      python_name: napari_tissue_cartography._napari._reader:get_reader
+    # writers
+    - id: napari-tissue-cartography.write_surface_obj
+      title: Save a surface as Wavefront OBJ (UV map kept)
+      python_name: napari_tissue_cartography._napari._writer:write_surface_obj
+    - id: napari-tissue-cartography.write_projection_tif
+      title: Save a projection as ImageJ tif (+ sidecar)
+      python_name: napari_tissue_cartography._napari._writer:write_projection_tif
+    # sample data
+    - id: napari-tissue-cartography.embryo_sample
+      title: Synthetic embryo (membrane, nuclei)
+      python_name: napari_tissue_cartography._napari._sample:embryo_sample
+    - id: napari-tissue-cartography.embryo_mesh_sample
+      title: Synthetic embryo mesh with UV map
+      python_name: napari_tissue_cartography._napari._sample:embryo_mesh_sample
+    # widgets, one per stage
+    - id: napari-tissue-cartography.load_widget
+      title: Load volume
+      python_name: napari_tissue_cartography._napari._widgets:LoadWidget
+    - id: napari-tissue-cartography.mesh_widget
+      title: Segment and mesh
+      python_name: napari_tissue_cartography._napari._widgets:MeshWidget
+    - id: napari-tissue-cartography.uv_widget
+      title: UV map
+      python_name: napari_tissue_cartography._napari._widgets:UVWidget
+    - id: napari-tissue-cartography.project_widget
+      title: Project
+      python_name: napari_tissue_cartography._napari._widgets:ProjectWidget
+    - id: napari-tissue-cartography.shading_widget
+      title: Vertex shading
+      python_name: napari_tissue_cartography._napari._widgets:ShadingWidget
+    - id: napari-tissue-cartography.save_widget
+      title: Save
+      python_name: napari_tissue_cartography._napari._widgets:SaveWidget
+    - id: napari-tissue-cartography.timelapse_widget
+      title: Time-lapse
+      python_name: napari_tissue_cartography._napari._timelapse_widget:TimelapseWidget
+    - id: napari-tissue-cartography.measure_widget
+      title: Measure
+      python_name: napari_tissue_cartography._napari._measure_widget:MeasureWidget
+    - id: napari-tissue-cartography.distortion_widget
+      title: Distortion
+      python_name: napari_tissue_cartography._napari._measure_widget:DistortionWidget
+  readers:
+    - command: napari-tissue-cartography.get_reader
+      filename_patterns: ["*.obj", "*.OBJ", "*.h5", "*.hdf5"]
+      accepts_directories: false
+  writers:
+    - command: napari-tissue-cartography.write_surface_obj
+      layer_types: ["surface"]
+      filename_extensions: [".obj"]
+      display_name: Wavefront OBJ (UV kept)
+    - command: napari-tissue-cartography.write_projection_tif
+      layer_types: ["image"]
+      filename_extensions: [".tif", ".tiff"]
+      display_name: Tissue cartography projection
+  sample_data:
+    - key: embryo
+      display_name: Synthetic embryo (membrane, nuclei)
+      command: napari-tissue-cartography.embryo_sample
+    - key: embryo_mesh
+      display_name: Synthetic embryo mesh with UV map
+      command: napari-tissue-cartography.embryo_mesh_sample
+  widgets:
+    - command: napari-tissue-cartography.load_widget
+      display_name: 1 Load volume
+    - command: napari-tissue-cartography.mesh_widget
+      display_name: 2 Segment and mesh
+    - command: napari-tissue-cartography.uv_widget
+      display_name: 3 UV map
+    - command: napari-tissue-cartography.project_widget
+      display_name: 4 Project
+    - command: napari-tissue-cartography.shading_widget
+      display_name: 5 Vertex shading
+    - command: napari-tissue-cartography.save_widget
+      display_name: 6 Save
+    - command: napari-tissue-cartography.timelapse_widget
+      display_name: 7 Time-lapse
+    - command: napari-tissue-cartography.measure_widget
+      display_name: 8 Measure
+    - command: napari-tissue-cartography.distortion_widget
+      display_name: 9 Distortion

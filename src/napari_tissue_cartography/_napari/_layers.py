@@ -1,0 +1,450 @@
+"""Conversion between napari layers (or layer data tuples) and the package's types.
+
+This is the only place where the coordinate convention meets napari's layer transforms:
+
+* a :class:`~napari_tissue_cartography.Volume` channel becomes an Image layer with
+  ``scale = spacing`` (µm per voxel, Z, Y, X);
+* a :class:`~napari_tissue_cartography.Mesh` becomes a Surface layer with ``scale = 1``
+  (its vertices are already µm), so both overlay exactly;
+* the Mesh itself (UV map, file normals, polygons) travels in the Surface layer's
+  ``metadata["ntc_mesh"]``; when the layer shows a texture its vertices are split at the UV
+  seams (one vertex per (vertex, uv) pair, :func:`~napari_tissue_cartography.split_seams`) and
+  ``metadata["ntc_new_to_old"]`` maps them back;
+* a :class:`~napari_tissue_cartography.Projection` becomes one Image layer per channel with
+  shape (L, H, W) (the layer axis is a slider), ``metadata["ntc_projection"]`` holding the
+  Projection, plus positions and normals layers (3, H, W).
+
+Functions here work on layer data tuples ``(data, kwargs, layer_type)`` so that they can run
+in a worker thread; only :func:`add_layer_tuples` touches a viewer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mesh import split_seams
+from ..types import InputError, Mesh, Projection, Volume
+
+__all__ = [
+    "MESH_KEY",
+    "NEW_TO_OLD_KEY",
+    "PROJECTION_KEY",
+    "VOLUME_KEY",
+    "volume_to_layer_tuples",
+    "layers_to_volume",
+    "mesh_to_surface_tuple",
+    "surface_to_mesh",
+    "projection_to_layer_tuples",
+    "projection_texture",
+    "layer_projection",
+    "add_layer_tuples",
+    "layer_kind",
+]
+
+MESH_KEY = "ntc_mesh"
+NEW_TO_OLD_KEY = "ntc_new_to_old"
+PROJECTION_KEY = "ntc_projection"
+VOLUME_KEY = "ntc_volume"
+
+#: default colormaps for the channels of a volume / projection (additive blending)
+CHANNEL_COLORMAPS = ("magenta", "green", "cyan", "yellow", "red", "blue")
+#: RGB of the same colours, for composite textures
+_CHANNEL_RGB = {
+    "magenta": (1.0, 0.0, 1.0),
+    "green": (0.0, 1.0, 0.0),
+    "cyan": (0.0, 1.0, 1.0),
+    "yellow": (1.0, 1.0, 0.0),
+    "red": (1.0, 0.0, 0.0),
+    "blue": (0.0, 0.0, 1.0),
+    "gray": (1.0, 1.0, 1.0),
+}
+
+
+def layer_kind(layer) -> str:
+    """The napari layer type of ``layer`` as a lower-case word ("image", "surface", ...)."""
+    return type(layer).__name__.lower()
+
+
+def _finite_limits(a: np.ndarray, lo: float = 0.5, hi: float = 99.8) -> tuple[float, float]:
+    """Robust contrast limits of the finite values of ``a`` (percentiles)."""
+    a = np.asarray(a)
+    fin = a[np.isfinite(a)]
+    if fin.size == 0:
+        return (0.0, 1.0)
+    if fin.size > 2_000_000:  # percentiles on a subsample are as good and much faster
+        fin = fin[:: fin.size // 1_000_000]
+    a0, a1 = np.percentile(fin, [lo, hi])
+    if not a1 > a0:
+        a1 = a0 + 1.0
+    return (float(a0), float(a1))
+
+
+# -- volumes --------------------------------------------------------------------------------
+
+
+def volume_to_layer_tuples(volume: Volume, name: str | None = None, colormaps=None) -> list[tuple]:
+    """One Image layer data tuple per channel, ``scale = spacing``.
+
+    Parameters
+    ----------
+    volume : Volume
+    name : str, optional
+        Prefix of the layer names (the channel names follow it); default: the channel names.
+    colormaps : sequence of str, optional
+        One per channel; default magenta, green, cyan, ... (gray for a single channel).
+
+    Returns
+    -------
+    list of (data (Z, Y, X), kwargs, "image")
+    """
+    n = volume.n_channels
+    if colormaps is None:
+        colormaps = ["gray"] if n == 1 else [CHANNEL_COLORMAPS[i % len(CHANNEL_COLORMAPS)] for i in range(n)]
+    out = []
+    for c in range(n):
+        cname = volume.channel_names[c]
+        lname = cname if not name else (name if n == 1 else f"{name} {cname}")
+        data = volume.data[c]
+        kw = dict(
+            name=lname,
+            scale=tuple(float(s) for s in volume.spacing),
+            colormap=colormaps[c],
+            blending="additive",
+            metadata={
+                "ntc_spacing": tuple(float(s) for s in volume.spacing),
+                "ntc_channel_name": cname,
+                "ntc_source": None if volume.path is None else str(volume.path),
+            },
+        )
+        if isinstance(data, np.ndarray):
+            kw["contrast_limits"] = _finite_limits(data)
+        out.append((data, kw, "image"))
+    return out
+
+
+def _layer_spacing(layer) -> np.ndarray:
+    scale = np.asarray(layer.scale, dtype=float)
+    return scale[-3:]
+
+
+def layers_to_volume(layers) -> Volume:
+    """Stack Image (or Labels) layers into a :class:`Volume`, one channel per 3D layer.
+
+    A 4D layer contributes its first axis as channels. All layers must have the same
+    (Z, Y, X) shape and the same scale (µm per voxel), which becomes the spacing.
+
+    Raises
+    ------
+    InputError
+        No layer, a layer that is not an Image or Labels layer, not 3D, or shapes / scales
+        that differ.
+    """
+    if layers is None:
+        raise InputError("volume: no image layer chosen")
+    if not isinstance(layers, (list, tuple)):
+        layers = [layers]
+    if len(layers) == 0:
+        raise InputError("volume: no image layer chosen")
+    chans, names = [], []
+    shape = spacing = None
+    for lay in layers:
+        kind = layer_kind(lay)
+        if kind not in ("image", "labels"):
+            raise InputError(f"volume: layer {lay.name!r} is a {kind} layer; expected an Image or Labels layer")
+        if getattr(lay, "rgb", False):
+            raise InputError(f"volume: layer {lay.name!r} is an RGB image; expected a grey-value volume")
+        data = lay.data
+        if getattr(lay, "multiscale", False):
+            data = data[0]
+        if data.ndim not in (3, 4):
+            raise InputError(
+                f"volume: layer {lay.name!r} has {data.ndim} dimensions {tuple(data.shape)}; "
+                "expected a 3D (Z, Y, X) volume"
+            )
+        sp = _layer_spacing(lay)
+        zyx = tuple(data.shape[-3:])
+        if shape is None:
+            shape, spacing = zyx, sp
+        elif zyx != shape:
+            raise InputError(
+                f"volume: layer {lay.name!r} has shape {zyx}, but {layers[0].name!r} has {shape}; "
+                "channels of one volume must have the same (Z, Y, X) shape"
+            )
+        elif not np.allclose(sp, spacing, rtol=1e-6):
+            raise InputError(
+                f"volume: layer {lay.name!r} has scale {tuple(sp)}, but {layers[0].name!r} has "
+                f"{tuple(spacing)}; channels of one volume must have the same voxel size"
+            )
+        if data.ndim == 4:
+            for c in range(data.shape[0]):
+                chans.append(data[c])
+                names.append(f"{lay.name} {c}")
+        else:
+            chans.append(data)
+            names.append(lay.name)
+    if any(not isinstance(c, np.ndarray) for c in chans):
+        import dask.array as da
+
+        stacked = da.stack([da.asarray(c) for c in chans])
+    else:
+        stacked = np.stack([np.asarray(c) for c in chans])
+    return Volume(stacked, spacing, channel_names=names)
+
+
+# -- meshes ---------------------------------------------------------------------------------
+
+
+def mesh_to_surface_tuple(
+    mesh: Mesh,
+    name: str | None = None,
+    *,
+    texture: np.ndarray | None = None,
+    vertex_values: np.ndarray | None = None,
+    colormap: str = "gray",
+    contrast_limits=None,
+    shading: str = "smooth",
+    metadata: dict | None = None,
+) -> tuple:
+    """A Surface layer data tuple for ``mesh`` (vertices in µm, scale 1).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    name : str, optional
+    texture : (H, W) or (H, W, 3|4) array, optional
+        An image of the UV plane (row 0 at v = 1, as a projection). The mesh needs a UV
+        map; its vertices are then split at the seams so that each vertex has one UV.
+    vertex_values : (V,) array, optional
+        Per original vertex values shown with ``colormap`` (e.g. distortion, intensity).
+    metadata : dict, optional
+        Extra metadata; ``ntc_mesh`` (and ``ntc_new_to_old`` when split) are always set.
+
+    Returns
+    -------
+    ((vertices, faces, values), kwargs, "surface")
+    """
+    meta = dict(metadata or {})
+    meta[MESH_KEY] = mesh
+    meta[NEW_TO_OLD_KEY] = None
+    kw: dict = dict(name=name or (mesh.name or "surface"), shading=shading, colormap=colormap)
+    verts, faces = mesh.vertices, mesh.faces
+    n2o = None
+    if texture is not None:
+        if not mesh.has_uv:
+            raise InputError(f"texture: mesh {mesh.name or ''!r} has no (complete) UV map to place a texture with")
+        split, n2o, _ = split_seams(mesh)
+        verts, faces = split.vertices, split.faces
+        kw["texture"] = np.ascontiguousarray(texture, dtype=np.float32)
+        kw["texcoords"] = np.ascontiguousarray(split.uv, dtype=np.float32)
+        meta[NEW_TO_OLD_KEY] = n2o
+    if vertex_values is None:
+        values = np.ones(len(verts), np.float32)
+        kw["contrast_limits"] = (0.0, 1.0)  # white under a texture: the texture shows unaltered
+    else:
+        vv = np.asarray(vertex_values, dtype=np.float32)
+        if vv.shape[-1] != mesh.n_vertices:
+            raise InputError(f"vertex_values: expected {mesh.n_vertices} values (one per vertex), got {vv.shape}")
+        values = vv[..., n2o] if n2o is not None else vv
+        kw["contrast_limits"] = contrast_limits if contrast_limits is not None else _finite_limits(values, 1, 99)
+        values = np.nan_to_num(values, nan=kw["contrast_limits"][0])
+    kw["metadata"] = meta
+    return ((np.asarray(verts, np.float32), np.asarray(faces, np.int64), values), kw, "surface")
+
+
+def _surface_world_vertices(layer) -> np.ndarray:
+    verts = np.asarray(layer.data[0], dtype=np.float64)
+    scale = np.asarray(layer.scale, dtype=float)[-3:]
+    translate = np.asarray(layer.translate, dtype=float)[-3:]
+    if not (np.allclose(scale, 1) and np.allclose(translate, 0)):
+        verts = verts * scale + translate
+    return verts
+
+
+def surface_to_mesh(layer, require_uv: bool = False) -> Mesh:
+    """The :class:`Mesh` of a Surface layer (UV map kept when the layer came from this plugin).
+
+    ``metadata["ntc_mesh"]`` is used when its geometry matches the layer's vertices and faces
+    (directly, or through the seam split of a textured layer); otherwise the layer's own
+    vertices and faces make a plain mesh (with per-vertex UVs from ``texcoords`` if it has
+    them). The layer's scale and translation are applied, so the mesh is in world µm.
+
+    Raises
+    ------
+    InputError
+        Not a Surface layer, or ``require_uv`` and the mesh has no complete UV map.
+    """
+    if layer is None:
+        raise InputError("surface: no Surface layer chosen")
+    kind = layer_kind(layer)
+    if kind != "surface":
+        raise InputError(f"surface: layer {layer.name!r} is a {kind} layer; expected a Surface layer")
+    verts = _surface_world_vertices(layer)
+    faces = np.asarray(layer.data[1], dtype=np.int64)
+    if verts.shape[1] != 3:
+        raise InputError(f"surface: layer {layer.name!r} has {verts.shape[1]}D vertices; expected 3D (Z, Y, X)")
+    meta = layer.metadata or {}
+    mesh = meta.get(MESH_KEY)
+    out = None
+    if isinstance(mesh, Mesh):
+        n2o = meta.get(NEW_TO_OLD_KEY)
+        if n2o is None and verts.shape == mesh.vertices.shape and faces.shape == mesh.faces.shape:
+            if np.array_equal(faces, mesh.faces) and np.allclose(verts, mesh.vertices, atol=1e-4):
+                out = mesh
+        elif n2o is not None and len(n2o) == len(verts) and faces.shape == mesh.faces.shape:
+            n2o = np.asarray(n2o)
+            if np.array_equal(n2o[faces], mesh.faces) and np.allclose(verts, mesh.vertices[n2o], atol=1e-4):
+                out = mesh
+    if out is None:
+        tc = getattr(layer, "texcoords", None)
+        if tc is not None and len(tc) == len(verts):
+            out = Mesh(verts, faces, uv=np.asarray(tc, float), name=layer.name)
+        else:
+            out = Mesh(verts, faces, name=layer.name)
+    if require_uv and not out.has_uv:
+        why = "no UV map" if out.uv is None else "a partial UV map (faces without UV)"
+        raise InputError(
+            f"surface: layer {layer.name!r} has {why}; compute one with the UV map widget "
+            "(or open an OBJ with UVs) before projecting"
+        )
+    return out
+
+
+# -- projections ----------------------------------------------------------------------------
+
+
+def projection_texture(projection: Projection, channels=None, layer: int = 0, colormaps=None) -> np.ndarray:
+    """An RGB texture (H, W, 3) float32 in [0, 1] of one projection layer.
+
+    One channel gives grey; several are blended additively with the channel colours
+    (magenta, green, ...). Each channel is scaled between its 0.5 and 99.8 percentiles;
+    NaN (outside the layout) is black. Row 0 is v = 1, as napari's Surface texture expects.
+    """
+    c_all = projection.data.shape[0]
+    if channels is None:
+        channels = list(range(c_all))
+    channels = [int(c) for c in np.atleast_1d(channels)]
+    for c in channels:
+        if not -c_all <= c < c_all:
+            raise InputError(f"texture channel: {c} out of range for {c_all} channels")
+    nl = projection.data.shape[1]
+    if not -nl <= layer < nl:
+        raise InputError(f"texture layer: {layer} out of range for {nl} layers")
+    if colormaps is None:
+        colormaps = ["gray"] if len(channels) == 1 else [CHANNEL_COLORMAPS[i % 6] for i in range(len(channels))]
+    h, w = projection.shape
+    rgb = np.zeros((h, w, 3), np.float32)
+    for c, cm in zip(channels, colormaps):
+        img = projection.data[c, layer]
+        lo, hi = _finite_limits(img)
+        g = np.clip((np.nan_to_num(img, nan=lo) - lo) / (hi - lo), 0, 1)
+        rgb += g[..., None] * np.asarray(_CHANNEL_RGB.get(cm, (1.0, 1.0, 1.0)), np.float32)
+    return np.clip(rgb, 0, 1)
+
+
+def projection_to_layer_tuples(projection: Projection, name: str = "projection", colormaps=None) -> list[tuple]:
+    """Image layer data tuples of a projection.
+
+    One (L, H, W) layer per channel (the layer axis is a slider), named
+    ``"<name> <channel>"``, with ``metadata["ntc_projection"]`` (the whole Projection) and
+    ``metadata["ntc_channel"]``; then ``"<name> positions"`` and ``"<name> normals"`` (3, H, W),
+    hidden. Pixels are 1 unit (the UV grid); row 0 is v = 1.
+    """
+    c = projection.data.shape[0]
+    if colormaps is None:
+        colormaps = ["gray"] if c == 1 else [CHANNEL_COLORMAPS[i % 6] for i in range(c)]
+    out = []
+    for i in range(c):
+        data = projection.data[i]
+        meta = {PROJECTION_KEY: projection, "ntc_channel": i, "ntc_offsets": projection.offsets.tolist()}
+        out.append(
+            (
+                data,
+                dict(
+                    name=f"{name} {projection.channel_names[i]}",
+                    colormap=colormaps[i],
+                    blending="additive",
+                    contrast_limits=_finite_limits(data),
+                    metadata=meta,
+                ),
+                "image",
+            )
+        )
+    for what, arr in (("positions", projection.positions), ("normals", projection.normals)):
+        out.append(
+            (
+                arr,
+                dict(
+                    name=f"{name} {what}",
+                    visible=False,
+                    colormap="viridis",
+                    contrast_limits=_finite_limits(arr, 0, 100),
+                    metadata={PROJECTION_KEY: projection, "ntc_field": what},
+                ),
+                "image",
+            )
+        )
+    return out
+
+
+def layer_projection(layer) -> Projection:
+    """The Projection an Image layer made by the project widget carries.
+
+    Raises
+    ------
+    InputError
+        Not an Image layer or no ``metadata["ntc_projection"]``.
+    """
+    if layer is None:
+        raise InputError("projection: no projection layer chosen")
+    kind = layer_kind(layer)
+    if kind != "image":
+        raise InputError(f"projection: layer {layer.name!r} is a {kind} layer; expected a projection Image layer")
+    proj = (layer.metadata or {}).get(PROJECTION_KEY)
+    if not isinstance(proj, Projection):
+        raise InputError(
+            f"projection: layer {layer.name!r} carries no projection (metadata['{PROJECTION_KEY}']); "
+            "choose a layer made by the project widget"
+        )
+    return proj
+
+
+# -- viewer ---------------------------------------------------------------------------------
+
+_UPDATABLE = ("scale", "translate", "metadata", "colormap", "contrast_limits", "visible", "blending", "shading")
+
+
+def add_layer_tuples(viewer, tuples, replace: bool = True) -> list:
+    """Add layer data tuples to ``viewer``; a layer of the same name and kind is updated in place.
+
+    Updating (rather than adding "name [1]") keeps the user's display settings when a step is
+    rerun with other parameters. Returns the layers, in the order of ``tuples``.
+    """
+    layers = []
+    for data, kw, ltype in tuples:
+        kw = dict(kw)
+        name = kw.get("name")
+        existing = viewer.layers[name] if (replace and name in viewer.layers) else None
+        if existing is not None and layer_kind(existing) == ltype:
+            if ltype == "surface":
+                # drop the old texture first: its texcoords may not fit the new vertices
+                existing.texture = None
+                existing.texcoords = None
+            existing.data = data
+            if ltype == "surface":
+                texcoords, texture = kw.pop("texcoords", None), kw.pop("texture", None)
+                if texcoords is not None and texture is not None:
+                    existing.texcoords = texcoords
+                    existing.texture = texture
+            for k in _UPDATABLE:
+                if k in kw:
+                    try:
+                        setattr(existing, k, kw[k])
+                    except (AttributeError, TypeError, ValueError):
+                        pass
+            existing.refresh()
+            layers.append(existing)
+        else:
+            if existing is not None:
+                viewer.layers.remove(existing)
+            layers.append(getattr(viewer, f"add_{ltype}")(data, **kw))
+    return layers

@@ -1,0 +1,104 @@
+"""napari readers: Wavefront OBJ meshes (Surface layer, UV kept) and ilastik h5 maps.
+
+* ``*.obj``: one Surface layer (vertices µm, scale 1) with the Mesh, UV map included, in
+  ``metadata["ntc_mesh"]``. When a projection of this mesh lies beside the file (written by
+  the save widget or :func:`napari_tissue_cartography.write_projection` as
+  ``<stem>_projection.tif`` or ``<stem>.tif`` with its sidecar), it is shown as the
+  surface's texture (vertices split at the UV seams).
+* ``*.h5`` / ``*.hdf5``: an ilastik export (``exported_data``) gives one Image layer per class
+  with ``scale = spacing``; another h5 volume is read with
+  :func:`napari_tissue_cartography.read_volume`.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+from .. import io as ntc_io
+from ..types import Projection
+from ._layers import PROJECTION_KEY, mesh_to_surface_tuple, projection_texture, volume_to_layer_tuples
+
+__all__ = ["get_reader", "read_obj_layers", "read_h5_layers", "find_projection"]
+
+_H5 = (".h5", ".hdf5", ".hdf")
+
+
+def get_reader(path):
+    """npe2 reader contribution: a reader function for an OBJ or h5 path, else None."""
+    if isinstance(path, (list, tuple)):
+        if len(path) != 1:
+            return None
+        path = path[0]
+    p = str(path).lower()
+    if p.endswith(".obj"):
+        return read_obj_layers
+    if p.endswith(_H5):
+        return read_h5_layers
+    return None
+
+
+def _one(path):
+    if isinstance(path, (list, tuple)):
+        path = path[0]
+    return Path(os.fspath(path))
+
+
+def find_projection(obj_path, mesh=None) -> Projection | None:
+    """A projection saved beside an OBJ (``<stem>_projection.tif`` or ``<stem>.tif``), or None.
+
+    Needs :func:`napari_tissue_cartography.io.read_projection`. A projection whose sidecar
+    names another mesh (its hash) is ignored.
+    """
+    read_projection = getattr(ntc_io, "read_projection", None)
+    if read_projection is None:
+        try:
+            from ..io.projection import read_projection
+        except ImportError:
+            return None
+    obj_path = Path(obj_path)
+    for cand in (obj_path.with_name(obj_path.stem + "_projection.tif"), obj_path.with_suffix(".tif")):
+        if not cand.exists():
+            continue
+        try:
+            proj = read_projection(cand)
+        except Exception as exc:  # not a projection tif: not an error for the mesh reader
+            warnings.warn(f"{cand.name}: not read as a projection ({exc})", stacklevel=2)
+            continue
+        h = (proj.metadata or {}).get("mesh_hash")
+        if mesh is not None and h:
+            from ..mesh import mesh_hash
+
+            if h != mesh_hash(mesh):
+                continue
+        return proj
+    return None
+
+
+def read_obj_layers(path):
+    """Read an OBJ as a Surface layer data tuple (with its texture when a projection is known)."""
+    path = _one(path)
+    mesh = ntc_io.read_obj(path)
+    if not mesh.name:
+        mesh.name = path.stem
+    proj = find_projection(path, mesh) if mesh.has_uv else None
+    if proj is not None:
+        l0 = int(abs(proj.offsets).argmin())
+        tex = projection_texture(proj, layer=l0)
+        return [mesh_to_surface_tuple(mesh, path.stem, texture=tex, shading="none",
+                                      metadata={PROJECTION_KEY: proj, "ntc_source": str(path)})]
+    return [mesh_to_surface_tuple(mesh, path.stem, metadata={"ntc_source": str(path)})]
+
+
+def read_h5_layers(path):
+    """Read an ilastik export (one Image layer per class) or an h5 volume."""
+    from .scripting import _is_ilastik
+
+    path = _one(path)
+    if _is_ilastik(path):
+        vol = ntc_io.read_ilastik(path)
+    else:
+        vol = ntc_io.read_volume(path)
+    name = None if vol.n_channels > 1 else path.stem
+    return volume_to_layer_tuples(vol, name=name)

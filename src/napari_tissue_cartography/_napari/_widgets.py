@@ -1,0 +1,454 @@
+"""Dock widgets, one per pipeline stage (Plugins ▸ Tissue Cartography).
+
+Each widget is a thin magicgui :class:`~magicgui.widgets.Container`: it reads its inputs from
+the chosen layers on the GUI thread, runs the matching step of :mod:`.scripting` in a thread
+worker (progress in the activity dock, a Cancel button) and adds the returned layers only when
+the step completed. Bad input becomes an error notification; the viewer stays alive and
+nothing half-made is added.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from magicgui.widgets import (
+    CheckBox,
+    ComboBox,
+    Container,
+    FileEdit,
+    FloatSlider,
+    FloatSpinBox,
+    Label,
+    LineEdit,
+    PushButton,
+    Select,
+    SpinBox,
+)
+from napari.utils.notifications import show_error, show_info
+
+from ..types import InputError
+from . import scripting as s
+from ._layers import (
+    MESH_KEY,
+    NEW_TO_OLD_KEY,
+    PROJECTION_KEY,
+    add_layer_tuples,
+    layer_kind,
+    layer_projection,
+    layers_to_volume,
+    surface_to_mesh,
+)
+from ._worker import error_message, start_step
+
+__all__ = ["LoadWidget", "MeshWidget", "UVWidget", "ProjectWidget", "ShadingWidget", "SaveWidget"]
+
+_AXES = {"Z (0)": 0, "Y (1)": 1, "X (2)": 2}
+
+
+class _StepWidget(Container):
+    """Shared plumbing: layer choices that follow the viewer, a worker, Cancel, a status line."""
+
+    #: name of the step for the activity dock and messages
+    what = "step"
+
+    def __init__(self, napari_viewer, **kwargs):
+        super().__init__(**kwargs)
+        self.viewer = napari_viewer
+        self.worker = None
+        self._status = Label(value="")
+        self._cancel = PushButton(text="Cancel", enabled=False)
+        self._cancel.changed.connect(self.cancel)
+        ev = self.viewer.layers.events
+        for name in ("inserted", "removed", "moved", "reordered"):
+            if hasattr(ev, name):
+                getattr(ev, name).connect(self._layers_changed)
+        self._busy_buttons: list[PushButton] = []
+
+    # layers --------------------------------------------------------------------------------
+    def _layer_box(self, label: str, kinds: tuple[str, ...], optional: bool = False, pred=None) -> ComboBox:
+        def choices(_w=None):
+            out = []
+            for lay in self.viewer.layers:
+                if layer_kind(lay) in kinds and (pred is None or pred(lay)):
+                    out.append((lay.name, lay))
+            return out
+
+        return ComboBox(label=label, choices=choices, nullable=optional)
+
+    def _layers_changed(self, event=None):
+        try:
+            self.reset_choices()
+        except RuntimeError:  # widget already deleted (viewer closing)
+            pass
+
+    # running ---------------------------------------------------------------------------------
+    def _set_busy(self, busy: bool):
+        for b in self._busy_buttons:
+            b.enabled = not busy
+        self._cancel.enabled = busy
+
+    def _fail(self, exc: BaseException):
+        """Report bad input found on the GUI thread (before a worker starts)."""
+        show_error(error_message(exc, self.what))
+        self._status.value = f"failed: {exc}"[:200]
+
+    def _run(self, step, *args, on_done, total: int = 0, what: str | None = None, **kwargs):
+        what = what or self.what
+        self._set_busy(True)
+        self._status.value = f"{what}…"
+
+        def done(result):
+            on_done(result)
+            self._status.value = f"{what}: done"
+
+        def finish():
+            self._set_busy(False)
+            self.worker = None
+
+        def message(msg):
+            self._status.value = f"{what}: {msg}"
+
+        def errored(exc):
+            self._status.value = f"{what} failed: {exc}"[:200]
+
+        self.worker = start_step(step, *args, on_done=done, what=what, total=total, on_finish=finish,
+                                 on_message=message, on_error=errored, **kwargs)
+        return self.worker
+
+    def _add(self, tuples):
+        return add_layer_tuples(self.viewer, tuples)
+
+    def cancel(self, _=None):
+        """Stop the running step at its next stage; nothing it made is added."""
+        if self.worker is not None:
+            self.worker.quit()
+            self._status.value = f"{self.what}: cancelling…"
+
+
+# -- load ---------------------------------------------------------------------------------
+
+
+class LoadWidget(_StepWidget):
+    """Load a volume (tif, h5) or an ilastik probability map as Image layers (scale = spacing)."""
+
+    what = "Load volume"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+        self.path = FileEdit(label="file", mode="r", filter="*.tif *.tiff *.h5 *.hdf5")
+        self.kind = ComboBox(label="kind", choices=["auto", "volume", "ilastik"], value="auto")
+        self.use_spacing = CheckBox(text="override spacing", value=False)
+        self.spacing_z = FloatSpinBox(label="spacing Z µm", value=1.0, min=1e-4, max=1e4, step=0.05)
+        self.spacing_y = FloatSpinBox(label="spacing Y µm", value=1.0, min=1e-4, max=1e4, step=0.05)
+        self.spacing_x = FloatSpinBox(label="spacing X µm", value=1.0, min=1e-4, max=1e4, step=0.05)
+        self.channel_axis = ComboBox(label="channel axis", choices=["from file", "0", "1", "2", "3"], value="from file")
+        self.load_button = PushButton(text="Load")
+        self.sample_button = PushButton(text="Open sample: synthetic embryo")
+        self.load_button.changed.connect(self.load)
+        self.sample_button.changed.connect(self.open_sample)
+        self._busy_buttons = [self.load_button, self.sample_button]
+        self.extend([self.path, self.kind, self.use_spacing, self.spacing_z, self.spacing_y, self.spacing_x,
+                     self.channel_axis, self.load_button, self.sample_button, self._cancel, self._status])
+
+    def load(self, _=None):
+        path = Path(self.path.value)
+        spacing = (self.spacing_z.value, self.spacing_y.value, self.spacing_x.value) if self.use_spacing.value else None
+        ca = None if self.channel_axis.value == "from file" else int(self.channel_axis.value)
+        if not str(self.path.value) or str(self.path.value) == ".":
+            self._fail(InputError("file: choose a volume file first"))
+            return None
+        return self._run(s.load_volume_step, path, spacing, ca, self.kind.value, on_done=self._add, total=2)
+
+    def open_sample(self, _=None):
+        def step():
+            yield "generating"
+            return s.load_sample(None)
+
+        return self._run(step, on_done=self._add, total=1, what="Open sample")
+
+
+# -- segment and mesh ---------------------------------------------------------------------
+
+
+class MeshWidget(_StepWidget):
+    """Segment (threshold, Otsu or level set, with a Labels preview) and mesh → Surface layer."""
+
+    what = "Segment and mesh"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+        self.layer = self._layer_box("image", ("image", "labels"))
+        self.method = ComboBox(label="method", choices=list(s.SEGMENT_METHODS), value="otsu")
+        self.threshold = FloatSpinBox(label="threshold", value=0.5, min=-1e9, max=1e9, step=0.05)
+        self.sigma = FloatSpinBox(label="smoothing σ (voxels)", value=1.0, min=0.0, max=50.0, step=0.5)
+        self.downsample = SpinBox(label="downsample", value=1, min=1, max=16)
+        self.smooth_iterations = SpinBox(label="Taubin iterations", value=10, min=0, max=1000)
+        self.edge_length = FloatSpinBox(label="remesh edge µm (0: off)", value=0.0, min=0.0, max=1e4, step=0.5)
+        self.preview_button = PushButton(text="Preview segmentation")
+        self.mesh_button = PushButton(text="Make mesh")
+        self.preview_button.changed.connect(self.preview)
+        self.mesh_button.changed.connect(self.make_mesh)
+        self._busy_buttons = [self.preview_button, self.mesh_button]
+        self.extend([self.layer, self.method, self.threshold, self.sigma, self.downsample,
+                     self.smooth_iterations, self.edge_length, self.preview_button, self.mesh_button,
+                     self._cancel, self._status])
+
+    def _seg_args(self):
+        thr = self.threshold.value if self.method.value == "threshold" else None
+        return self.method.value, thr, self.sigma.value, 0, self.downsample.value
+
+    def preview(self, _=None):
+        lay = self.layer.value
+        try:
+            vol = layers_to_volume(lay)
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        return self._run(s.segment_step, vol, *self._seg_args(), name=f"{lay.name} segmentation",
+                         on_done=self._add, total=1, what="Segment")
+
+    def make_mesh(self, _=None):
+        lay = self.layer.value
+        try:
+            vol = layers_to_volume(lay)
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        is_mask = layer_kind(lay) == "labels"
+        edge = self.edge_length.value or None
+        name = lay.name.replace(" segmentation", "") + " surface"
+        return self._run(s.mesh_step, vol, *self._seg_args(), self.smooth_iterations.value, edge, is_mask,
+                         name=name, on_done=self._add, total=5)
+
+
+# -- UV map -------------------------------------------------------------------------------
+
+
+class UVWidget(_StepWidget):
+    """Give a surface a UV map: import from OBJ, or compute (automatic, disk, cylinder, sphere,
+    axis, or a seam through points picked on the surface); area distortion as vertex colours."""
+
+    what = "UV map"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+        self.surface = self._layer_box("surface", ("surface",))
+        self.method = ComboBox(label="method", choices=list(s.UV_METHODS), value="automatic")
+        self.obj_path = FileEdit(label="OBJ file", mode="r", filter="*.obj")
+        self.axis = ComboBox(label="axis", choices=list(_AXES), value="Y (1)")
+        self.points = self._layer_box("seam points", ("points",), optional=True)
+        self.add_points_button = PushButton(text="Add seam points layer (pick in 3D)")
+        self.compute_button = PushButton(text="Compute UV map")
+        self.quality = Label(value="")
+        self.add_points_button.changed.connect(self.add_points)
+        self.compute_button.changed.connect(self.compute)
+        self.method.changed.connect(self._method_changed)
+        self._busy_buttons = [self.compute_button]
+        self.extend([self.surface, self.method, self.obj_path, self.axis, self.points, self.add_points_button,
+                     self.compute_button, self._cancel, self._status, self.quality])
+        self._method_changed()
+
+    def _method_changed(self, _=None):
+        m = self.method.value
+        self.obj_path.visible = m == "import OBJ"
+        self.axis.visible = m in ("cylinder", "sphere", "axis")
+        self.points.visible = m == "seam from points"
+        self.add_points_button.visible = m == "seam from points"
+
+    def add_points(self, _=None):
+        lay = s.add_seam_points_layer(self.viewer)
+        self.reset_choices()
+        self.points.value = lay
+        return lay
+
+    def compute(self, _=None):
+        lay = self.surface.value
+        try:
+            mesh = surface_to_mesh(lay)
+            pts = None
+            if self.method.value == "seam from points":
+                pl = self.points.value
+                if pl is None:
+                    raise InputError("seam points: choose (or add) a Points layer and pick points on the surface")
+                pts = s._points_world(pl)
+            obj = str(self.obj_path.value) if self.method.value == "import OBJ" else None
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+
+        def done(tuples):
+            self._add(tuples)
+            q = tuples[0][1]["metadata"].get("ntc_uv_quality")
+            self.quality.value = _quality_text(q)
+
+        return self._run(s.uv_step, mesh, self.method.value, obj, _AXES[self.axis.value], pts, lay.name, meta,
+                         on_done=done, total=2)
+
+
+def _quality_text(q) -> str:
+    if q is None:
+        return ""
+    if isinstance(q, dict):
+        items = list(q.items())
+    elif hasattr(q, "_asdict"):
+        items = list(q._asdict().items())
+    elif hasattr(q, "__dict__"):
+        items = list(vars(q).items())
+    else:
+        return str(q)[:300]
+    parts = []
+    for k, v in items:
+        if isinstance(v, (int, float, np.integer, np.floating)):
+            parts.append(f"{k}: {v:.3g}" if isinstance(v, (float, np.floating)) else f"{k}: {v}")
+    return "\n".join(parts[:8])
+
+
+# -- project ------------------------------------------------------------------------------
+
+
+class ProjectWidget(_StepWidget):
+    """Project volume channels onto a surface's UV map: (L, H, W) layers per channel, positions,
+    normals, and the projection as a texture on the 3D surface."""
+
+    what = "Project"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+
+        def image_choices(_w=None):
+            return [(lay.name, lay) for lay in self.viewer.layers
+                    if layer_kind(lay) == "image" and PROJECTION_KEY not in (lay.metadata or {})]
+
+        self.channels = Select(label="channels", choices=image_choices)
+        self.surface = self._layer_box("surface", ("surface",))
+        self.size = SpinBox(label="size (px)", value=256, min=8, max=8192, step=64)
+        self.offsets = LineEdit(label="offsets µm", value="0")
+        self.grid = ComboBox(label="grid", choices=["center", "btc"], value="center")
+        self.texture = CheckBox(text="show as texture on the surface", value=True)
+        self.name = LineEdit(label="name", value="projection")
+        self.project_button = PushButton(text="Project")
+        self.project_button.changed.connect(self.project)
+        self._busy_buttons = [self.project_button]
+        self.extend([self.channels, self.surface, self.size, self.offsets, self.grid, self.texture, self.name,
+                     self.project_button, self._cancel, self._status])
+
+    def project(self, _=None):
+        lay = self.surface.value
+        chans = list(self.channels.value or [])
+        try:
+            if not chans:
+                raise InputError("channels: select at least one Image layer to project")
+            vol = layers_to_volume(chans)
+            mesh = surface_to_mesh(lay, require_uv=True)
+            offs = s.parse_offsets(self.offsets.value)
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+        return self._run(s.project_step, vol, mesh, int(self.size.value), offs, self.grid.value,
+                         self.texture.value, None, self.name.value or "projection", lay.name, meta,
+                         on_done=self._add, total=2)
+
+
+# -- vertex shading -----------------------------------------------------------------------
+
+
+class ShadingWidget(_StepWidget):
+    """Intensity at a chosen offset along the normals, shown on the surface (no UV needed);
+    refreshed live while the offset slider moves."""
+
+    what = "Vertex shading"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+        self.image = self._layer_box("image", ("image",),
+                                     pred=lambda lay: PROJECTION_KEY not in (lay.metadata or {}))
+        self.surface = self._layer_box("surface", ("surface",))
+        self.offset = FloatSlider(label="offset µm", value=0.0, min=-20.0, max=20.0, step=0.5)
+        self.live = CheckBox(text="live", value=True)
+        self.shade_button = PushButton(text="Shade")
+        self.shade_button.changed.connect(self.shade)
+        self.offset.changed.connect(self._offset_changed)
+        self._pending = False
+        self._busy_buttons = [self.shade_button]
+        self.extend([self.image, self.surface, self.offset, self.live, self.shade_button, self._cancel,
+                     self._status])
+
+    def _offset_changed(self, _=None):
+        if not self.live.value:
+            return
+        if self.worker is not None:
+            self._pending = True  # rerun with the latest offset when this one finishes
+            return
+        self.shade()
+
+    def shade(self, _=None):
+        img, lay = self.image.value, self.surface.value
+        try:
+            vol = layers_to_volume(img)
+            mesh = surface_to_mesh(lay)
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        w = self._run(s.shade_step, vol, mesh, float(self.offset.value), 0, f"{lay.name} shading",
+                      on_done=self._add, total=1)
+        w.finished.connect(self._after)
+        return w
+
+    def _after(self):
+        if self._pending:
+            self._pending = False
+            if self.worker is None:
+                self.shade()
+
+
+# -- save ---------------------------------------------------------------------------------
+
+
+class SaveWidget(_StepWidget):
+    """Save the mesh (OBJ with UV), the projection (ImageJ tif + sidecar) and a session JSON."""
+
+    what = "Save"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+        self.surface = self._layer_box("surface", ("surface",), optional=True)
+        self.projection = self._layer_box("projection", ("image",), optional=True,
+                                          pred=lambda lay: PROJECTION_KEY in (lay.metadata or {})
+                                          and not (lay.metadata or {}).get("ntc_field"))
+        self.folder = FileEdit(label="folder", mode="d")
+        self.basename = LineEdit(label="base name", value="tissue")
+        self.overwrite = CheckBox(text="overwrite", value=False)
+        self.save_button = PushButton(text="Save")
+        self.save_button.changed.connect(self.save)
+        self._busy_buttons = [self.save_button]
+        self.written: list[str] = []
+        self.extend([self.surface, self.projection, self.folder, self.basename, self.overwrite, self.save_button,
+                     self._cancel, self._status])
+
+    def save(self, _=None):
+        surf, pl = self.surface.value, self.projection.value
+        try:
+            mesh = surface_to_mesh(surf) if surf is not None else None
+            proj = layer_projection(pl) if pl is not None else None
+            if mesh is None and proj is None:
+                raise InputError("save: choose a surface and/or a projection layer")
+            if not str(self.folder.value) or str(self.folder.value) == ".":
+                raise InputError("folder: choose an output folder")
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        meta = {}
+        for lay in (surf, pl):
+            if lay is not None:
+                meta[lay.name] = {k: v for k, v in (lay.metadata or {}).items()
+                                  if k.startswith("ntc_") and k not in (MESH_KEY, NEW_TO_OLD_KEY, PROJECTION_KEY)}
+
+        def done(paths):
+            self.written = list(paths)
+            show_info("saved: " + ", ".join(Path(p).name for p in paths))
+
+        return self._run(s.save_step, Path(self.folder.value), self.basename.value, mesh, proj,
+                         self.overwrite.value, meta, on_done=done, total=3)

@@ -1,0 +1,127 @@
+"""Running a pipeline step off the GUI thread: progress, cancel, errors as notifications.
+
+Every step of the plugin is a *generator function* that yields short progress messages
+(strings) between its stages and returns layer data tuples. :func:`drain` runs one to the end
+(scripted sessions, tests); :func:`start_step` runs one in a napari ``thread_worker`` with a
+progress bar in the activity dock and
+
+* adds the returned layers only when the step completed (a cancelled or failed step leaves
+  nothing half-made: layers are added on the GUI thread after the generator returned);
+* cancels at the next yield (``worker.quit()``);
+* reports a failure with :func:`napari.utils.notifications.show_error` (the message only,
+  never a traceback dialog) and keeps the viewer alive.
+"""
+
+from __future__ import annotations
+
+import logging
+import traceback
+from collections.abc import Callable, Generator
+
+from napari.qt.threading import thread_worker
+from napari.utils.notifications import show_error, show_info
+
+from ..types import InputError
+
+__all__ = ["drain", "start_step", "error_message", "StepFailed"]
+
+log = logging.getLogger(__name__)
+
+
+class StepFailed:
+    """Returned (not raised) by a worker whose step raised; carries the exception."""
+
+    def __init__(self, exc: BaseException, tb: str):
+        self.exc = exc
+        self.tb = tb
+
+
+def drain(gen: Generator):
+    """Run a step generator to the end (ignoring its progress messages); return its value."""
+    while True:
+        try:
+            next(gen)
+        except StopIteration as stop:
+            return stop.value
+
+
+def error_message(exc: BaseException, what: str = "") -> str:
+    """A one-line message for a notification: the InputError text, or type and text otherwise."""
+    prefix = f"{what} failed: " if what else ""
+    if isinstance(exc, (InputError, ValueError, FileNotFoundError, FileExistsError, PermissionError)):
+        return prefix + str(exc)
+    return prefix + f"{type(exc).__name__}: {exc}"
+
+
+def _guarded(step: Callable[..., Generator], args, kwargs):
+    """Wrap a step generator so that an exception becomes a returned StepFailed."""
+    try:
+        result = yield from step(*args, **kwargs)
+    except Exception as exc:  # reported as a notification on the GUI thread
+        return StepFailed(exc, traceback.format_exc())
+    return result
+
+
+def start_step(
+    step: Callable[..., Generator],
+    *args,
+    on_done: Callable,
+    what: str,
+    total: int = 0,
+    on_finish: Callable | None = None,
+    on_message: Callable[[str], None] | None = None,
+    on_error: Callable[[BaseException], None] | None = None,
+    **kwargs,
+):
+    """Start ``step(*args, **kwargs)`` in a thread worker and return the (started) worker.
+
+    Parameters
+    ----------
+    step : generator function
+        Yields progress messages (str), returns the result passed to ``on_done``.
+    on_done : callable(result)
+        Called on the GUI thread when the step completed (not when cancelled or failed).
+    what : str
+        Name of the step, shown in the activity dock and in error messages.
+    total : int
+        Number of yields expected (0: an indeterminate progress bar).
+    on_finish : callable(), optional
+        Called on the GUI thread at the end in every case (re-enable buttons, ...).
+    on_message : callable(str), optional
+        Called with each progress message.
+    on_error : callable(exception), optional
+        Called after the error notification.
+    """
+    progress = {"total": int(total), "desc": what} if total else {"desc": what}
+    worker = thread_worker(_guarded, progress=progress, start_thread=False)(step, args, kwargs)
+
+    def _returned(result):
+        if isinstance(result, StepFailed):
+            log.info("%s failed:\n%s", what, result.tb)
+            show_error(error_message(result.exc, what))
+            if on_error is not None:
+                on_error(result.exc)
+            return
+        try:
+            on_done(result)
+        except Exception as exc:  # adding layers failed: same treatment as a failed step
+            log.info("%s failed while adding layers:\n%s", what, traceback.format_exc())
+            show_error(error_message(exc, what))
+            if on_error is not None:
+                on_error(exc)
+
+    def _yielded(msg):
+        pbar = getattr(worker, "pbar", None)
+        if isinstance(msg, str):
+            if pbar is not None:
+                pbar.set_description(f"{what}: {msg}")
+            if on_message is not None:
+                on_message(msg)
+
+    worker.returned.connect(_returned)
+    worker.yielded.connect(_yielded)
+    worker.aborted.connect(lambda: show_info(f"{what} cancelled; nothing was added"))
+    if on_finish is not None:
+        worker.finished.connect(on_finish)
+    worker.start()
+    return worker

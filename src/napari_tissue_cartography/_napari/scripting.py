@@ -1,0 +1,699 @@
+"""Scripted napari sessions: every widget action as a function of a viewer.
+
+Each function takes a ``napari.Viewer`` (or ``None``: compute only) and layers or arrays,
+runs the same code the dock widget runs, adds (or updates, by name) the resulting layers and
+returns them as layer data tuples ``(data, kwargs, layer_type)``::
+
+    import napari
+    from napari_tissue_cartography._napari import scripting as s
+
+    viewer = napari.Viewer(ndisplay=3)
+    s.load_sample(viewer)                                   # membrane, nuclei
+    s.mesh_volume(viewer, viewer.layers["membrane"], method="otsu", sigma=2.0)
+    s.compute_uv(viewer, viewer.layers["membrane surface"], method="sphere")
+    s.project_to_layers(viewer, [viewer.layers["membrane"], viewer.layers["nuclei"]],
+                        viewer.layers["membrane surface"], size=256, offsets=(-2, 0, 2))
+
+Behind every function is a *step*: a generator function (``*_step``) that works on plain
+package types (:class:`~napari_tissue_cartography.Volume`, :class:`~napari_tissue_cartography.Mesh`),
+yields short progress messages and returns layer data tuples. The widgets run the steps in a
+``thread_worker``; these functions run them to the end on the calling thread.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .. import io as ntc_io
+from ..mesh import face_areas
+from ..types import InputError, Mesh, Projection, Volume
+from ._layers import (
+    MESH_KEY,
+    NEW_TO_OLD_KEY,
+    PROJECTION_KEY,
+    add_layer_tuples,
+    layer_kind,
+    layer_projection,
+    layers_to_volume,
+    mesh_to_surface_tuple,
+    projection_texture,
+    projection_to_layer_tuples,
+    surface_to_mesh,
+    volume_to_layer_tuples,
+)
+from ._worker import drain
+
+__all__ = [
+    "UV_METHODS",
+    "SEGMENT_METHODS",
+    "parse_offsets",
+    "load_sample",
+    "load_volume",
+    "load_volume_step",
+    "segment_preview",
+    "segment_step",
+    "mesh_volume",
+    "mesh_step",
+    "compute_uv",
+    "uv_step",
+    "uv_distortion",
+    "add_seam_points_layer",
+    "project_to_layers",
+    "project_step",
+    "shade_vertices",
+    "shade_step",
+    "save_results",
+    "save_step",
+    "show_pipeline",
+]
+
+#: UV methods of :func:`compute_uv` (widget labels are the same words)
+UV_METHODS = ("import OBJ", "automatic", "disk", "cylinder", "sphere", "axis", "seam from points")
+#: segmentation methods of :func:`segment_preview` / :func:`mesh_volume`
+SEGMENT_METHODS = ("otsu", "threshold", "chan-vese", "geodesic")
+
+
+def _add(viewer, tuples):
+    if viewer is not None:
+        add_layer_tuples(viewer, tuples)
+    return tuples
+
+
+def parse_offsets(offsets) -> np.ndarray:
+    """Normal offsets in µm from a number, a sequence, or text.
+
+    Text is comma/space separated values (``"-2, 0, 2"``) or a range ``"start:stop:step"``
+    with both ends included (``"-2:2:1"`` is -2, -1, 0, 1, 2).
+    """
+    if isinstance(offsets, str):
+        txt = offsets.strip()
+        if not txt:
+            raise InputError("offsets: empty; give µm values like '0' or '-2, 0, 2' or '-2:2:1'")
+        try:
+            if ":" in txt:
+                parts = [float(p) for p in txt.split(":")]
+                if len(parts) == 2:
+                    parts.append(1.0)
+                a, b, st = parts
+                if st <= 0 or b < a:
+                    raise ValueError
+                n = int(np.floor((b - a) / st + 1e-9)) + 1
+                if n > 1000:
+                    raise InputError(f"offsets: {txt!r} gives {n} layers; at most 1000")
+                vals = a + st * np.arange(n)
+            else:
+                vals = np.array([float(p) for p in txt.replace(",", " ").split()])
+        except InputError:
+            raise
+        except ValueError:
+            raise InputError(
+                f"offsets: cannot read {offsets!r}; expected µm values like '0' or '-2, 0, 2' "
+                "or a range 'start:stop:step'"
+            ) from None
+    else:
+        vals = np.atleast_1d(np.asarray(offsets, dtype=float))
+    if vals.ndim != 1 or vals.size == 0 or not np.all(np.isfinite(vals)):
+        raise InputError(f"offsets: expected finite µm values, got {offsets!r}")
+    return vals
+
+
+# -- loading ------------------------------------------------------------------------------
+
+
+def load_sample(viewer=None, mesh: bool = False) -> list[tuple]:
+    """Add the synthetic embryo (membrane, nuclei Image layers; ``mesh=True``: also its mesh)."""
+    from ._sample import embryo_mesh_sample, embryo_sample
+
+    tuples = embryo_sample()
+    if mesh:
+        tuples = tuples + embryo_mesh_sample()
+    return _add(viewer, tuples)
+
+
+def _is_ilastik(path: Path) -> bool:
+    if path.suffix.lower() not in (".h5", ".hdf5", ".hdf"):
+        return False
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return "exported_data" in f
+    except OSError:
+        return False
+
+
+def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", name: str | None = None):
+    """Step: read a volume (tif, h5) or an ilastik probability map → Image layer tuples.
+
+    Parameters
+    ----------
+    path : str or Path
+    spacing : (3,) float, optional
+        µm per voxel (Z, Y, X); overrides the file's calibration.
+    channel_axis : int, optional
+        Axis of the file's array that holds the channels, when the file does not say
+        (e.g. a (Z, C, Y, X) tif without ImageJ axes: 1). Default: the reader's choice.
+    kind : {"auto", "volume", "ilastik"}
+        "auto" reads h5 files with an ``exported_data`` dataset as ilastik maps.
+    """
+    path = Path(os.fspath(path)).expanduser()
+    if not path.exists():
+        raise InputError(f"path: {str(path)!r} does not exist")
+    if path.is_dir():
+        raise InputError(f"path: {str(path)!r} is a folder; choose a volume file (tif, h5)")
+    yield f"reading {path.name}"
+    if kind not in ("auto", "volume", "ilastik"):
+        raise InputError(f"kind: expected 'auto', 'volume' or 'ilastik', got {kind!r}")
+    ilastik = kind == "ilastik" or (kind == "auto" and _is_ilastik(path))
+    if ilastik:
+        vol = ntc_io.read_ilastik(path)
+        if spacing is not None:
+            vol = Volume(vol.data, spacing, vol.channel_names, path=vol.path)
+    else:
+        vol = ntc_io.read_volume(path, spacing=spacing)
+    if channel_axis is not None:
+        vol = _move_channel_axis(vol, int(channel_axis), path)
+    yield "making layers"
+    base = name if name else (None if ilastik or vol.n_channels > 1 else path.stem)
+    tuples = volume_to_layer_tuples(vol, name=base)
+    if ilastik:
+        for t in tuples:
+            t[1]["colormap"] = "inferno" if len(tuples) == 1 else t[1]["colormap"]
+    return tuples
+
+
+def _move_channel_axis(vol: Volume, channel_axis: int, path) -> Volume:
+    """Reinterpret a volume whose channels are along another axis of the file's array."""
+    raw = vol.data
+    if raw.shape[0] == 1:
+        raw = raw[0]
+    if raw.ndim != 4:
+        raise InputError(
+            f"channel_axis: {path} holds a {raw.ndim}D array {tuple(raw.shape)}; a channel axis needs 4D data"
+        )
+    if not -4 <= channel_axis < 4:
+        raise InputError(f"channel_axis: {channel_axis} out of range for a 4D array")
+    data = np.moveaxis(np.asarray(raw), channel_axis, 0)
+    return Volume(data, vol.spacing, path=vol.path)
+
+
+def load_volume(viewer, path, spacing=None, channel_axis=None, kind: str = "auto", name: str | None = None):
+    """Read a volume or ilastik map and add one Image layer per channel (``scale = spacing``).
+
+    See :func:`load_volume_step` for the parameters. Returns the layer data tuples.
+    """
+    return _add(viewer, drain(load_volume_step(path, spacing, channel_axis, kind, name)))
+
+
+# -- segmentation and meshing -------------------------------------------------------------
+
+
+def _segment_mask(volume: Volume, method: str, threshold, sigma: float, channel: int, downsample: int):
+    from .. import segment as seg
+
+    if method not in SEGMENT_METHODS:
+        raise InputError(f"method: expected one of {SEGMENT_METHODS}, got {method!r}")
+    kw = dict(method=method, sigma=float(sigma), channel=int(channel))
+    if method == "threshold":
+        if threshold is None:
+            raise InputError("threshold: a value is needed with method 'threshold'")
+        kw["threshold"] = float(threshold)
+    if downsample and int(downsample) > 1:
+        kw["downsample"] = int(downsample)
+    return seg.segment(volume, **kw)
+
+
+def segment_step(volume: Volume, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+                 downsample: int = 1, name: str = "segmentation"):
+    """Step: segment the tissue → a Labels layer tuple (the preview, ``scale = spacing``)."""
+    yield "segmenting"
+    mask = _segment_mask(volume, method, threshold, sigma, channel, downsample)
+    mask = np.asarray(mask)
+    if mask.shape != tuple(volume.shape[1:]):
+        raise InputError(f"segment: mask shape {mask.shape} differs from the volume's {tuple(volume.shape[1:])}")
+    if not mask.any():
+        warnings.warn("segment: the segmentation is empty; lower the threshold", stacklevel=2)
+    return [
+        (
+            mask.astype(np.uint8),
+            dict(name=name, scale=tuple(float(s) for s in volume.spacing), opacity=0.4,
+                 metadata={"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel)}),
+            "labels",
+        )
+    ]
+
+
+def segment_preview(viewer, layer, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+                    downsample: int = 1, name: str = "segmentation"):
+    """Segment an Image layer (threshold, Otsu or a level set) and show the mask as Labels."""
+    vol = layers_to_volume(layer)
+    return _add(viewer, drain(segment_step(vol, method, threshold, sigma, channel, downsample, name)))
+
+
+def mesh_step(volume: Volume, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+              downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
+              is_mask: bool = False, name: str = "surface"):
+    """Step: segment (unless ``is_mask``), marching cubes, Taubin smoothing, isotropic remeshing.
+
+    Returns one Surface layer tuple (vertices µm, scale 1) with ``metadata["ntc_mesh"]`` and
+    the mesh quality report in ``metadata["ntc_quality"]``.
+    """
+    from .. import surface as srf
+
+    if is_mask:
+        mask = np.asarray(volume.data[channel]) > 0
+    else:
+        yield "segmenting"
+        mask = np.asarray(_segment_mask(volume, method, threshold, sigma, channel, downsample))
+    if not mask.any():
+        raise InputError("mesh: the segmentation is empty; nothing to mesh (lower the threshold)")
+    yield "marching cubes"
+    mesh = srf.marching_cubes(mask.astype(np.float32), level=0.5, spacing=volume.spacing)
+    if smooth_iterations and int(smooth_iterations) > 0:
+        yield "smoothing"
+        mesh = srf.smooth_taubin(mesh, iterations=int(smooth_iterations))
+    if target_edge_length:
+        yield "remeshing"
+        mesh = srf.remesh_isotropic(mesh, float(target_edge_length))
+    yield "checking quality"
+    mesh.name = name
+    meta = {"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel,
+                               smooth_iterations=smooth_iterations, target_edge_length=target_edge_length)}
+    try:
+        meta["ntc_quality"] = srf.mesh_quality(mesh)
+    except Exception as exc:  # the report is informative only
+        warnings.warn(f"mesh_quality failed: {exc}", stacklevel=2)
+    return [mesh_to_surface_tuple(mesh, name, metadata=meta)]
+
+
+def mesh_volume(viewer, layer, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+                downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
+                name: str | None = None):
+    """Segment and mesh an Image layer (or mesh a Labels layer as is) → a Surface layer.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    layer : napari Image or Labels layer (or a list of Image layers = channels)
+        A Labels layer (e.g. the segmentation preview) is meshed as it is.
+    method, threshold, sigma, channel, downsample
+        Segmentation (see :func:`napari_tissue_cartography.segment`).
+    smooth_iterations : int
+        Taubin smoothing iterations (0: none).
+    target_edge_length : float, optional
+        µm; isotropic remeshing to this edge length (None: none).
+    """
+    layers = layer if isinstance(layer, (list, tuple)) else [layer]
+    is_mask = len(layers) == 1 and layer_kind(layers[0]) == "labels"
+    vol = layers_to_volume(layers)
+    name = name or f"{layers[0].name} surface"
+    return _add(viewer, drain(mesh_step(vol, method, threshold, sigma, channel, downsample, smooth_iterations,
+                                        target_edge_length, is_mask, name)))
+
+
+# -- UV maps ------------------------------------------------------------------------------
+
+
+def uv_distortion(mesh: Mesh) -> np.ndarray:
+    """Per-vertex area distortion of a UV map: log2 of (UV area share / 3D area share).
+
+    0 means the map keeps areas; +1 a region twice as large in the map as on the surface.
+    Face values are averaged to the vertices with area weights. NaN where faces have no UV.
+    """
+    if mesh.uv is None:
+        return np.full(mesh.n_vertices, np.nan)
+    a3 = face_areas(mesh.vertices, mesh.faces)
+    ok = mesh.uv_faces[:, 0] >= 0
+    uv3 = np.zeros((len(mesh.uv), 3))
+    uv3[:, :2] = mesh.uv
+    a2 = np.where(ok, face_areas(uv3, np.maximum(mesh.uv_faces, 0)), np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (a2 / np.nansum(a2)) / (a3 / a3[ok].sum())
+        logr = np.log2(np.clip(ratio, 1e-6, 1e6))
+    logr[~ok] = np.nan
+    w = np.where(np.isfinite(logr), a3, 0.0)
+    num = np.zeros(mesh.n_vertices)
+    den = np.zeros(mesh.n_vertices)
+    for k in range(3):
+        np.add.at(num, mesh.faces[:, k], np.nan_to_num(logr) * w)
+        np.add.at(den, mesh.faces[:, k], w)
+    with np.errstate(invalid="ignore"):
+        return np.where(den > 0, num / den, np.nan)
+
+
+def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None) -> Mesh:
+    from .. import uv as uvm
+
+    if method == "import OBJ":
+        if not obj_path:
+            raise InputError("obj_path: choose the OBJ file whose UV map to import")
+        other = ntc_io.read_obj(obj_path)
+        if other.uv is None:
+            raise InputError(f"obj_path: {obj_path} has no UV map (no vt lines)")
+        if other.n_vertices == mesh.n_vertices and np.allclose(other.vertices, mesh.vertices, atol=1e-3):
+            return mesh.copy(uv=other.uv, uv_faces=other.uv_faces) if np.array_equal(other.faces, mesh.faces) else other
+        # a different mesh: take the file's mesh with its UVs, saying so
+        warnings.warn(
+            f"import OBJ: {Path(obj_path).name} has other vertices than the chosen surface; "
+            "the file's mesh (with its UV map) replaces it",
+            stacklevel=2,
+        )
+        return other
+    if method == "automatic":
+        return uvm.uv_atlas(mesh)
+    if method == "disk":
+        return uvm.uv_disk(mesh)
+    if method == "cylinder":
+        return uvm.uv_cylindrical(mesh, axis=axis)
+    if method == "sphere":
+        return uvm.uv_spherical(mesh, axis=axis)
+    if method == "axis":
+        return uvm.uv_axis(mesh, axis=axis)
+    if method == "seam from points":
+        pts = np.asarray(points, dtype=float) if points is not None else np.zeros((0, 3))
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
+            raise InputError(
+                "points: pick at least 2 points on the surface (3D Points layer) to draw a seam; "
+                f"got {len(pts) if pts.ndim == 2 else 0}"
+            )
+        idx = uvm.closest_vertices(mesh, pts)
+        path = uvm.geodesic_path(mesh, idx)
+        return uvm.uv_from_seam(mesh, path)
+    raise InputError(f"method: expected one of {UV_METHODS}, got {method!r}")
+
+
+def uv_step(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None, name: str = "surface",
+            metadata: dict | None = None):
+    """Step: compute (or import) a UV map → the Surface layer tuple, distortion as vertex colours.
+
+    ``vertex_values`` are :func:`uv_distortion` (log2 area ratio, colormap "PiYG",
+    contrast -2..2); ``metadata["ntc_uv_quality"]`` holds :func:`napari_tissue_cartography.uv_quality`.
+    """
+    from .. import uv as uvm
+
+    yield f"UV map: {method}"
+    out = _uv_mesh(mesh, method, obj_path=obj_path, axis=axis, points=points)
+    if out.uv is None:
+        raise InputError(f"UV map: method {method!r} produced no UV coordinates")
+    yield "distortion"
+    out.name = mesh.name
+    meta = dict(metadata or {})
+    meta.pop("ntc_quality", None) if out.n_vertices != mesh.n_vertices else None
+    meta["ntc_uv_method"] = method
+    try:
+        meta["ntc_uv_quality"] = uvm.uv_quality(out)
+    except Exception as exc:
+        warnings.warn(f"uv_quality failed: {exc}", stacklevel=2)
+    dist = uv_distortion(out)
+    return [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-2.0, 2.0),
+                                  metadata=meta)]
+
+
+def compute_uv(viewer, surface_layer, method: str = "automatic", obj_path=None, axis: int = 1, points_layer=None):
+    """Give a Surface layer a UV map, computed or imported; show its area distortion as colours.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    surface_layer : napari Surface layer
+    method : one of :data:`UV_METHODS`
+        "import OBJ" (``obj_path``), "automatic" (xatlas atlas), "disk" (harmonic / LSCM of an
+        open surface), "cylinder" / "sphere" / "axis" (about ``axis`` 0=Z, 1=Y, 2=X), or
+        "seam from points": the closed surface is cut along the geodesic path through the
+        points of ``points_layer`` (picked on the surface in 3D), then unwrapped.
+    points_layer : napari Points layer, optional
+        World coordinates (µm, Z, Y, X).
+
+    The layer is updated in place (same name); its ``metadata["ntc_mesh"]`` carries the UV.
+    """
+    mesh = surface_to_mesh(surface_layer)
+    pts = None
+    if method == "seam from points":
+        if points_layer is None:
+            raise InputError("points: choose a Points layer with the seam's points picked on the surface")
+        if layer_kind(points_layer) != "points":
+            raise InputError(f"points: layer {points_layer.name!r} is a {layer_kind(points_layer)} layer; "
+                             "expected a Points layer")
+        pts = _points_world(points_layer)
+    meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+    return _add(viewer, drain(uv_step(mesh, method, obj_path, axis, pts, surface_layer.name, meta)))
+
+
+def _points_world(points_layer) -> np.ndarray:
+    pts = np.asarray(points_layer.data, dtype=float)
+    if pts.size == 0:
+        return np.zeros((0, 3))
+    if pts.shape[1] != 3:
+        raise InputError(f"points: layer {points_layer.name!r} has {pts.shape[1]}D points; expected 3D (Z, Y, X)")
+    return pts * np.asarray(points_layer.scale)[-3:] + np.asarray(points_layer.translate)[-3:]
+
+
+def add_seam_points_layer(viewer, surface_layer=None, name: str = "seam points"):
+    """Add an empty 3D Points layer to pick seam points on (switches the viewer to 3D).
+
+    In 3D, napari places a clicked point on the surface under the cursor when the Points
+    layer is in "add" mode and the Surface layer is below it.
+    """
+    layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=4, face_color="yellow")
+    viewer.dims.ndisplay = 3
+    layer.mode = "add"
+    layer.projection_mode = "none" if hasattr(layer, "projection_mode") else None
+    return layer
+
+
+# -- projection ---------------------------------------------------------------------------
+
+
+def project_step(volume: Volume, mesh: Mesh, size=256, offsets=(0.0,), grid: str = "center",
+                 texture: bool = True, texture_channels=None, name: str = "projection",
+                 surface_name: str | None = None, surface_metadata: dict | None = None):
+    """Step: the cartographic projection → Image layer tuples (+ the textured Surface tuple).
+
+    Returns the projection tuples of :func:`projection_to_layer_tuples`, then (``texture``) the
+    Surface layer tuple of ``mesh`` with the projection's layer closest to offset 0 as its
+    texture (channels ``texture_channels``, default all, composite colours).
+    """
+    from .. import project as prj
+
+    if not mesh.has_uv:
+        raise InputError(
+            f"surface: mesh {mesh.name or ''!r} has no complete UV map; compute one with the UV map widget first"
+        )
+    offs = parse_offsets(offsets)
+    if isinstance(size, (int, np.integer)):
+        size_ = int(size)
+    else:
+        size_ = tuple(int(s) for s in size)
+    yield f"projecting {volume.n_channels} channel(s), {len(offs)} layer(s)"
+    projection = prj.project(volume, mesh, size_, offsets=tuple(offs.tolist()), grid=grid)
+    if projection.channel_names is None or projection.channel_names[0].startswith("channel "):
+        projection.channel_names = list(volume.channel_names)
+    projection.metadata.setdefault("mesh_name", mesh.name)
+    yield "making layers"
+    tuples = projection_to_layer_tuples(projection, name=name)
+    if texture:
+        l0 = int(np.argmin(np.abs(projection.offsets)))
+        tex = projection_texture(projection, channels=texture_channels, layer=l0)
+        meta = dict(surface_metadata or {})
+        meta[PROJECTION_KEY] = projection
+        tuples.append(mesh_to_surface_tuple(mesh, surface_name or mesh.name or "surface", texture=tex,
+                                            shading="none", metadata=meta))
+    return tuples
+
+
+def project_to_layers(viewer, image_layers, surface_layer, size=256, offsets=(0.0,), grid: str = "center",
+                      texture: bool = True, texture_channels=None, name: str = "projection"):
+    """Project Image layers (the channels) onto the UV map of a Surface layer.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    image_layers : Image layer or list of Image layers
+        The channels (same shape and scale = spacing).
+    surface_layer : Surface layer with a UV map (``metadata["ntc_mesh"]``)
+    size : int or (H, W)
+        Pixels of the UV grid.
+    offsets : float, sequence or str
+        µm along the normals (see :func:`parse_offsets`).
+    grid : {"center", "btc"}
+    texture : bool
+        Also show the projection as a texture on the surface (the Surface layer is updated in
+        place, its vertices split at the UV seams).
+    texture_channels : list of int, optional
+        Channels composited into the texture (default: all).
+
+    Returns
+    -------
+    list of layer data tuples
+        ``"<name> <channel>"`` (L, H, W) per channel, ``"<name> positions"`` and
+        ``"<name> normals"`` (3, H, W), then the textured surface.
+    """
+    mesh = surface_to_mesh(surface_layer, require_uv=True)
+    vol = layers_to_volume(image_layers)
+    meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+    return _add(viewer, drain(project_step(vol, mesh, size, offsets, grid, texture, texture_channels, name,
+                                           surface_layer.name, meta)))
+
+
+# -- vertex shading -----------------------------------------------------------------------
+
+
+def shade_step(volume: Volume, mesh: Mesh, offset: float = 0.0, channel: int = 0, name: str = "shading"):
+    """Step: intensity at ``offset`` µm along the normals at each vertex → a Surface layer tuple."""
+    from .. import project as prj
+
+    yield "sampling"
+    vals = np.asarray(prj.project_vertices(volume, mesh, offsets=(float(offset),)))
+    v = vals[int(channel), 0]
+    lim = None
+    fin = v[np.isfinite(v)]
+    if fin.size:
+        lim = tuple(float(x) for x in np.percentile(fin, [1, 99.5]))
+        if not lim[1] > lim[0]:
+            lim = (lim[0], lim[0] + 1.0)
+    return [mesh_to_surface_tuple(mesh, name, vertex_values=v, colormap="gray", contrast_limits=lim,
+                                  metadata={"ntc_offset": float(offset), "ntc_channel": int(channel)})]
+
+
+def shade_vertices(viewer, image_layer, surface_layer, offset: float = 0.0, name: str | None = None):
+    """Show the intensity of ``image_layer`` at ``offset`` µm along the normals on the surface.
+
+    Adds (or updates) a Surface layer ``"<surface> shading"`` whose ``vertex_values`` are the
+    sampled intensities (no UV map needed).
+    """
+    vol = layers_to_volume(image_layer)
+    mesh = surface_to_mesh(surface_layer)
+    return _add(viewer, drain(shade_step(vol, mesh, offset, 0, name or f"{surface_layer.name} shading")))
+
+
+# -- saving -------------------------------------------------------------------------------
+
+
+def save_step(folder, basename: str, mesh: Mesh | None = None, projection: Projection | None = None,
+              overwrite: bool = False, metadata: dict | None = None):
+    """Step: write ``<basename>.obj``, ``<basename>_projection.tif`` (+ sidecars), ``<basename>_session.json``.
+
+    Returns the written paths (no layers).
+    """
+    folder = Path(os.fspath(folder)).expanduser()
+    if mesh is None and projection is None:
+        raise InputError("save: nothing to save; choose a surface and/or a projection layer")
+    if not basename or any(c in basename for c in "/\\"):
+        raise InputError(f"basename: {basename!r} is not a plain file name")
+    targets = []
+    if mesh is not None:
+        targets.append(folder / f"{basename}.obj")
+    if projection is not None:
+        targets.append(folder / f"{basename}_projection.tif")
+    session = folder / f"{basename}_session.json"
+    if not overwrite:
+        for t in targets + [session]:
+            if t.exists():
+                raise InputError(f"save: {t} exists; tick 'overwrite' or choose another name")
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    if mesh is not None:
+        yield "writing mesh"
+        ntc_io.write_obj(mesh, targets[0], overwrite=overwrite)
+        written.append(str(targets[0]))
+    if projection is not None:
+        yield "writing projection"
+        res = ntc_io.write_projection(projection, targets[-1], overwrite=overwrite)
+        if isinstance(res, (list, tuple)):
+            written.extend(str(p) for p in res)
+        elif res is not None and isinstance(res, (str, os.PathLike)):
+            written.append(str(res))
+        else:
+            written.append(str(targets[-1]))
+    yield "writing session metadata"
+    from .._version import __version__
+
+    info = {"software": "napari-tissue-cartography", "version": __version__, "files": written}
+    if mesh is not None:
+        from ..mesh import mesh_hash
+
+        info["mesh"] = {"vertices": mesh.n_vertices, "faces": mesh.n_faces, "has_uv": mesh.has_uv,
+                        "hash": mesh_hash(mesh)}
+    if projection is not None:
+        info["projection"] = {
+            "shape_CLHW": list(projection.data.shape), "offsets_um": projection.offsets.tolist(),
+            "grid": projection.grid, "channel_names": projection.channel_names,
+            "spacing_um_zyx": None if projection.spacing is None else projection.spacing.tolist(),
+        }
+    if metadata:
+        info["steps"] = _jsonable(metadata)
+    session.write_text(json.dumps(info, indent=2))
+    written.append(str(session))
+    return written
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items() if not isinstance(v, (Mesh, Projection))}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist() if obj.size < 1000 else f"array {obj.shape}"
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    return repr(obj)
+
+
+def save_results(folder, basename: str = "tissue", surface_layer=None, projection_layer=None,
+                 overwrite: bool = False) -> list[str]:
+    """Save the mesh (OBJ with UV) of a Surface layer, the projection of a projection layer, and
+    a session JSON (parameters of the steps kept in the layers' metadata). Returns the paths."""
+    mesh = surface_to_mesh(surface_layer) if surface_layer is not None else None
+    proj = layer_projection(projection_layer) if projection_layer is not None else None
+    meta = {}
+    for lay in (surface_layer, projection_layer):
+        if lay is not None:
+            meta[lay.name] = {k: v for k, v in (lay.metadata or {}).items()
+                              if k.startswith("ntc_") and k not in (MESH_KEY, NEW_TO_OLD_KEY, PROJECTION_KEY)}
+    return drain(save_step(folder, basename, mesh, proj, overwrite, meta))
+
+
+# -- the demo -----------------------------------------------------------------------------
+
+
+def show_pipeline(viewer, volume: Volume, mesh: Mesh, projection: Projection, channels=None):
+    """Show a whole result: the volume, the surface textured with the projection, and the
+    projection as a flat map beside it, in one 3D view.
+
+    The map's copies are scaled and translated (µm) to sit beside the volume along X, with
+    the long side of the map as long as the surface's largest extent; the (L, H, W) layers
+    of :func:`project_to_layers` keep pixel units for measuring. Returns the added layers.
+    """
+    if not isinstance(volume, Volume) or not isinstance(mesh, Mesh) or not isinstance(projection, Projection):
+        raise InputError("show_pipeline: expected (Volume, Mesh, Projection)")
+    tuples = volume_to_layer_tuples(volume)
+    for t in tuples:
+        t[1]["opacity"] = 0.35
+        t[1]["visible"] = False
+    l0 = int(np.argmin(np.abs(projection.offsets)))
+    tex = projection_texture(projection, channels=channels, layer=l0)
+    tuples.append(mesh_to_surface_tuple(mesh, mesh.name or "surface", texture=tex, shading="none",
+                                        metadata={PROJECTION_KEY: projection}))
+    h, w = projection.shape
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    s = float((hi - lo).max() / max(h, w))
+    gap = 0.1 * float((hi - lo).max())
+    flat = projection_to_layer_tuples(projection, name="map")
+    for data, kw, lt in flat:
+        if kw["metadata"].get("ntc_field"):
+            continue
+        # a 2D layer: a flat plane in the 3D view (at Z = 0), beside the surface along X
+        kw["scale"] = (s, s)
+        kw["translate"] = (float(lo[1] + (hi[1] - lo[1]) / 2 - h * s / 2), float(hi[2] + gap))
+        tuples.append((data[l0], kw, lt))
+    layers = add_layer_tuples(viewer, tuples)
+    viewer.dims.ndisplay = 3
+    viewer.reset_view()
+    return layers
