@@ -243,7 +243,6 @@ def _axis(q, n, order):
     return i0, f
 
 
-@njit(cache=True, parallel=True)
 def sample_kernel(vol, positions, normals, offsets, spacing, order, out):
     """Sample a 3D volume at ``(position + offset * n̂) / spacing`` for every pixel and layer.
 
@@ -260,6 +259,70 @@ def sample_kernel(vol, positions, normals, offsets, spacing, order, out):
     order : int, 0 or 1
     out : (L, H, W) float32, written in place
     """
+    if order == 1 and min(vol.shape) >= 2:
+        _sample_trilinear_kernel(vol, positions, normals, offsets, spacing, out)
+    else:
+        _sample_generic_kernel(vol, positions, normals, offsets, spacing, order, out)
+
+
+# no "nnan"/"ninf" fast-math flags: NaN positions must stay NaN
+@njit(cache=True, parallel=True, fastmath={"contract", "arcp", "nsz"})
+def _sample_trilinear_kernel(vol, positions, normals, offsets, spacing, out):
+    """Trilinear fast path of :func:`sample_kernel` (every axis at least 2 voxels long)."""
+    nz, ny, nx = vol.shape
+    h = positions.shape[1]
+    w = positions.shape[2]
+    nl = offsets.shape[0]
+    isz = 1.0 / spacing[0]
+    isy = 1.0 / spacing[1]
+    isx = 1.0 / spacing[2]
+    for i in prange(h):
+        for j in range(w):
+            pz = np.float64(positions[0, i, j])
+            if pz != pz:  # outside the layout
+                for li in range(nl):
+                    out[li, i, j] = np.nan
+                continue
+            py = np.float64(positions[1, i, j])
+            px = np.float64(positions[2, i, j])
+            a = np.float64(normals[0, i, j])
+            b = np.float64(normals[1, i, j])
+            c = np.float64(normals[2, i, j])
+            nn = np.sqrt(a * a + b * b + c * c)
+            if nn > 0:
+                a /= nn
+                b /= nn
+                c /= nn
+            for li in range(nl):
+                o = offsets[li]
+                qz = (pz + o * a) * isz
+                qy = (py + o * b) * isy
+                qx = (px + o * c) * isx
+                if not (qz >= 0 and qz <= nz - 1 and qy >= 0 and qy <= ny - 1 and qx >= 0 and qx <= nx - 1):
+                    out[li, i, j] = np.nan
+                    continue
+                iz = min(int(qz), nz - 2)  # int() is floor for q >= 0; q = n-1 uses the last cell
+                iy = min(int(qy), ny - 2)
+                ix = min(int(qx), nx - 2)
+                fz = qz - iz
+                fy = qy - iy
+                fx = qx - ix
+                v000 = np.float64(vol[iz, iy, ix])
+                v010 = np.float64(vol[iz, iy + 1, ix])
+                v100 = np.float64(vol[iz + 1, iy, ix])
+                v110 = np.float64(vol[iz + 1, iy + 1, ix])
+                c00 = v000 + fx * (vol[iz, iy, ix + 1] - v000)
+                c01 = v010 + fx * (vol[iz, iy + 1, ix + 1] - v010)
+                c10 = v100 + fx * (vol[iz + 1, iy, ix + 1] - v100)
+                c11 = v110 + fx * (vol[iz + 1, iy + 1, ix + 1] - v110)
+                c0 = c00 + fy * (c01 - c00)
+                c1 = c10 + fy * (c11 - c10)
+                out[li, i, j] = c0 + fz * (c1 - c0)
+
+
+@njit(cache=True, parallel=True)
+def _sample_generic_kernel(vol, positions, normals, offsets, spacing, order, out):
+    """:func:`sample_kernel` for any order and any axis length (also 1)."""
     nz, ny, nx = vol.shape
     h = positions.shape[1]
     w = positions.shape[2]
