@@ -39,6 +39,7 @@ __all__ = [
     "layer_projection",
     "add_layer_tuples",
     "layer_kind",
+    "kind_phrase",
 ]
 
 MESH_KEY = "ntc_mesh"
@@ -63,6 +64,12 @@ _CHANNEL_RGB = {
 def layer_kind(layer) -> str:
     """The napari layer type of ``layer`` as a lower-case word ("image", "surface", ...)."""
     return type(layer).__name__.lower()
+
+
+def kind_phrase(layer) -> str:
+    """"an Image layer", "a Surface layer", ...: for error messages."""
+    kind = type(layer).__name__
+    return f"{'an' if kind[0] in 'AEIOU' else 'a'} {kind} layer"
 
 
 def _finite_limits(a: np.ndarray, lo: float = 0.5, hi: float = 99.8) -> tuple[float, float]:
@@ -150,7 +157,7 @@ def layers_to_volume(layers) -> Volume:
     for lay in layers:
         kind = layer_kind(lay)
         if kind not in ("image", "labels"):
-            raise InputError(f"volume: layer {lay.name!r} is a {kind} layer; expected an Image or Labels layer")
+            raise InputError(f"volume: layer {lay.name!r} is {kind_phrase(lay)}; expected an Image or Labels layer")
         if getattr(lay, "rgb", False):
             raise InputError(f"volume: layer {lay.name!r} is an RGB image; expected a grey-value volume")
         data = lay.data
@@ -277,7 +284,7 @@ def surface_to_mesh(layer, require_uv: bool = False) -> Mesh:
         raise InputError("surface: no Surface layer chosen")
     kind = layer_kind(layer)
     if kind != "surface":
-        raise InputError(f"surface: layer {layer.name!r} is a {kind} layer; expected a Surface layer")
+        raise InputError(f"surface: layer {layer.name!r} is {kind_phrase(layer)}; expected a Surface layer")
     verts = _surface_world_vertices(layer)
     faces = np.asarray(layer.data[1], dtype=np.int64)
     if verts.shape[1] != 3:
@@ -398,7 +405,7 @@ def layer_projection(layer) -> Projection:
         raise InputError("projection: no projection layer chosen")
     kind = layer_kind(layer)
     if kind != "image":
-        raise InputError(f"projection: layer {layer.name!r} is a {kind} layer; expected a projection Image layer")
+        raise InputError(f"projection: layer {layer.name!r} is {kind_phrase(layer)}; expected a projection Image layer")
     proj = (layer.metadata or {}).get(PROJECTION_KEY)
     if not isinstance(proj, Projection):
         raise InputError(

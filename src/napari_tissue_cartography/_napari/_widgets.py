@@ -179,9 +179,10 @@ class MeshWidget(_StepWidget):
     def __init__(self, napari_viewer):
         super().__init__(napari_viewer, labels=True)
         self.layer = self._layer_box("image", ("image", "labels"))
-        self.method = ComboBox(label="method", choices=list(s.SEGMENT_METHODS), value="otsu")
+        self.method = ComboBox(label="method", choices=list(s.SEGMENT_METHODS), value="threshold")
+        self.otsu = CheckBox(text="Otsu threshold", value=True)
         self.threshold = FloatSpinBox(label="threshold", value=0.5, min=-1e9, max=1e9, step=0.05)
-        self.sigma = FloatSpinBox(label="smoothing σ (voxels)", value=1.0, min=0.0, max=50.0, step=0.5)
+        self.sigma = FloatSpinBox(label="smoothing σ µm", value=1.0, min=0.0, max=50.0, step=0.5)
         self.downsample = SpinBox(label="downsample", value=1, min=1, max=16)
         self.smooth_iterations = SpinBox(label="Taubin iterations", value=10, min=0, max=1000)
         self.edge_length = FloatSpinBox(label="remesh edge µm (0: off)", value=0.0, min=0.0, max=1e4, step=0.5)
@@ -190,12 +191,12 @@ class MeshWidget(_StepWidget):
         self.preview_button.changed.connect(self.preview)
         self.mesh_button.changed.connect(self.make_mesh)
         self._busy_buttons = [self.preview_button, self.mesh_button]
-        self.extend([self.layer, self.method, self.threshold, self.sigma, self.downsample,
+        self.extend([self.layer, self.method, self.otsu, self.threshold, self.sigma, self.downsample,
                      self.smooth_iterations, self.edge_length, self.preview_button, self.mesh_button,
                      self._cancel, self._status])
 
     def _seg_args(self):
-        thr = self.threshold.value if self.method.value == "threshold" else None
+        thr = None if self.otsu.value else self.threshold.value
         return self.method.value, thr, self.sigma.value, 0, self.downsample.value
 
     def preview(self, _=None):

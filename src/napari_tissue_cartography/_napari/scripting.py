@@ -9,7 +9,7 @@ returns them as layer data tuples ``(data, kwargs, layer_type)``::
 
     viewer = napari.Viewer(ndisplay=3)
     s.load_sample(viewer)                                   # membrane, nuclei
-    s.mesh_volume(viewer, viewer.layers["membrane"], method="otsu", sigma=2.0)
+    s.mesh_volume(viewer, viewer.layers["membrane"], sigma=2.0)
     s.compute_uv(viewer, viewer.layers["membrane surface"], method="sphere")
     s.project_to_layers(viewer, [viewer.layers["membrane"], viewer.layers["nuclei"]],
                         viewer.layers["membrane surface"], size=256, offsets=(-2, 0, 2))
@@ -30,13 +30,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import io as ntc_io
-from ..mesh import face_areas
 from ..types import InputError, Mesh, Projection, Volume
 from ._layers import (
     MESH_KEY,
     NEW_TO_OLD_KEY,
     PROJECTION_KEY,
     add_layer_tuples,
+    kind_phrase,
     layer_kind,
     layer_projection,
     layers_to_volume,
@@ -73,9 +73,9 @@ __all__ = [
 ]
 
 #: UV methods of :func:`compute_uv` (widget labels are the same words)
-UV_METHODS = ("import OBJ", "automatic", "disk", "cylinder", "sphere", "axis", "seam from points")
+UV_METHODS = ("import OBJ", "automatic", "disk", "tube", "cylinder", "sphere", "axis", "seam from points")
 #: segmentation methods of :func:`segment_preview` / :func:`mesh_volume`
-SEGMENT_METHODS = ("otsu", "threshold", "chan-vese", "geodesic")
+SEGMENT_METHODS = ("threshold", "chan_vese", "geodesic")
 
 
 def _add(viewer, tuples):
@@ -214,21 +214,16 @@ def load_volume(viewer, path, spacing=None, channel_axis=None, kind: str = "auto
 
 
 def _segment_mask(volume: Volume, method: str, threshold, sigma: float, channel: int, downsample: int):
-    from .. import segment as seg
+    from ..segment import segment
 
     if method not in SEGMENT_METHODS:
         raise InputError(f"method: expected one of {SEGMENT_METHODS}, got {method!r}")
-    kw = dict(method=method, sigma=float(sigma), channel=int(channel))
-    if method == "threshold":
-        if threshold is None:
-            raise InputError("threshold: a value is needed with method 'threshold'")
-        kw["threshold"] = float(threshold)
-    if downsample and int(downsample) > 1:
-        kw["downsample"] = int(downsample)
-    return seg.segment(volume, **kw)
+    thr = "otsu" if threshold is None or (isinstance(threshold, str) and threshold.lower() == "otsu") else float(threshold)
+    return segment(volume, int(channel), threshold=thr, sigma=float(sigma), method=method,
+                       downsample=max(int(downsample or 1), 1))
 
 
-def segment_step(volume: Volume, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+def segment_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
                  downsample: int = 1, name: str = "segmentation"):
     """Step: segment the tissue → a Labels layer tuple (the preview, ``scale = spacing``)."""
     yield "segmenting"
@@ -248,14 +243,14 @@ def segment_step(volume: Volume, method: str = "otsu", threshold=None, sigma: fl
     ]
 
 
-def segment_preview(viewer, layer, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+def segment_preview(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
                     downsample: int = 1, name: str = "segmentation"):
     """Segment an Image layer (threshold, Otsu or a level set) and show the mask as Labels."""
     vol = layers_to_volume(layer)
     return _add(viewer, drain(segment_step(vol, method, threshold, sigma, channel, downsample, name)))
 
 
-def mesh_step(volume: Volume, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
               downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
               is_mask: bool = False, name: str = "surface"):
     """Step: segment (unless ``is_mask``), marching cubes, Taubin smoothing, isotropic remeshing.
@@ -291,7 +286,7 @@ def mesh_step(volume: Volume, method: str = "otsu", threshold=None, sigma: float
     return [mesh_to_surface_tuple(mesh, name, metadata=meta)]
 
 
-def mesh_volume(viewer, layer, method: str = "otsu", threshold=None, sigma: float = 1.0, channel: int = 0,
+def mesh_volume(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
                 downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
                 name: str | None = None):
     """Segment and mesh an Image layer (or mesh a Labels layer as is) → a Surface layer.
@@ -319,31 +314,19 @@ def mesh_volume(viewer, layer, method: str = "otsu", threshold=None, sigma: floa
 # -- UV maps ------------------------------------------------------------------------------
 
 
-def uv_distortion(mesh: Mesh) -> np.ndarray:
-    """Per-vertex area distortion of a UV map: log2 of (UV area share / 3D area share).
+def uv_distortion(mesh: Mesh, quality: dict | None = None) -> np.ndarray:
+    """Per-vertex area distortion of a UV map: ``log r``, ``r`` = UV area share / 3D area share.
 
-    0 means the map keeps areas; +1 a region twice as large in the map as on the surface.
-    Face values are averaged to the vertices with area weights. NaN where faces have no UV.
+    0 keeps areas; ``+log 2`` a region that takes twice its share of the map. The per-face
+    values of :func:`napari_tissue_cartography.uv_quality` averaged onto the vertices with
+    3D-area weights (``face_to_vertex``). NaN where faces have no UV.
     """
+    from .. import uv as uvm
+
     if mesh.uv is None:
         return np.full(mesh.n_vertices, np.nan)
-    a3 = face_areas(mesh.vertices, mesh.faces)
-    ok = mesh.uv_faces[:, 0] >= 0
-    uv3 = np.zeros((len(mesh.uv), 3))
-    uv3[:, :2] = mesh.uv
-    a2 = np.where(ok, face_areas(uv3, np.maximum(mesh.uv_faces, 0)), np.nan)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = (a2 / np.nansum(a2)) / (a3 / a3[ok].sum())
-        logr = np.log2(np.clip(ratio, 1e-6, 1e6))
-    logr[~ok] = np.nan
-    w = np.where(np.isfinite(logr), a3, 0.0)
-    num = np.zeros(mesh.n_vertices)
-    den = np.zeros(mesh.n_vertices)
-    for k in range(3):
-        np.add.at(num, mesh.faces[:, k], np.nan_to_num(logr) * w)
-        np.add.at(den, mesh.faces[:, k], w)
-    with np.errstate(invalid="ignore"):
-        return np.where(den > 0, num / den, np.nan)
+    q = quality if quality is not None else uvm.uv_quality(mesh)
+    return uvm.face_to_vertex(mesh, q["area_distortion_per_face"])
 
 
 def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None) -> Mesh:
@@ -368,6 +351,8 @@ def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None)
         return uvm.uv_atlas(mesh)
     if method == "disk":
         return uvm.uv_disk(mesh)
+    if method == "tube":
+        return uvm.uv_tube(mesh)
     if method == "cylinder":
         return uvm.uv_cylindrical(mesh, axis=axis)
     if method == "sphere":
@@ -391,8 +376,8 @@ def uv_step(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None, 
             metadata: dict | None = None):
     """Step: compute (or import) a UV map → the Surface layer tuple, distortion as vertex colours.
 
-    ``vertex_values`` are :func:`uv_distortion` (log2 area ratio, colormap "PiYG",
-    contrast -2..2); ``metadata["ntc_uv_quality"]`` holds :func:`napari_tissue_cartography.uv_quality`.
+    ``vertex_values`` are :func:`uv_distortion` (log area ratio, colormap "PiYG",
+    contrast -1..1); ``metadata["ntc_uv_quality"]`` holds :func:`napari_tissue_cartography.uv_quality`.
     """
     from .. import uv as uvm
 
@@ -405,12 +390,11 @@ def uv_step(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None, 
     meta = dict(metadata or {})
     meta.pop("ntc_quality", None) if out.n_vertices != mesh.n_vertices else None
     meta["ntc_uv_method"] = method
-    try:
-        meta["ntc_uv_quality"] = uvm.uv_quality(out)
-    except Exception as exc:
-        warnings.warn(f"uv_quality failed: {exc}", stacklevel=2)
-    dist = uv_distortion(out)
-    return [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-2.0, 2.0),
+    q = uvm.uv_quality(out)
+    # keep the scalar summary (the per-face arrays are recomputed when needed)
+    meta["ntc_uv_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
+    dist = uv_distortion(out, q)
+    return [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-1.0, 1.0),
                                   metadata=meta)]
 
 
@@ -437,7 +421,7 @@ def compute_uv(viewer, surface_layer, method: str = "automatic", obj_path=None, 
         if points_layer is None:
             raise InputError("points: choose a Points layer with the seam's points picked on the surface")
         if layer_kind(points_layer) != "points":
-            raise InputError(f"points: layer {points_layer.name!r} is a {layer_kind(points_layer)} layer; "
+            raise InputError(f"points: layer {points_layer.name!r} is {kind_phrase(points_layer)}; "
                              "expected a Points layer")
         pts = _points_world(points_layer)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
@@ -478,7 +462,7 @@ def project_step(volume: Volume, mesh: Mesh, size=256, offsets=(0.0,), grid: str
     Surface layer tuple of ``mesh`` with the projection's layer closest to offset 0 as its
     texture (channels ``texture_channels``, default all, composite colours).
     """
-    from .. import project as prj
+    from ..project import project
 
     if not mesh.has_uv:
         raise InputError(
@@ -490,7 +474,7 @@ def project_step(volume: Volume, mesh: Mesh, size=256, offsets=(0.0,), grid: str
     else:
         size_ = tuple(int(s) for s in size)
     yield f"projecting {volume.n_channels} channel(s), {len(offs)} layer(s)"
-    projection = prj.project(volume, mesh, size_, offsets=tuple(offs.tolist()), grid=grid)
+    projection = project(volume, mesh, size_, offsets=tuple(offs.tolist()), grid=grid)
     if projection.channel_names is None or projection.channel_names[0].startswith("channel "):
         projection.channel_names = list(volume.channel_names)
     projection.metadata.setdefault("mesh_name", mesh.name)
@@ -533,8 +517,8 @@ def project_to_layers(viewer, image_layers, surface_layer, size=256, offsets=(0.
         ``"<name> <channel>"`` (L, H, W) per channel, ``"<name> positions"`` and
         ``"<name> normals"`` (3, H, W), then the textured surface.
     """
-    mesh = surface_to_mesh(surface_layer, require_uv=True)
     vol = layers_to_volume(image_layers)
+    mesh = surface_to_mesh(surface_layer, require_uv=True)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
     return _add(viewer, drain(project_step(vol, mesh, size, offsets, grid, texture, texture_channels, name,
                                            surface_layer.name, meta)))
@@ -545,10 +529,10 @@ def project_to_layers(viewer, image_layers, surface_layer, size=256, offsets=(0.
 
 def shade_step(volume: Volume, mesh: Mesh, offset: float = 0.0, channel: int = 0, name: str = "shading"):
     """Step: intensity at ``offset`` µm along the normals at each vertex → a Surface layer tuple."""
-    from .. import project as prj
+    from ..project import project_vertices
 
     yield "sampling"
-    vals = np.asarray(prj.project_vertices(volume, mesh, offsets=(float(offset),)))
+    vals = np.asarray(project_vertices(volume, mesh, offsets=(float(offset),)))
     v = vals[int(channel), 0]
     lim = None
     fin = v[np.isfinite(v)]

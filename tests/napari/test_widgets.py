@@ -1,0 +1,253 @@
+"""GUI tests under Xvfb: the whole pipeline through the dock widgets, and bad input.
+
+Run with ``python -m pytest tests/napari -q`` (pytest-xvfb starts a virtual display; do not
+set QT_QPA_PLATFORM=offscreen: it has no OpenGL).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.gui
+
+from napari_tissue_cartography import datasets  # noqa: E402
+from napari_tissue_cartography.io import read_obj  # noqa: E402
+from napari_tissue_cartography.project import project_vertices  # noqa: E402
+
+
+def _widgets():
+    from napari_tissue_cartography._napari import _widgets as w
+
+    return w
+
+
+def _dock(viewer, widget):
+    viewer.window.add_dock_widget(widget, area="right")
+    return widget
+
+
+def _names(viewer):
+    return [lay.name for lay in viewer.layers]
+
+
+def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_path):
+    """load → segment/mesh → UV → project (+ texture) → shading → save, all through the widgets."""
+    w = _widgets()
+    viewer = make_napari_viewer(show=True)
+
+    load = _dock(viewer, w.LoadWidget(viewer))
+    load.open_sample()
+    wait_widget(load)
+    assert _names(viewer) == ["membrane", "nuclei"]
+    for lay in viewer.layers:
+        assert lay.data.shape == datasets.EMBRYO_SHAPE
+        assert tuple(lay.scale) == datasets.EMBRYO_SPACING
+
+    mesh_w = _dock(viewer, w.MeshWidget(viewer))
+    mesh_w.layer.value = viewer.layers["membrane"]
+    mesh_w.sigma.value = 2.0
+    mesh_w.preview()
+    wait_widget(mesh_w)
+    seg = viewer.layers["membrane segmentation"]
+    assert type(seg).__name__ == "Labels" and seg.data.shape == datasets.EMBRYO_SHAPE
+    assert tuple(seg.scale) == datasets.EMBRYO_SPACING
+    # the filled sheet is the ellipsoid: its voxel count matches 4/3 π abc within 10 %
+    vox = np.prod(datasets.EMBRYO_SPACING)
+    expected = 4 / 3 * np.pi * np.prod(datasets.EMBRYO_SEMI_AXES) / vox
+    assert abs(seg.data.astype(bool).sum() / expected - 1) < 0.10
+
+    mesh_w.make_mesh()
+    wait_widget(mesh_w)
+    surf = viewer.layers["membrane surface"]
+    verts = np.asarray(surf.data[0])
+    r = np.sqrt((((verts - datasets.EMBRYO_CENTER) / datasets.EMBRYO_SEMI_AXES) ** 2).sum(1))
+    # on the ellipsoid within a few µm (µm coordinates: the Surface overlays the Image layers)
+    assert np.abs(r - 1).max() < 0.08
+    assert tuple(surf.scale) == (1.0, 1.0, 1.0)
+
+    uv_w = _dock(viewer, w.UVWidget(viewer))
+    uv_w.surface.value = surf
+    uv_w.method.value = "sphere"
+    uv_w.axis.value = "Y (1)"
+    uv_w.compute()
+    wait_widget(uv_w)
+    surf = viewer.layers["membrane surface"]
+    mesh = surf.metadata["ntc_mesh"]
+    assert mesh.has_uv
+    dist = np.asarray(surf.vertex_values)
+    assert dist.shape == (len(surf.data[0]),) and np.isfinite(dist).all()
+    assert "n_flipped" in uv_w.quality.value
+
+    proj_w = _dock(viewer, w.ProjectWidget(viewer))
+    proj_w.channels.value = [viewer.layers["membrane"], viewer.layers["nuclei"]]
+    proj_w.surface.value = surf
+    proj_w.size.value = 128
+    proj_w.offsets.value = "-2, 0, 2"
+    proj_w.project()
+    wait_widget(proj_w)
+    assert errors() == []
+    for ch in ("membrane", "nuclei"):
+        lay = viewer.layers[f"projection {ch}"]
+        assert lay.data.shape == (3, 128, 128)
+    assert viewer.layers["projection positions"].data.shape == (3, 128, 128)
+    assert viewer.layers["projection normals"].data.shape == (3, 128, 128)
+    proj = viewer.layers["projection membrane"].metadata["ntc_projection"]
+    assert proj.data.shape == (2, 3, 128, 128)
+    # coverage: the non-NaN fraction of the middle layer is the UV area of the map
+    uv3 = np.zeros((len(mesh.uv), 3))
+    uv3[:, :2] = mesh.uv
+    a, b, c = (uv3[mesh.uv_faces[:, k]] for k in range(3))
+    uv_area = 0.5 * np.abs(np.cross(b - a, c - a)[:, 2]).sum()
+    finite = np.isfinite(viewer.layers["projection membrane"].data[1]).mean()
+    assert abs(finite - uv_area) < 0.03, (finite, uv_area)
+
+    # the texture on the 3D surface: vertices split at seams, one texcoord per vertex
+    surf = viewer.layers["membrane surface"]
+    assert surf.texture is not None and surf.texture.shape == (128, 128, 3)
+    tc = np.asarray(surf.texcoords)
+    assert tc.shape == (len(surf.data[0]), 2) and tc.min() >= 0 and tc.max() <= 1
+    # orientation: the texture read at each vertex's (u, v) (row 0 is v = 1) is the membrane
+    # intensity at that vertex (vertex shading needs no UV map)
+    rows = np.clip(((1 - tc[:, 1]) * 128).astype(int), 0, 127)
+    cols = np.clip((tc[:, 0] * 128).astype(int), 0, 127)
+    tex_red = surf.texture[rows, cols, 0]  # magenta = membrane
+    vol = datasets.synthetic_embryo()
+    shaded = project_vertices(vol, mesh, offsets=(0.0,))[0, 0][surf.metadata["ntc_new_to_old"]]
+    ok = np.isfinite(shaded) & (tex_red > 0)
+    assert np.corrcoef(tex_red[ok], shaded[ok])[0, 1] > 0.7
+
+    shade_w = _dock(viewer, w.ShadingWidget(viewer))
+    shade_w.image.value = viewer.layers["membrane"]
+    shade_w.surface.value = surf
+    shade_w.offset.value = 2.0  # live: moving the slider runs the shading
+    wait_widget(shade_w)
+    sh = viewer.layers["membrane surface shading"]
+    expect = project_vertices(vol, mesh, offsets=(2.0,))[0, 0]
+    assert np.allclose(np.asarray(sh.vertex_values), np.nan_to_num(expect, nan=sh.contrast_limits[0]), atol=1e-3)
+    shade_w.offset.value = -3.0
+    wait_widget(shade_w)
+    expect = project_vertices(vol, mesh, offsets=(-3.0,))[0, 0]
+    assert np.allclose(np.asarray(sh.vertex_values), np.nan_to_num(expect, nan=sh.contrast_limits[0]), atol=1e-3)
+
+    save_w = _dock(viewer, w.SaveWidget(viewer))
+    save_w.surface.value = surf
+    save_w.projection.value = viewer.layers["projection membrane"]
+    save_w.folder.value = tmp_path
+    save_w.basename.value = "embryo"
+    save_w.save()
+    wait_widget(save_w)
+    assert (tmp_path / "embryo.obj").exists() and (tmp_path / "embryo_session.json").exists()
+    back = read_obj(tmp_path / "embryo.obj")
+    assert back.n_faces == mesh.n_faces and back.has_uv
+    assert np.allclose(back.uv[back.uv_faces], mesh.uv[mesh.uv_faces], atol=1e-5)
+    assert any(p.endswith(".tif") for p in save_w.written)
+    assert errors() == []
+
+
+def test_plugin_widgets_open_from_the_manifest(make_napari_viewer):
+    viewer = make_napari_viewer()
+    viewer.add_image(np.zeros((4, 5, 6)), name="vol")
+    expect = {"1 Load volume": "LoadWidget", "2 Segment and mesh": "MeshWidget", "3 UV map": "UVWidget",
+              "4 Project": "ProjectWidget", "5 Vertex shading": "ShadingWidget", "6 Save": "SaveWidget"}
+    for name, cls in expect.items():
+        dw, widget = viewer.window.add_plugin_dock_widget("napari-tissue-cartography", name)
+        assert type(widget).__name__ == cls
+        if cls == "MeshWidget":
+            mesh_w = widget
+    # the layer choices follow the viewer
+    assert [lay.name for lay in mesh_w.layer.choices] == ["vol"]
+    viewer.add_labels(np.zeros((4, 5, 6), np.uint8), name="mask")
+    viewer.add_points(np.zeros((0, 3)), name="pts")
+    assert [lay.name for lay in mesh_w.layer.choices] == ["vol", "mask"]
+
+
+def test_wrong_layer_kinds(make_napari_viewer, wait_widget, errors):
+    w = _widgets()
+    viewer = make_napari_viewer()
+    viewer.add_image(np.zeros((32, 32)), name="flat")  # a 2D image is not a volume
+    n0 = len(viewer.layers)
+    mesh_w = w.MeshWidget(viewer)
+    mesh_w.layer.value = viewer.layers["flat"]
+    assert mesh_w.make_mesh() is None
+    assert any("2 dimensions" in e and "'flat'" in e for e in errors())
+    # channels of different shapes
+    viewer.add_image(np.zeros((4, 5, 6)), name="a")
+    viewer.add_image(np.zeros((4, 5, 7)), name="b")
+    viewer.add_surface((datasets.embryo_mesh().vertices, datasets.embryo_mesh().faces), name="plain")
+    n0 = len(viewer.layers)
+    proj_w = w.ProjectWidget(viewer)
+    proj_w.channels.value = [viewer.layers["a"], viewer.layers["b"]]
+    proj_w.surface.value = viewer.layers["plain"]
+    assert proj_w.project() is None
+    assert any("same (Z, Y, X) shape" in e for e in errors())
+    assert len(viewer.layers) == n0
+    # scripted: layers swapped (a Surface where Images go) is an InputError naming the kinds
+    from napari_tissue_cartography._napari import scripting
+    from napari_tissue_cartography.types import InputError
+
+    with pytest.raises(InputError, match="is a Surface layer; expected an Image"):
+        scripting.project_to_layers(viewer, viewer.layers["plain"], viewer.layers["plain"])
+    with pytest.raises(InputError, match="is an Image layer; expected a Surface"):
+        scripting.compute_uv(viewer, viewer.layers["a"], "sphere")
+    assert viewer.window._qt_window is not None and len(viewer.layers) == n0
+
+
+def test_mesh_without_uv_sent_to_projection(make_napari_viewer, errors):
+    w = _widgets()
+    viewer = make_napari_viewer()
+    vol = datasets.synthetic_embryo()
+    viewer.add_image(vol.data[0], name="membrane", scale=vol.spacing)
+    m = datasets.embryo_mesh()
+    viewer.add_surface((m.vertices, m.faces), name="no uv")  # plain Surface: no UV map
+    n0 = _names(viewer)
+    proj_w = w.ProjectWidget(viewer)
+    proj_w.channels.value = [viewer.layers["membrane"]]
+    proj_w.surface.value = viewer.layers["no uv"]
+    assert proj_w.project() is None
+    assert any("no UV map" in e for e in errors())
+    assert _names(viewer) == n0
+    assert viewer.layers["no uv"].texture is None
+
+
+def test_error_inside_worker_is_a_notification(make_napari_viewer, wait_widget, errors):
+    w = _widgets()
+    viewer = make_napari_viewer()
+    vol = datasets.synthetic_embryo()
+    viewer.add_image(vol.data[0], name="membrane", scale=vol.spacing)
+    mesh_w = w.MeshWidget(viewer)
+    mesh_w.layer.value = viewer.layers["membrane"]
+    mesh_w.otsu.value = False
+    mesh_w.threshold.value = 1e6  # above every voxel: the segmentation is empty
+    worker = mesh_w.make_mesh()
+    assert worker is not None
+    wait_widget(mesh_w)
+    assert any("Segment and mesh failed" in e for e in errors())
+    assert _names(viewer) == ["membrane"]
+    assert mesh_w.mesh_button.enabled  # usable again
+
+
+def test_cancel_leaves_nothing(make_napari_viewer, wait_widget, errors, qtbot):
+    w = _widgets()
+    viewer = make_napari_viewer()
+    vol = datasets.synthetic_embryo()
+    viewer.add_image(vol.data[0], name="membrane", scale=vol.spacing)
+    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+
+    data, kw, _ = mesh_to_surface_tuple(datasets.embryo_mesh(), "embryo mesh")
+    viewer.add_surface(data, **kw)
+    proj_w = w.ProjectWidget(viewer)
+    proj_w.channels.value = [viewer.layers["membrane"]]
+    proj_w.surface.value = viewer.layers["embryo mesh"]
+    proj_w.size.value = 512
+    proj_w.offsets.value = "-4:4:1"
+    worker = proj_w.project()
+    aborted = []
+    worker.aborted.connect(lambda: aborted.append(True))
+    proj_w.cancel()
+    wait_widget(proj_w)
+    assert aborted == [True]
+    assert _names(viewer) == ["membrane", "embryo mesh"]
+    assert viewer.layers["embryo mesh"].texture is None
+    assert errors() == []
+    assert proj_w.project_button.enabled
