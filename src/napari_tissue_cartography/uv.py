@@ -150,7 +150,10 @@ def _principal_frame(vertices: np.ndarray, faces: np.ndarray):
     d = cen - c
     cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(axis=0)
     evals, evecs = np.linalg.eigh(cov)
-    return c, evecs[:, ::-1]
+    evecs = evecs[:, ::-1]
+    # a deterministic sign: the largest component of each axis is positive
+    big = evecs[np.argmax(np.abs(evecs), axis=0), np.arange(3)]
+    return c, evecs * np.sign(big)
 
 
 def _orthonormal_frame(axis: np.ndarray):
@@ -861,8 +864,9 @@ def uv_tube(
         genus-0 surface elongated like a tube (e.g. the *Drosophila* midgut), whose two caps
         are cut off along level sets of the normalised geodesic distance between its ends.
     ends : (2,) int, optional
-        Closed tubes only: the vertices at the two tips. Default: the extreme vertices along
-        the principal axis.
+        Closed tubes: the vertices at the two tips. Default: the extreme vertices along
+        the principal axis. Open tubes: ``v = 0`` on the loop nearer ``ends[0]``; default the
+        loop lower along the principal axis (oriented with its largest component positive).
     caps : {"separate", "none"}
         Closed tubes only: ``"separate"`` maps each cap to its own disk (harmonic, true
         scale) beside the rectangle; ``"none"`` leaves the cap faces without UV
@@ -910,7 +914,21 @@ def uv_tube(
             f"characteristic {bt['euler']}, {bt['n_components']} pieces); try another cap_size or ends"
         )
     loop_a, loop_b = bt["loops"]
-    if closed:
+    if not closed:
+        # v = 0 at the loop nearer ends[0], or lower along the principal axis
+        if ends is not None:
+            e0 = np.asarray(ends, dtype=np.int64).reshape(-1)
+            if len(e0) < 1 or e0[0] < 0 or e0[0] >= n:
+                raise InputError(f"{what}: ends must hold vertex indices, got {ends!r}")
+            da = np.linalg.norm(V[loop_a] - V[e0[0]], axis=1).min()
+            db = np.linalg.norm(V[loop_b] - V[e0[0]], axis=1).min()
+            swap = db < da
+        else:
+            c0, ax = _principal_frame(V, Fa)
+            swap = ((V[loop_b] - c0) @ ax[:, 0]).mean() < ((V[loop_a] - c0) @ ax[:, 0]).mean()
+        if swap:
+            loop_a, loop_b = loop_b, loop_a
+    else:
         # loop A is the one bounding cap 0
         cap0_verts = np.unique(Fa[label == 0])
         if not np.isin(loop_a, cap0_verts).all():
@@ -941,16 +959,15 @@ def uv_tube(
     ib = np.flatnonzero(np.isin(old_b, loop_b))
     v_al = igl.harmonic(Vb, Fbc, np.concatenate([ia, ib]), np.concatenate([np.zeros(len(ia)), np.ones(len(ib))])[:, None], 1)[:, 0]
     # the two sides of the seam: corners of the faces left of the directed seam edges
-    left = set()
     fb_old = Fa[body]
-    for p, q in zip(path[:-1], path[1:]):
-        for k in range(3):
-            hit = np.flatnonzero((fb_old[:, k] == p) & (fb_old[:, (k + 1) % 3] == q))
-            for fi in hit:
-                left.add(int(Fbc[fi, k]))
-                left.add(int(Fbc[fi, (k + 1) % 3]))
+    seam_keys = path[:-1] * n + path[1:]
+    left = []
+    for k in range(3):
+        k1 = (k + 1) % 3
+        hit = np.isin(fb_old[:, k] * n + fb_old[:, k1], seam_keys)
+        left += [Fbc[hit, k], Fbc[hit, k1]]
     on_seam = np.flatnonzero(np.isin(old_b, path))
-    iL = np.asarray(sorted(left), np.int64)
+    iL = np.unique(np.concatenate(left))
     iR = np.setdiff1d(on_seam, iL)
     if len(iL) != len(path) or len(iR) != len(path):
         raise InputError(f"{what}: could not separate the two sides of the seam (is the mesh consistently oriented?)")
