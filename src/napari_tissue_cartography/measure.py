@@ -94,37 +94,38 @@ def _positions_of(projection, grid: str | None = None) -> tuple[np.ndarray, str]
 def _bilinear(field: np.ndarray, rc: np.ndarray) -> np.ndarray:
     """Sample a (K, H, W) field at (N, 2) fractional (row, col) points -> (N, K).
 
-    NaN corners are left out and the remaining weights renormalised (so points in the last
-    half pixel of the layout still get a value); points are clamped to the image; a point
-    whose four corners are all NaN gets NaN.
+    Bilinear where the four surrounding pixels are valid, extrapolated linearly in the half
+    pixel beyond the image's edge pixels (where UV 0 and 1 fall with the centre grid); where
+    some corners are NaN (the layout's edge) the valid ones are used, weights renormalised;
+    NaN when none is valid. Points are clamped to half a pixel outside the image.
     """
     k, h, w = field.shape
     rc = np.asarray(rc, dtype=np.float64).reshape(-1, 2)
-    r = np.clip(rc[:, 0], 0, h - 1)
-    c = np.clip(rc[:, 1], 0, w - 1)
+    r = np.clip(rc[:, 0], -0.5, h - 0.5)
+    c = np.clip(rc[:, 1], -0.5, w - 0.5)
     i0 = np.clip(np.floor(r).astype(np.int64), 0, max(h - 2, 0))
     j0 = np.clip(np.floor(c).astype(np.int64), 0, max(w - 2, 0))
     i1 = np.minimum(i0 + 1, h - 1)
     j1 = np.minimum(j0 + 1, w - 1)
-    tr = r - i0
-    tc = c - j0
+    tr_x = r - i0  # in [-0.5, 1.5]: extrapolation at the image's edges
+    tc_x = c - j0
+    tr = np.clip(tr_x, 0, 1)
+    tc = np.clip(tc_x, 0, 1)
+    corners = [(i0, j0), (i0, j1), (i1, j0), (i1, j1)]
+    vals = [field[:, ii, jj].T for ii, jj in corners]  # each (N, K)
+    oks = [np.all(np.isfinite(v), axis=1) for v in vals]
+    all_ok = oks[0] & oks[1] & oks[2] & oks[3]
+    wx = [(1 - tr_x) * (1 - tc_x), (1 - tr_x) * tc_x, tr_x * (1 - tc_x), tr_x * tc_x]
+    wc = [(1 - tr) * (1 - tc), (1 - tr) * tc, tr * (1 - tc), tr * tc]
     out = np.zeros((len(rc), k))
     wsum = np.zeros(len(rc))
-    for ii, jj, wt in (
-        (i0, j0, (1 - tr) * (1 - tc)),
-        (i0, j1, (1 - tr) * tc),
-        (i1, j0, tr * (1 - tc)),
-        (i1, j1, tr * tc),
-    ):
-        v = field[:, ii, jj].T  # (N, K)
-        ok = np.all(np.isfinite(v), axis=1)
-        wt = np.where(ok, wt, 0.0)
+    for v, ok, a, b in zip(vals, oks, wx, wc):
+        wt = np.where(all_ok, a, np.where(ok, b, 0.0))
         out += np.where(ok[:, None], v, 0.0) * wt[:, None]
         wsum += wt
     with np.errstate(invalid="ignore", divide="ignore"):
         out = out / wsum[:, None]
-    out[wsum <= 1e-12] = np.nan
-    # a point exactly on a NaN corner with weight 1 there but finite others gets wsum 0: NaN
+    out[~all_ok & (wsum <= 1e-12)] = np.nan
     return out
 
 
@@ -217,11 +218,33 @@ def _diff(p: np.ndarray, axis: int) -> np.ndarray:
     use_c = okf & okb & ~jump_f & ~jump_b
     use_f = (okf & ~okb) | jump_b
     use_b = (okb & ~okf) | jump_f
+    # second-order one-sided differences (-3P0 + 4P1 - P2)/2 where the next step is valid and
+    # continuous too: the edge pixels' derivative is then as accurate as the central one
+    fwd2 = _one_sided_2nd(fwd, nf, axis, +1)
+    bwd2 = _one_sided_2nd(bwd, nb, axis, -1)
     d = np.where(use_c, 0.5 * (fwd + bwd), d)
-    d = np.where(use_f, fwd, d)
-    d = np.where(use_b, bwd, d)
+    d = np.where(use_f, fwd2, d)
+    d = np.where(use_b, bwd2, d)
     # pixels of the layout with no valid neighbour along this axis stay NaN
     return d
+
+
+def _one_sided_2nd(step: np.ndarray, norm: np.ndarray, axis: int, direction: int) -> np.ndarray:
+    """1.5 s0 - 0.5 s1 (s1 the step one further out) where s1 is valid and continuous, else s0."""
+    nxt = np.full(step.shape, np.nan)
+    nn = np.full(norm.shape, np.nan)
+    n = step.shape[axis]
+    src = [slice(None)] * 3
+    dst = [slice(None)] * 3
+    if direction > 0:
+        src[axis], dst[axis] = slice(1, n), slice(0, n - 1)
+    else:
+        src[axis], dst[axis] = slice(0, n - 1), slice(1, n)
+    nxt[tuple(dst)] = step[tuple(src)]
+    nn[tuple(dst[1:])] = norm[tuple(src[1:])]
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(nn) & (nn <= _JUMP_RATIO * norm) & (norm <= _JUMP_RATIO * nn)
+    return np.where(ok[None], 1.5 * step - 0.5 * nxt, step)
 
 
 def _cell_weights(h: int, w: int, grid: str) -> np.ndarray:
