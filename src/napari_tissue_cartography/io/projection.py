@@ -1,9 +1,365 @@
-"""PLACEHOLDER: being written (replace this whole file)."""
+"""Projection files: ImageJ hyperstack tifs with a JSON sidecar, and btc's layout.
+
+:func:`write_projection` writes four files for ``path = "out/embryo.tif"``:
+
+``out/embryo.tif``
+    The intensities, an ImageJ hyperstack float32 (L, C, H, W), axes ``ZCYX``: ImageJ's
+    *slices* are the layers (normal offsets), its *channels* the channels. Rows go down the
+    UV plane (row 0 is v = 1), columns along u. NaN outside the layout / the volume.
+``out/embryo_positions.tif``, ``out/embryo_normals.tif``
+    (3, H, W) float32, ImageJ axes ``CYX``: channel k is the mesh coordinate k, in µm and in
+    the (Z, Y, X) order of the volume (same convention as the mesh vertices). NaN outside.
+``out/embryo.json``
+    The sidecar: grid size and convention, offsets (µm), volume spacing (µm, Z Y X), axis
+    orders, channel names, mesh hash, software version, calibration and the projection's
+    metadata. :func:`read_projection` reads the four files back into a Projection.
+
+Calibration. A UV pixel has no fixed size in µm (the map stretches the surface unevenly), so
+the tifs carry a *nominal* pixel size: ``sqrt`` of the mean 3D area of one pixel of the
+layout, in micron (from the positions: the cross product of the finite differences along
+rows and columns). ImageJ measurements in µm are therefore averages, exact only where the map
+is area-preserving; per-pixel areas come from ``area_factor``. The slice spacing is the
+offset step in µm when the offsets are evenly spaced (else 1, and the sidecar lists the true
+offsets). The sidecar records both, plus the UV step per pixel.
+
+:func:`write_projection_btc` writes btc's layout for users who migrate:
+``<stem>_projected.tif`` (layers, channels, H, W) float32, ImageJ ``ZCYX``, and
+``<stem>_3d_coordinates.tif`` / ``<stem>_normals.tif`` (3, H, W) float32, ImageJ ``CYX``,
+µm, array-axis order, NaN outside -- as btc's ``save_for_imageJ`` writes them.
+
+All writers refuse to replace existing files unless ``overwrite=True`` (raising
+:class:`~napari_tissue_cartography.io.obj.OutputExistsError`, a ``FileExistsError``) and
+write atomically: each file goes to a temporary name beside its target and is moved into
+place with :func:`os.replace` only after every file of the set was written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from pathlib import Path
+
+import numpy as np
+
+from ..types import InputError, Projection
+from .obj import OutputExistsError
+
+__all__ = ["write_projection", "write_projection_btc", "read_projection", "projection_paths"]
+
+FORMAT = "napari-tissue-cartography projection"
+FORMAT_VERSION = 1
+
+_GRID_TEXT = {
+    "center": "pixel centres: pixel (i, j) is u = (j + 0.5)/W, v = 1 - (i + 0.5)/H; unit normals",
+    "btc": (
+        "btc (blender-tissue-cartography): pixel (i, j) is u = j/(W-1), v = 1 - i/(H-1); points within "
+        "0.01 UV of the layout take the closest boundary value; normals are the un-normalised "
+        "barycentric mix of the vertex normals"
+    ),
+}
 
 
-def write_projection(*args, **kwargs):
-    raise NotImplementedError("write_projection")
+def _stem(path) -> Path:
+    try:
+        p = Path(os.fspath(path))
+    except TypeError:
+        raise InputError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
+    if p.suffix.lower() in (".tif", ".tiff", ".json"):
+        p = p.with_suffix("")
+    if p.name == "":
+        raise InputError(f"path: {path!r} names no file")
+    return p
 
 
-def write_projection_btc(*args, **kwargs):
-    raise NotImplementedError("write_projection_btc")
+def projection_paths(path) -> dict[str, Path]:
+    """The four files of :func:`write_projection` for ``path`` (``.tif`` optional)."""
+    s = _stem(path)
+    return {
+        "data": s.with_name(s.name + ".tif"),
+        "positions": s.with_name(s.name + "_positions.tif"),
+        "normals": s.with_name(s.name + "_normals.tif"),
+        "sidecar": s.with_name(s.name + ".json"),
+    }
+
+
+def _btc_paths(path) -> dict[str, Path]:
+    s = _stem(path)
+    if s.name.endswith("_projected"):
+        s = s.with_name(s.name[: -len("_projected")])
+    return {
+        "data": s.with_name(s.name + "_projected.tif"),
+        "positions": s.with_name(s.name + "_3d_coordinates.tif"),
+        "normals": s.with_name(s.name + "_normals.tif"),
+    }
+
+
+def _check_targets(paths: dict[str, Path], overwrite: bool) -> None:
+    for p in paths.values():
+        if not p.parent.is_dir():
+            raise InputError(f"{p}: the folder {p.parent} does not exist")
+        if p.is_dir():
+            raise InputError(f"{p}: is a directory, expected a file name to write")
+        if p.exists() and not overwrite:
+            # (no err.filename: OSError.__str__ would then drop the message)
+            raise OutputExistsError(f"{p}: file exists; pass overwrite=True to replace it")
+
+
+def _atomic_set(writers: dict[Path, object], overwrite: bool) -> None:
+    """Write every file to a temporary name, then move them all into place."""
+    tmps: dict[Path, Path] = {}
+    try:
+        for target, write in writers.items():
+            tmp = target.parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+            tmps[target] = tmp
+            write(tmp)
+        for target, tmp in tmps.items():
+            if not overwrite and target.exists():  # appeared while we were writing
+                raise OutputExistsError(f"{target}: file exists; pass overwrite=True to replace it")
+            os.replace(tmp, target)
+    finally:
+        for tmp in tmps.values():
+            if tmp.exists():
+                tmp.unlink()
+
+
+def _check_projection(projection) -> Projection:
+    if not isinstance(projection, Projection):
+        raise InputError(f"projection: expected a napari_tissue_cartography.Projection, got {type(projection).__name__}")
+    return projection
+
+
+def nominal_pixel_size(positions: np.ndarray) -> float | None:
+    """sqrt of the mean 3D area (µm²) of one pixel, from (3, H, W) positions; None if unknown."""
+    p = np.asarray(positions, dtype=np.float64)
+    if p.shape[1] < 2 or p.shape[2] < 2:
+        return None
+    di = p[:, 1:, :-1] - p[:, :-1, :-1]
+    dj = p[:, :-1, 1:] - p[:, :-1, :-1]
+    area = np.linalg.norm(np.cross(di, dj, axis=0), axis=0)
+    area = area[np.isfinite(area)]
+    if area.size == 0 or not np.isfinite(area.mean()) or area.mean() <= 0:
+        return None
+    return float(np.sqrt(area.mean()))
+
+
+def _layer_step(offsets: np.ndarray) -> float | None:
+    if len(offsets) < 2:
+        return None
+    d = np.diff(offsets)
+    if np.allclose(d, d[0], rtol=1e-6, atol=1e-9) and d[0] > 0:
+        return float(d[0])
+    return None
+
+
+def _json_safe(x):
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _json_safe(x.tolist())
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating,)):
+        return float(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if x is None or isinstance(x, (str, int, float, bool)):
+        return x
+    return repr(x)
+
+
+def _version() -> str:
+    # imported lazily: the package's __init__ imports this module
+    from .. import __version__
+
+    return __version__
+
+
+def _imagej_write(path, data, axes, px, z_step, labels=None, info=None) -> None:
+    import tifffile
+
+    meta = {"axes": axes, "unit": "micron"}
+    if z_step is not None:
+        meta["spacing"] = z_step
+    if labels is not None:
+        meta["Labels"] = labels
+    if info is not None:
+        meta["Info"] = info
+    kw = {}
+    if px is not None:
+        kw["resolution"] = (1.0 / px, 1.0 / px)
+    tifffile.imwrite(path, np.ascontiguousarray(data, dtype=np.float32), imagej=True, metadata=meta, **kw)
+
+
+def write_projection(projection: Projection, path, overwrite: bool = False) -> dict[str, Path]:
+    """Write a projection as ImageJ tifs (data, positions, normals) plus a JSON sidecar.
+
+    Parameters
+    ----------
+    projection : Projection
+    path : str or Path
+        The data tif, e.g. ``"out/embryo.tif"`` (the suffix is optional); the other files are
+        named after it (see the module docstring). The folder must exist.
+    overwrite : bool, default False
+        Replace existing files; otherwise an existing target raises ``OutputExistsError``.
+
+    Returns
+    -------
+    dict
+        ``{"data", "positions", "normals", "sidecar"}`` → Path written.
+    """
+    proj = _check_projection(projection)
+    paths = projection_paths(path)
+    _check_targets(paths, overwrite)
+    c, nl, h, w = proj.data.shape
+    px = nominal_pixel_size(proj.positions)
+    step = _layer_step(proj.offsets)
+    grid = proj.grid
+    au = 1.0 / w if grid == "center" else 1.0 / max(w - 1, 1)
+    av = 1.0 / h if grid == "center" else 1.0 / max(h - 1, 1)
+    meta = dict(proj.metadata)
+    sidecar = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "software": "napari-tissue-cartography",
+        "software_version": _version(),
+        "files": {k: p.name for k, p in paths.items() if k != "sidecar"},
+        "axes": {
+            "data": "ZCYX: Z = layer (normal offset), C = channel, Y = row (down the v axis), X = column (u)",
+            "positions": "CYX: C = mesh coordinate (Z, Y, X) in µm",
+            "normals": "CYX: C = normal component (Z, Y, X)",
+            "in_memory": "Projection.data is (C, L, H, W); positions and normals (3, H, W)",
+        },
+        "shape": {"channels": c, "layers": nl, "height": h, "width": w},
+        "size": [h, w],
+        "grid": grid,
+        "grid_convention": _GRID_TEXT[grid],
+        "offsets_um": proj.offsets.tolist(),
+        "spacing_um_zyx": None if proj.spacing is None else proj.spacing.tolist(),
+        "channel_names": list(proj.channel_names),
+        "mesh_hash": meta.get("mesh_hash"),
+        "calibration": {
+            "pixel_unit": "micron",
+            "nominal_pixel_size_um": px,
+            "nominal_pixel_size_note": (
+                "sqrt of the mean 3D area of one pixel of the layout; UV pixels have no fixed µm size, "
+                "use area_factor for per-pixel areas"
+            ),
+            "uv_per_pixel": [au, av],
+            "slice_spacing_um": step,
+            "slice_spacing_note": "offset step of the layers (None: one layer or uneven offsets, see offsets_um)",
+        },
+        "metadata": _json_safe(meta),
+    }
+    text = json.dumps(_json_safe(sidecar), indent=2)
+    labels = [f"{name} @ {o:+g} µm" for o in proj.offsets for name in proj.channel_names]
+    data = np.moveaxis(proj.data, 1, 0)  # (L, C, H, W)
+
+    def write_sidecar(tmp):
+        Path(tmp).write_text(text + "\n", encoding="utf-8")
+
+    _atomic_set(
+        {
+            paths["data"]: lambda tmp: _imagej_write(tmp, data, "ZCYX", px, step, labels, text),
+            paths["positions"]: lambda tmp: _imagej_write(tmp, proj.positions, "CYX", px, None),
+            paths["normals"]: lambda tmp: _imagej_write(tmp, proj.normals, "CYX", px, None),
+            paths["sidecar"]: write_sidecar,
+        },
+        overwrite,
+    )
+    return paths
+
+
+def write_projection_btc(projection: Projection, path, overwrite: bool = False) -> dict[str, Path]:
+    """Write a projection in blender-tissue-cartography's layout.
+
+    ``<stem>_projected.tif`` (layers, channels, H, W) float32 (ImageJ ``ZCYX``),
+    ``<stem>_3d_coordinates.tif`` and ``<stem>_normals.tif`` (3, H, W) float32 (ImageJ
+    ``CYX``, µm, array-axis order), NaN outside, as btc writes them. For files that btc's
+    tools read the same way as btc's own, project with ``grid="btc"``.
+
+    Parameters
+    ----------
+    projection : Projection
+    path : str or Path
+        The stem, e.g. ``"out/Drosophila"`` (a ``.tif`` suffix or ``_projected`` is stripped).
+    overwrite : bool, default False
+
+    Returns
+    -------
+    dict
+        ``{"data", "positions", "normals"}`` → Path written.
+    """
+    proj = _check_projection(projection)
+    paths = _btc_paths(path)
+    _check_targets(paths, overwrite)
+    import tifffile
+
+    def w(arr, axes):
+        return lambda tmp: tifffile.imwrite(
+            tmp, np.ascontiguousarray(arr, dtype=np.float32), metadata={"axes": axes}, imagej=True
+        )
+
+    _atomic_set(
+        {
+            paths["data"]: w(np.moveaxis(proj.data, 1, 0), "ZCYX"),
+            paths["positions"]: w(proj.positions, "CYX"),
+            paths["normals"]: w(proj.normals, "CYX"),
+        },
+        overwrite,
+    )
+    return paths
+
+
+def read_projection(path) -> Projection:
+    """Read the files of :func:`write_projection` back into a :class:`Projection`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The data tif or the sidecar (``.json``), or their common stem.
+    """
+    import tifffile
+
+    paths = projection_paths(path)
+    for key, p in paths.items():
+        if not p.is_file():
+            raise InputError(f"{p}: missing {key} file of the projection written to {paths['data']}")
+    try:
+        side = json.loads(paths["sidecar"].read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise InputError(f"{paths['sidecar']}: not a readable JSON sidecar ({e})") from None
+    if side.get("format") != FORMAT:
+        raise InputError(f"{paths['sidecar']}: field 'format' is {side.get('format')!r}, expected {FORMAT!r}")
+    shp = side["shape"]
+    c, nl, h, w = shp["channels"], shp["layers"], shp["height"], shp["width"]
+    data = tifffile.imread(paths["data"])
+    try:
+        data = np.asarray(data, np.float32).reshape(nl, c, h, w)
+    except ValueError:
+        raise InputError(
+            f"{paths['data']}: shape {data.shape} does not match the sidecar's (layers, channels, H, W) = "
+            f"{(nl, c, h, w)}"
+        ) from None
+    arrays = {}
+    for key in ("positions", "normals"):
+        a = tifffile.imread(paths[key])
+        if a.shape != (3, h, w):
+            raise InputError(f"{paths[key]}: shape {a.shape}, expected (3, {h}, {w})")
+        arrays[key] = a
+    meta = dict(side.get("metadata") or {})
+    meta.setdefault("software_version", side.get("software_version"))
+    return Projection(
+        data=np.moveaxis(data, 0, 1),
+        positions=arrays["positions"],
+        normals=arrays["normals"],
+        offsets=np.asarray(side["offsets_um"], dtype=np.float64),
+        grid=side["grid"],
+        spacing=side.get("spacing_um_zyx"),
+        channel_names=side.get("channel_names"),
+        metadata=meta,
+    )

@@ -1,0 +1,118 @@
+"""Tests of the projection writers (ImageJ hyperstack + sidecar, btc layout) and the reader."""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import numpy as np
+import pytest
+import tifffile
+
+import napari_tissue_cartography as ntc
+from napari_tissue_cartography.datasets import ellipsoid_mesh
+from napari_tissue_cartography.types import InputError
+
+IOP = importlib.import_module("napari_tissue_cartography.io.projection")
+
+
+@pytest.fixture(scope="module")
+def proj():
+    mesh = ellipsoid_mesh(center=(20.0, 21.0, 22.0), semi_axes=(12.0, 12.0, 12.0), n_lat=24, n_lon=48)
+    zz, yy, xx = np.meshgrid(np.arange(40.0), np.arange(42.0), np.arange(44.0), indexing="ij")
+    vol = ntc.Volume(np.stack([zz + yy, xx]), spacing=(1.0, 1.0, 1.0), channel_names=["membrane", "nuclei"])
+    return ntc.project(vol, mesh, (40, 64), offsets=(-1.0, 0.0, 1.0))
+
+
+def test_write_read_round_trip(proj, tmp_path):
+    paths = ntc.write_projection(proj, tmp_path / "embryo.tif")
+    assert {p.name for p in paths.values()} == {
+        "embryo.tif", "embryo_positions.tif", "embryo_normals.tif", "embryo.json"}
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(p.name for p in paths.values())  # no temp left
+    back = IOP.read_projection(tmp_path / "embryo.tif")
+    np.testing.assert_array_equal(back.data, proj.data)
+    np.testing.assert_array_equal(back.positions, proj.positions)
+    np.testing.assert_array_equal(back.normals, proj.normals)
+    np.testing.assert_array_equal(back.offsets, proj.offsets)
+    assert back.grid == proj.grid and back.channel_names == ["membrane", "nuclei"]
+    np.testing.assert_array_equal(back.spacing, proj.spacing)
+    assert back.metadata["mesh_hash"] == proj.metadata["mesh_hash"]
+
+
+def test_imagej_hyperstack_and_calibration(proj, tmp_path):
+    paths = ntc.write_projection(proj, tmp_path / "p")  # suffix optional
+    with tifffile.TiffFile(paths["data"]) as tf:
+        assert tf.is_imagej
+        s = tf.series[0]
+        assert s.axes == "ZCYX" and s.shape == (3, 2, 40, 64) and s.dtype == np.float32
+        ij = tf.imagej_metadata
+        assert ij["slices"] == 3 and ij["channels"] == 2 and ij["hyperstack"]
+        assert ij["unit"] == "micron" and ij["spacing"] == pytest.approx(1.0)
+        xres = tf.pages[0].tags["XResolution"].value
+        px = xres[1] / xres[0]
+        np.testing.assert_array_equal(s.asarray()[2, 1], proj.data[1, 2])  # layer 2 of channel 1
+    side = json.loads(paths["sidecar"].read_text())
+    assert side["software_version"] == ntc.__version__
+    assert side["size"] == [40, 64] and side["grid"] == "center"
+    assert side["offsets_um"] == [-1.0, 0.0, 1.0] and side["spacing_um_zyx"] == [1.0, 1.0, 1.0]
+    assert side["mesh_hash"] == proj.metadata["mesh_hash"]
+    # nominal pixel: sqrt(sphere area / layout pixels), the lat-long map covers ~the whole square
+    nominal = side["calibration"]["nominal_pixel_size_um"]
+    assert px == pytest.approx(nominal, rel=1e-5)
+    expected = np.sqrt(4 * np.pi * 12.0**2 / proj.mask.sum())
+    assert nominal == pytest.approx(expected, rel=0.1)
+    with tifffile.TiffFile(paths["positions"]) as tf:
+        assert tf.series[0].axes == "CYX" and tf.series[0].shape == (3, 40, 64)
+
+
+def test_refuses_overwrite(proj, tmp_path):
+    ntc.write_projection(proj, tmp_path / "a.tif")
+    before = (tmp_path / "a.tif").stat().st_mtime_ns
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        ntc.write_projection(proj, tmp_path / "a.tif")
+    (tmp_path / "b.json").write_text("{}")  # one existing file of the set is enough to refuse
+    with pytest.raises(FileExistsError, match="b.json"):
+        ntc.write_projection(proj, tmp_path / "b.tif")
+    assert not (tmp_path / "b.tif").exists()
+    assert (tmp_path / "a.tif").stat().st_mtime_ns == before
+    ntc.write_projection(proj, tmp_path / "a.tif", overwrite=True)
+
+
+def test_bad_arguments(proj, tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        ntc.write_projection(proj, tmp_path / "nope" / "a.tif")
+    with pytest.raises(InputError, match="Projection"):
+        ntc.write_projection(proj.data, tmp_path / "a.tif")
+    with pytest.raises(InputError, match="missing"):
+        IOP.read_projection(tmp_path / "absent.tif")
+
+
+def test_btc_layout(proj, tmp_path):
+    paths = ntc.write_projection_btc(proj, tmp_path / "Drosophila")
+    assert {k: p.name for k, p in paths.items()} == {
+        "data": "Drosophila_projected.tif",
+        "positions": "Drosophila_3d_coordinates.tif",
+        "normals": "Drosophila_normals.tif",
+    }
+    d = tifffile.imread(paths["data"])
+    assert d.shape == (3, 2, 40, 64) and d.dtype == np.float32  # (layers, channels, N, N)
+    np.testing.assert_array_equal(d, np.moveaxis(proj.data, 1, 0))
+    np.testing.assert_array_equal(tifffile.imread(paths["positions"]), proj.positions)
+    np.testing.assert_array_equal(tifffile.imread(paths["normals"]), proj.normals)
+    with pytest.raises(FileExistsError):
+        ntc.write_projection_btc(proj, tmp_path / "Drosophila_projected.tif")
+
+
+def test_btc_layout_matches_btc_files(shared_data, tmp_path):
+    """Our btc-layout files have the axes, shape and dtype of btc's own (basics example)."""
+    mesh = ntc.read_obj(shared_data / "basics" / "basics_example_mesh_uv.obj")
+    vol = np.ones((2, 30, 30, 30), np.float32)
+    proj = ntc.project(vol, mesh, 256, offsets=np.linspace(-2, 2, 5), grid="btc")
+    paths = ntc.write_projection_btc(proj, tmp_path / "basics_example")
+    for key, ref in (("data", "_projected.tif"), ("positions", "_3d_coordinates.tif"), ("normals", "_normals.tif")):
+        with tifffile.TiffFile(paths[key]) as ours, tifffile.TiffFile(shared_data / "basics" / f"basics_example{ref}") as b:
+            assert ours.series[0].axes == b.series[0].axes
+            assert ours.series[0].shape == b.series[0].shape
+            assert ours.series[0].dtype == b.series[0].dtype
+    ref_pos = tifffile.imread(shared_data / "basics" / "basics_example_3d_coordinates.tif")
+    np.testing.assert_allclose(tifffile.imread(paths["positions"]), ref_pos, atol=1e-3, equal_nan=True)
