@@ -1,0 +1,201 @@
+"""Time-lapse dock widget: carry a reference UV map through a movie and project every frame.
+
+The widget only translates layers: the reference Surface layer becomes a
+:class:`~napari_tissue_cartography.Mesh`, the frame meshes come from files (a glob) or from
+Surface layers, the volumes from a 4D Image layer (T, Z, Y, X) (one channel) or files; the
+work is :func:`napari_tissue_cartography.batch.iter_batch_projection`, run in a napari
+``thread_worker`` (progress bar in the activity dock; Cancel stops between frames). The
+result is one time-lapse Image layer per channel, ``(T, L, H, W)`` (sliders for time and
+layer), and the per-frame QC table shown in the widget (failing frames flagged); with an
+output folder, one tif per frame, the transferred meshes, ``qc.csv`` and ``qc.svg``.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from magicgui.widgets import ComboBox, FileEdit, Label, LineEdit, PushButton, Select, SpinBox, Table
+
+from ..transfer import METHODS
+from ..types import InputError
+from ._layers import layer_kind, surface_to_mesh
+from ._widgets import _StepWidget
+
+__all__ = ["TimelapseWidget", "timelapse_step"]
+
+_QC_SHOWN = ["frame", "ok", "mean_distance", "hausdorff", "inverted", "conformal_p99", "reason"]
+
+
+def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, size=256, offsets=(0.0,),
+                   method="shrinkwrap", grid="center", out_dir=None, overwrite=False, cancel=None,
+                   name="timelapse"):
+    """Step generator: yields progress messages, returns ``(layer tuples, qc table)``.
+
+    Parameters are those of :func:`~napari_tissue_cartography.batch.iter_batch_projection`.
+    The movie is returned as one Image layer tuple per channel, data ``(T, L, H, W)``
+    float32 (NaN where a frame failed).
+    """
+    from ..batch import iter_batch_projection
+
+    summary: dict = {}
+    messages: list[str] = []
+    yield "carrying the UV map through the frames"
+    movie = None
+    chan_names = None
+    offs = None
+    n = None
+    for fr in iter_batch_projection(
+        volumes, meshes, reference, key_frame=key_frame, size=size, offsets=offsets, grid=grid, method=method,
+        spacing=spacing, out_dir=out_dir, overwrite=overwrite, cancel=cancel, _summary=summary,
+        progress=lambda d, t, m: messages.append(m),
+    ):
+        if n is None:
+            n = len(summary["meshes"])
+        if fr.projection is not None:
+            if movie is None:
+                movie = np.full((n,) + fr.projection.data.shape, np.nan, dtype=np.float32)
+                chan_names = list(fr.projection.channel_names)
+                offs = fr.projection.offsets
+            movie[fr.index] = fr.projection.data
+        yield f"frame {fr.index + 1}/{n}" + ("" if fr.qc.get("ok") else " (flagged)")
+    table = summary.get("qc")
+    if summary.get("cancelled"):
+        raise InputError("time-lapse: cancelled before the end; nothing was added")
+    tuples = []
+    if movie is not None:
+        for c in range(movie.shape[1]):
+            data = movie[:, c]
+            fin = data[np.isfinite(data)]
+            lim = (float(np.percentile(fin, 0.5)), float(np.percentile(fin, 99.8))) if fin.size else (0.0, 1.0)
+            if lim[1] <= lim[0]:
+                lim = (lim[0], lim[0] + 1.0)
+            tuples.append((
+                data,
+                dict(name=f"{name} {chan_names[c]}", colormap="gray" if movie.shape[1] == 1 else
+                     ["magenta", "green", "cyan", "yellow", "red", "blue"][c % 6], blending="additive",
+                     contrast_limits=lim, metadata={"ntc_offsets": np.asarray(offs).tolist(),
+                                                    "ntc_qc": table, "ntc_axes": "T, L, H, W"}),
+                "image",
+            ))
+    return tuples, table
+
+
+class TimelapseWidget(_StepWidget):
+    """Project a movie: a reference UV mesh carried through every frame, one tif per frame."""
+
+    what = "Time-lapse"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer, labels=True)
+        self.reference = self._layer_box("reference (UV)", ("surface",))
+        self.mesh_source = ComboBox(label="frame meshes", choices=["files (glob)", "Surface layers"],
+                                    value="files (glob)")
+        self.mesh_glob = LineEdit(label="mesh files", value="meshes/*.obj")
+
+        def surface_choices(_w=None):
+            return [(lay.name, lay) for lay in self.viewer.layers if layer_kind(lay) == "surface"]
+
+        self.mesh_layers = Select(label="mesh layers", choices=surface_choices)
+        self.volume_source = ComboBox(label="volumes", choices=["4D Image layer", "files (glob)"],
+                                      value="4D Image layer")
+
+        def movie_choices(_w=None):
+            return [(lay.name, lay) for lay in self.viewer.layers
+                    if layer_kind(lay) == "image" and getattr(lay, "ndim", 0) == 4]
+
+        self.volume_layer = ComboBox(label="4D image (T,Z,Y,X)", choices=movie_choices, nullable=True)
+        self.volume_glob = LineEdit(label="volume files", value="frames/*.tif")
+        self.key_frame = SpinBox(label="key frame", value=0, min=0, max=100000)
+        self.size = SpinBox(label="size (px)", value=256, min=8, max=8192, step=64)
+        self.offsets = LineEdit(label="offsets µm", value="0")
+        self.method = ComboBox(label="method", choices=list(METHODS), value="shrinkwrap")
+        self.grid = ComboBox(label="grid", choices=["center", "btc"], value="center")
+        self.out_dir = FileEdit(label="output folder", mode="d", value="")
+        self.name = LineEdit(label="name", value="timelapse")
+        self.run_button = PushButton(text="Run")
+        self.run_button.changed.connect(self.run)
+        self.qc_label = Label(value="")
+        self.qc_view = Table(value={c: [] for c in _QC_SHOWN})
+        self._busy_buttons = [self.run_button]
+        self._event = None
+        self.qc_table = None
+        self.extend([self.reference, self.mesh_source, self.mesh_glob, self.mesh_layers, self.volume_source,
+                     self.volume_layer, self.volume_glob, self.key_frame, self.size, self.offsets, self.method,
+                     self.grid, self.out_dir, self.name, self.run_button, self._cancel, self._status,
+                     self.qc_label, self.qc_view])
+        self.mesh_source.changed.connect(self._sources_changed)
+        self.volume_source.changed.connect(self._sources_changed)
+        self._sources_changed()
+
+    def _sources_changed(self, _=None):
+        files = self.mesh_source.value == "files (glob)"
+        self.mesh_glob.visible = files
+        self.mesh_layers.visible = not files
+        vfiles = self.volume_source.value == "files (glob)"
+        self.volume_glob.visible = vfiles
+        self.volume_layer.visible = not vfiles
+
+    # inputs -----------------------------------------------------------------------------
+    def _inputs(self):
+        from ._layers import _layer_spacing
+        from .scripting import parse_offsets
+
+        ref = surface_to_mesh(self.reference.value, require_uv=True)
+        if self.mesh_source.value == "files (glob)":
+            meshes = self.mesh_glob.value.strip()
+            if not meshes:
+                raise InputError("mesh files: give a glob pattern such as 'meshes/*.obj'")
+        else:
+            lays = list(self.mesh_layers.value or [])
+            if not lays:
+                raise InputError("mesh layers: select one Surface layer per frame (in frame order)")
+            meshes = [surface_to_mesh(lay) for lay in lays]
+        spacing = None
+        if self.volume_source.value == "4D Image layer":
+            lay = self.volume_layer.value
+            if lay is None:
+                raise InputError("4D image: choose an Image layer with axes (T, Z, Y, X)")
+            volumes = lay.data
+            spacing = _layer_spacing(lay)
+        else:
+            volumes = self.volume_glob.value.strip()
+            if not volumes:
+                raise InputError("volume files: give a glob pattern such as 'frames/*.tif'")
+        offs = tuple(float(o) for o in parse_offsets(self.offsets.value))
+        out = str(self.out_dir.value).strip()
+        out_dir = None if out in ("", ".") else out
+        return volumes, meshes, ref, spacing, offs, out_dir
+
+    # running ----------------------------------------------------------------------------
+    def run(self, _=None):
+        """Start the job in a thread worker (returns the worker, or None on bad input)."""
+        try:
+            volumes, meshes, ref, spacing, offs, out_dir = self._inputs()
+            n = volumes.shape[0] if hasattr(volumes, "shape") else None
+        except InputError as exc:
+            self._fail(exc)
+            return None
+        self._event = threading.Event()
+        return self._run(
+            timelapse_step, volumes, meshes, ref, spacing=spacing, key_frame=int(self.key_frame.value),
+            size=int(self.size.value), offsets=offs, method=self.method.value, grid=self.grid.value,
+            out_dir=out_dir, cancel=self._event, name=self.name.value or "timelapse",
+            on_done=self._done, total=(n + 1) if n else 0,
+        )
+
+    def cancel(self, _=None):
+        """Stop after the current frame; nothing is added."""
+        if self._event is not None:
+            self._event.set()
+        super().cancel()
+
+    def _done(self, result):
+        tuples, table = result
+        self.qc_table = table
+        if table is not None:
+            self.qc_view.value = {c: [(v if not isinstance(v, float) else round(v, 4)) for v in table[c]]
+                                  for c in _QC_SHOWN if c in table.columns}
+            bad = int((~table["ok"].astype(bool)).sum())
+            self.qc_label.value = f"{len(table)} frames, {bad} flagged" + (" (see the reason column)" if bad else "")
+        self._add(tuples)
