@@ -1,9 +1,847 @@
-"""PLACEHOLDER: being written (replace this whole file)."""
+"""Wavefront OBJ meshes: a vectorised reader and a lossless, atomic writer.
+
+:func:`read_obj` parses the whole file with numpy (no Python loop over vertices or faces):
+``v``, ``vt``, ``vn`` and faces in every index form (``v``, ``v/vt``, ``v//vn``,
+``v/vt/vn``, mixed within a file), negative (relative) indices and polygons, which are
+fan-triangulated with the original polygon of each triangle kept in ``Mesh.face_polygon``.
+``o`` / ``g`` blocks become ``Mesh.objects``; ``s``, ``usemtl``, ``mtllib``, ``l``, ``p``,
+``vp``, the free-form geometry statements and comments are tolerated and ignored.
+
+:func:`write_obj` writes positions, UVs and normals with ``repr`` precision (the shortest
+decimal that reads back to the same float64), restores the original polygons and objects,
+refuses to overwrite an existing file unless asked, and writes atomically (a temporary file in
+the target folder, then :func:`os.replace`). ``read_obj(write_obj(read_obj(f)))`` reproduces
+positions, faces, polygon structure, UVs and normals exactly.
+
+Errors
+------
+Every problem with an input file raises :class:`~napari_tissue_cartography.types.InputError`
+(a ``ValueError``) whose message names the file and, for OBJ content, the line number. Two
+subclasses also derive from the matching ``OSError`` so that either ``except`` clause works:
+:class:`InputFileNotFoundError` (a missing path; also a ``FileNotFoundError``) and
+:class:`OutputExistsError` (the writer refusing to overwrite; also a ``FileExistsError``).
+Recoverable oddities (a ``vt`` / ``vn`` index that points nowhere, a face with UVs on only some
+corners) are dropped with an :class:`InputWarning` naming file and line, the way Blender's
+importer treats them; pass ``strict=True`` to make them errors instead.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import secrets
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..mesh import corner_normals_to_vertex_normals, vertex_normals
+from ..types import InputError, Mesh
+
+__all__ = [
+    "read_obj",
+    "write_obj",
+    "InputFileNotFoundError",
+    "OutputExistsError",
+    "InputWarning",
+]
 
 
-def read_obj(*args, **kwargs):
-    raise NotImplementedError("read_obj")
+class _PathError:
+    """Mixin: an :class:`InputError` that is also an ``OSError``, printed as its message."""
+
+    def __init__(self, message: str, path=None):
+        super().__init__(message)
+        self.filename = None if path is None else str(path)
+
+    def __str__(self) -> str:  # OSError's "[Errno None] ..." form is not wanted here
+        return str(self.args[0]) if self.args else ""
 
 
-def write_obj(*args, **kwargs):
-    raise NotImplementedError("write_obj")
+class InputFileNotFoundError(_PathError, InputError, FileNotFoundError):
+    """The input path does not exist (an :class:`InputError` and a ``FileNotFoundError``)."""
+
+
+class OutputExistsError(_PathError, InputError, FileExistsError):
+    """A writer refused to replace an existing file (pass ``overwrite=True``)."""
+
+
+class InputWarning(UserWarning):
+    """A recoverable problem in an input file (the message names file and line)."""
+
+
+# -- shared file helpers (also used by the volume readers) ------------------------------------
+
+
+def _check_input_path(path) -> Path:
+    """``path`` as a Path that names an existing regular file, else a clear error."""
+    try:
+        p = Path(os.fspath(path))
+    except TypeError:
+        raise InputError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
+    if not p.exists():
+        raise InputFileNotFoundError(f"{p}: no such file", p)
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, expected a file")
+    return p
+
+
+def _check_output_path(path, overwrite: bool) -> Path:
+    try:
+        p = Path(os.fspath(path))
+    except TypeError:
+        raise InputError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, expected a file name to write")
+    if not p.parent.is_dir():
+        raise InputError(f"{p}: the folder {p.parent} does not exist")
+    if p.exists() and not overwrite:
+        raise OutputExistsError(f"{p}: file exists; pass overwrite=True to replace it", p)
+    return p
+
+
+def _atomic_write_bytes(path: Path, chunks, overwrite: bool) -> None:
+    """Write ``chunks`` (iterable of bytes) to a temporary file beside ``path``, then move it
+    into place with one atomic rename, so that readers never see a half-written file."""
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+    # os.open with mode 0o666 honours the umask (tempfile would make the file 0600).
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            for c in chunks:
+                fh.write(c)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if overwrite:
+            os.replace(tmp, path)
+        else:
+            # link() fails if the target appeared meanwhile: no silent overwrite even in a race.
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
+            except OSError:
+                # File systems without hard links: fall back to check-then-rename.
+                if path.exists():
+                    raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
+                os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+# -- reader -----------------------------------------------------------------------------------
+
+# Statements of the OBJ specification that carry nothing a triangle mesh keeps.
+_IGNORED = {
+    b"s", b"usemtl", b"mtllib", b"l", b"p", b"vp", b"cstype", b"deg", b"bmat", b"step",
+    b"curv", b"curv2", b"surf", b"parm", b"trim", b"hole", b"scrv", b"sp", b"end", b"con",
+    b"mg", b"bevel", b"c_interp", b"d_interp", b"lod", b"usemap", b"maplib", b"shadow_obj",
+    b"trace_obj", b"ctech", b"stech", b"call", b"csh", b"res",
+}  # fmt: skip
+
+# Bytes that may appear in a text OBJ: printable ASCII, whitespace, and UTF-8 (>= 0x80, for
+# names and comments). Anything else (NUL, other control bytes) means a binary file.
+_GOOD_BYTES = bytes([9, 10, 11, 12, 13] + list(range(32, 127)) + list(range(128, 256)))
+
+_WS = np.zeros(256, dtype=bool)
+_WS[[9, 10, 11, 12, 13, 32]] = True
+
+K_BLANK, K_V, K_VT, K_VN, K_F, K_OTHER = 0, 1, 2, 3, 4, 5
+
+
+class _ObjParse:
+    """State of one parse: the (normalised) bytes, line table and error helpers."""
+
+    def __init__(self, path: Path, data: bytes):
+        self.path = path
+        self.orig = data
+        self._nl_orig = None
+
+    def line_no(self, offset: int) -> int:
+        """1-based physical line number of a byte offset (in the original file)."""
+        if self._nl_orig is None:
+            self._nl_orig = np.flatnonzero(np.frombuffer(self.orig, np.uint8) == 10)
+        return int(np.searchsorted(self._nl_orig, offset, side="left")) + 1
+
+    def error(self, offset: int, msg: str) -> InputError:
+        return InputError(f"{self.path}, line {self.line_no(offset)}: {msg}")
+
+    def warn(self, offset: int, msg: str) -> None:
+        warnings.warn(f"{self.path}, line {self.line_no(offset)}: {msg}", InputWarning, stacklevel=3)
+
+
+def _normalise_blob(blob: bytes) -> bytes:
+    """Single spaces between tokens, none at line ends (newlines kept, one per line)."""
+    blob = re.sub(rb"[ \t\v\f\r]+", b" ", blob)
+    return blob.replace(b" \n", b"\n").replace(b"\n ", b"\n").strip(b" ")
+
+
+def _kind_blob(data: bytes, starts, ends, kinds, kind: int, kw: bytes, simple):
+    """Concatenate the lines of one kind, keyword removed, one line per ``\\n``.
+
+    Returns the blob and the (global) line indices, in order.
+    """
+    idx = np.flatnonzero(kinds == kind)
+    if idx.size == 0:
+        return b"", idx
+    # Runs of consecutive lines of this kind are contiguous in the file: slice, don't loop lines.
+    brk = np.flatnonzero(np.diff(idx) != 1)
+    run_first = idx[np.r_[0, brk + 1]]
+    run_last = idx[np.r_[brk, idx.size - 1]]
+    pieces = [data[s:e] for s, e in zip(starts[run_first].tolist(), ends[run_last].tolist())]
+    blob = b"\n".join(pieces)
+    n = len(kw)
+    # Every line starts with the keyword followed by whitespace (checked by the classifier);
+    # where that is one space at the line start (``simple``), one replace drops them all.
+    if simple[idx].all():
+        blob = blob[n + 1 :].replace(b"\n" + kw + b" ", b"\n")
+    else:
+        blob = b"\n".join(ln.lstrip()[n:] for ln in blob.split(b"\n"))
+    return blob, idx
+
+
+def _structure(st: _ObjParse, blob: bytes, line_idx, starts, what: str):
+    """Separator positions and tokens per line of one kind's blob (normalised if needed).
+
+    Returns ``(blob, b, sep, counts)``: the (possibly normalised) blob, its bytes as uint8,
+    the positions of the separators (single spaces and newlines) and the number of tokens on
+    each line. A line without any token is an error.
+    """
+    for attempt in range(2):
+        b = np.frombuffer(blob, np.uint8)
+        # After the binary check, bytes <= 32 are whitespace only.
+        sep = np.flatnonzero(b <= 32)
+        sb = b[sep]
+        clean = (
+            len(b) > 0
+            and bool(np.all((sb == 32) | (sb == 10)))
+            and (sep.size == 0 or (sep[0] > 0 and sep[-1] < len(b) - 1 and bool(np.all(np.diff(sep) > 1))))
+        )
+        if clean:
+            nlk = np.flatnonzero(sb == 10)
+            counts = np.diff(np.r_[-1, nlk, len(sep)])
+            if len(counts) != len(line_idx):  # a broken invariant: keep it loud
+                raise AssertionError("OBJ parser: line count mismatch")
+            return blob, b, sep, counts
+        if attempt == 0:
+            blob = _normalise_blob(blob)
+    # Still not clean after normalising: some line has nothing after its keyword.
+    lines = blob.split(b"\n")
+    i = next((k for k, ln in enumerate(lines) if not ln.strip()), 0)
+    raise st.error(int(starts[line_idx[i]]), f"{what}: no numbers on this line")
+
+
+# Fast exact decimal -> float64 for plain "[-]ddd.ddd" tokens (the usual OBJ number): the
+# digits are parsed as integers, then M / 10**k is computed in 64-bit-mantissa long double;
+# a result is kept only when it is provably the correctly rounded float64 (far from a
+# rounding midpoint), every other token goes through Python's float(). Needs x87 long double.
+_LD_OK = np.finfo(np.longdouble).nmant >= 63
+_P10_LD = np.array([10**k for k in range(28)], dtype=np.longdouble) if _LD_OK else None
+_P10_I = np.array([10**k for k in range(19)], dtype=np.int64)
+_FLOAT_CHARS = b"0123456789.- \n"
+
+
+def _fast_floats(blob: bytes, b: np.ndarray, sep: np.ndarray):
+    """Numbers of a normalised blob, exactly as ``float()`` reads them, or None (not plain)."""
+    if not _LD_OK or blob.translate(None, _FLOAT_CHARS):
+        return None
+    lo = np.r_[-1, sep]
+    hi = np.r_[sep, len(b)]
+    dots = np.flatnonzero(b == 46)
+    if len(dots) != len(lo):
+        return None
+    neg = b[lo + 1] == 45
+    ilen = dots - lo - 1 - neg
+    flen = hi - dots - 1
+    if not (np.all(ilen >= 1) and np.all(flen >= 1)) or np.count_nonzero(b == 45) != np.count_nonzero(neg):
+        return None  # ".5", "5.", "1-2", or a token with no / two dots (then ilen or flen < 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            ints = np.fromstring(blob.replace(b".", b" "), dtype=np.int64, sep=" ")
+    except (ValueError, DeprecationWarning):
+        return None
+    if len(ints) != 2 * len(lo):
+        return None
+    ok = (ilen + flen <= 18) & (flen <= 27)
+    fl = np.minimum(flen, 18)
+    m = np.abs(ints[0::2]) * _P10_I[fl] + ints[1::2]
+    q = m.astype(np.longdouble) / _P10_LD[fl]  # one rounding to 64 bits
+    x = q.astype(np.float64)
+    mant, e = np.frexp(x)
+    half_ulp = np.ldexp(np.longdouble(1.0), e - 54)
+    r = np.abs(q - x.astype(np.longdouble))
+    # Rounding 64 -> 53 bits is wrong only within a long-double ulp of a midpoint; powers of
+    # two (asymmetric ulp) and long tokens go the slow way too.
+    slow = ~ok | (np.abs(r - half_ulp) <= half_ulp * np.longdouble(2.0**-9)) | (mant == 0.5)
+    x = np.where(neg, -x, x)
+    if slow.any():
+        k = np.flatnonzero(slow)
+        x[k] = [float(blob[a + 1 : z]) for a, z in zip(lo[k].tolist(), hi[k].tolist())]
+    return x
+
+
+def _parse_floats(st: _ObjParse, blob: bytes, line_idx, starts, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """All numbers of the lines of one kind and the count on each line."""
+    if len(line_idx) == 0:
+        return np.zeros(0), np.zeros(0, np.int64)
+    blob, b, sep, counts = _structure(st, blob, line_idx, starts, what)
+    vals = _fast_floats(blob, b, sep)
+    if vals is not None:
+        return vals, counts
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            vals = np.fromstring(blob, dtype=np.float64, sep=" ")
+    except (ValueError, DeprecationWarning):
+        vals = None
+    if vals is None or len(vals) != counts.sum():
+        # Find the offending line (error path only).
+        for i, ln in enumerate(blob.split(b"\n")):
+            for tok in ln.split():
+                try:
+                    float(tok)
+                except ValueError:
+                    txt = tok[:40].decode("utf-8", "replace")
+                    raise st.error(int(starts[line_idx[i]]), f"{what}: {txt!r} is not a number") from None
+        raise st.error(int(starts[line_idx[0]]), f"{what}: could not parse the numbers")
+    return vals, counts
+
+
+def _take_columns(st, vals, counts, line_idx, starts, what, lo, hi, keep, pad=0.0) -> np.ndarray:
+    """(N, keep) array from ``counts[i]`` numbers per line, checking ``lo <= counts <= hi``."""
+    n = len(counts)
+    bad = np.flatnonzero((counts < lo) | (counts > hi))
+    if bad.size:
+        i = int(bad[0])
+        want = f"{lo}" if lo == hi else f"{lo} to {hi}"
+        raise st.error(int(starts[line_idx[i]]), f"{what}: expected {want} numbers, got {int(counts[i])}")
+    if n and np.all(counts == keep):
+        out = vals.reshape(n, keep)
+    else:
+        out = np.full((n, keep), pad, dtype=np.float64)
+        off = np.r_[0, np.cumsum(counts)[:-1]]
+        for k in range(keep):
+            has = counts > k
+            out[has, k] = vals[off[has] + k]
+    fin = np.isfinite(out)
+    if not fin.all():
+        i = int(np.argwhere(~fin)[0, 0])
+        raise st.error(int(starts[line_idx[i]]), f"{what}: non-finite coordinate (NaN or inf)")
+    return out
+
+
+def _int_parse(blob: bytes, n_expected: int):
+    """All integers of a blob (whitespace separated), or None if that is not exactly them."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            nums = np.fromstring(blob, dtype=np.int64, sep=" ")
+    except (ValueError, DeprecationWarning):
+        return None
+    return nums if len(nums) == n_expected else None
+
+
+def _face_error(st, blob, line_idx, starts):
+    """Raise for the first corner that is not ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``."""
+    for i, ln in enumerate(blob.split(b"\n")):
+        for tok in ln.split():
+            parts = tok.split(b"/")
+            ok = (
+                len(parts) <= 3
+                and re.fullmatch(rb"[+-]?[0-9]+", parts[0]) is not None
+                and all(q == b"" or re.fullmatch(rb"[+-]?[0-9]+", q) for q in parts[1:])
+            )
+            if not ok:
+                txt = tok[:40].decode("utf-8", "replace")
+                raise st.error(
+                    int(starts[line_idx[i]]),
+                    f"face: {txt!r} is not a vertex reference (v, v/vt, v//vn or v/vt/vn)",
+                )
+    raise st.error(int(starts[line_idx[0]]), "face: could not parse the indices")
+
+
+def _parse_faces(st: _ObjParse, blob: bytes, line_idx, starts):
+    """Corner index fields of every face line.
+
+    Returns ``corners_per_line`` (P,), per corner the raw 1-based (or negative) ``v``, ``vt``,
+    ``vn`` values (0 where a field is absent) and their presence, and each corner's line
+    (index into ``line_idx``).
+    """
+    blob, b, sep, cpl = _structure(st, blob, line_idx, starts, "face")
+    few = np.flatnonzero(cpl < 3)
+    if few.size:
+        i = int(few[0])
+        raise st.error(int(starts[line_idx[i]]), f"face: {int(cpl[i])} corner(s), expected at least 3")
+    n_corners = int(cpl.sum())
+    corner_line = np.repeat(np.arange(len(cpl)), cpl)
+    slash = np.flatnonzero(b == 47)
+    fields = np.zeros((n_corners, 3), dtype=np.int64)
+    present = np.zeros((n_corners, 3), dtype=bool)
+
+    # Fast paths: every corner has the same form. Corner k spans (bnd[k], bnd[k + 1]).
+    bnd = np.r_[-1, sep, len(b)]
+    nums = None
+    if slash.size == 0:  # "v"
+        nums = _int_parse(blob, n_corners)
+        if nums is not None:
+            fields[:, 0] = nums
+            present[:, 0] = True
+    elif slash.size == n_corners:  # "v/vt"
+        if np.all((slash > bnd[:-1] + 1) & (slash < bnd[1:] - 1)):
+            nums = _int_parse(blob.replace(b"/", b" "), 2 * n_corners)
+            if nums is not None:
+                fields[:, :2] = nums.reshape(-1, 2)
+                present[:, :2] = True
+    elif slash.size == 2 * n_corners:  # "v/vt/vn" or "v//vn"
+        s0, s1 = slash[0::2], slash[1::2]
+        if np.all((s0 > bnd[:-1] + 1) & (s1 < bnd[1:] - 1)):
+            empty_vt = s1 == s0 + 1
+            if not empty_vt.any():
+                nums = _int_parse(blob.replace(b"/", b" "), 3 * n_corners)
+                if nums is not None:
+                    fields[:] = nums.reshape(-1, 3)
+                    present[:] = True
+            elif empty_vt.all():
+                nums = _int_parse(blob.replace(b"//", b" "), 2 * n_corners)
+                if nums is not None:
+                    fields[:, [0, 2]] = nums.reshape(-1, 2)
+                    present[:, [0, 2]] = True
+
+    if nums is None:
+        # General path (mixed forms, or an error to locate). Fields are the stretches
+        # between consecutive delimiters (separator or slash); an empty one is an absent index.
+        is_sep = np.zeros(len(b), dtype=bool)
+        is_sep[sep] = True
+        delim = np.flatnonzero(is_sep | (b == 47))
+        field_empty = np.diff(np.r_[-1, delim, len(b)]) == 1
+        ends_corner = np.r_[is_sep[delim], True]
+        corner_of_field = np.r_[0, np.cumsum(ends_corner[:-1])]
+        corner_first_field = np.r_[0, np.flatnonzero(ends_corner[:-1]) + 1]
+        field_idx = np.arange(len(field_empty)) - corner_first_field[corner_of_field]
+        if field_idx.max(initial=0) > 2:
+            _face_error(st, blob, line_idx, starts)
+        full = np.flatnonzero(~field_empty)
+        vals = _int_parse(blob.replace(b"/", b" "), len(full))
+        if vals is None:
+            _face_error(st, blob, line_idx, starts)
+        fields[corner_of_field[full], field_idx[full]] = vals
+        present[corner_of_field[full], field_idx[full]] = True
+        if not present[:, 0].all():
+            c = int(np.argmin(present[:, 0]))
+            raise st.error(int(starts[line_idx[corner_line[c]]]), "face: a corner has no vertex index")
+
+    # Explicit zero: OBJ indices start at 1.
+    zero = present & (fields == 0)
+    if zero.any():
+        c, k = np.argwhere(zero)[0]
+        name = ("vertex", "texture (vt)", "normal (vn)")[k]
+        raise st.error(int(starts[line_idx[corner_line[c]]]), f"face: {name} index 0 (OBJ indices start at 1)")
+    return cpl, fields, present, corner_line
+
+
+def _resolve(raw, present, corner_global_line, n_before_line, n_total, starts, what):
+    """0-based indices from 1-based / negative OBJ references.
+
+    Returns the indices (-1 where absent), a mask of the invalid ones (or None), and the
+    message and byte offset of the first invalid one.
+    """
+    idx = np.where(raw > 0, raw - 1, -1)
+    neg = present & (raw < 0)
+    if neg.any():
+        # Relative index -k: the k-th element defined before this line.
+        idx[neg] = n_before_line[corner_global_line[neg]] + raw[neg]
+    bad = present & ((idx < 0) | (idx >= n_total))
+    if bad.any():
+        c = int(np.argmax(bad))
+        r = int(raw[c])
+        if r > 0:
+            msg = f"face: {what} index {r} out of range (the file has {n_total})"
+        else:
+            have = int(n_before_line[corner_global_line[c]])
+            msg = f"face: relative {what} index {r} out of range ({have} defined before this line)"
+        return idx, bad, msg, int(starts[corner_global_line[c]])
+    return idx, None, None, None
+
+
+def _blank_comments(data: bytes) -> bytes:
+    """Comments (``#`` to the end of the line) replaced by spaces of the same length."""
+    out = bytearray(data)
+    i = data.find(b"#")
+    while i >= 0:
+        e = data.find(b"\n", i)
+        e = len(data) if e < 0 else e
+        out[i:e] = b" " * (e - i)
+        i = data.find(b"#", e)
+    return bytes(out)
+
+
+def read_obj(path, *, strict: bool = False) -> Mesh:
+    """Read a Wavefront OBJ file into a triangle :class:`~napari_tissue_cartography.types.Mesh`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.obj`` file. Coordinates are taken as they are (btc convention: µm, axis order
+        (Z, Y, X) of the volume the mesh was made from).
+    strict : bool, default False
+        Also raise on recoverable problems: a ``vt`` / ``vn`` index that points to no
+        ``vt`` / ``vn`` line and a polygon with UVs (or normals) on only some corners. By
+        default those UVs (normals) are dropped for that polygon with an
+        :class:`InputWarning`, as Blender's importer does.
+
+    Returns
+    -------
+    Mesh
+        ``vertices`` (V, 3) float64 in file order; ``faces`` (F, 3) int64 with the file's
+        winding (polygons fan-triangulated from their first corner); ``uv`` / ``uv_faces`` from
+        ``vt`` (``-1`` rows for faces without UVs); ``corner_normals`` / ``normal_faces`` from
+        ``vn`` and per-vertex ``normals`` by btc's rule (per face the mean of its corner
+        normals, then the mean over the faces around each vertex; vertices no normal reaches
+        get area-weighted face normals); ``face_polygon`` (None when every face is a triangle);
+        ``objects`` from ``o`` lines (from ``g`` lines when the file has no ``o``); ``name``,
+        the first object's name.
+
+    Raises
+    ------
+    InputFileNotFoundError
+        ``path`` does not exist (an :class:`InputError` and a ``FileNotFoundError``).
+    InputError
+        Empty or binary file, unknown statement, a number that does not parse, NaN / inf
+        coordinates, a ``v`` with fewer than 3 numbers, a face with fewer than 3 corners, a
+        vertex index of 0 or out of range, no faces. The message names the file and line.
+
+    Notes
+    -----
+    Positive indices may refer to elements defined later in the file; negative indices count
+    back from the line they are on. Vertices with 4 or more numbers (``w``, vertex colours)
+    keep the first three; ``vt`` keeps ``u`` and ``v`` (``v`` = 0 when absent).
+    """
+    p = _check_input_path(path)
+    with open(p, "rb") as fh:
+        data = fh.read()
+    st = _ObjParse(p, data)
+    if not data or (data[:1].isspace() and not data.strip()):
+        raise InputError(f"{p}: empty file, expected Wavefront OBJ text (v / f lines)")
+    bad = data.translate(None, _GOOD_BYTES)
+    if bad:
+        off = data.find(bad[:1])
+        raise st.error(off, f"binary data (byte 0x{bad[0]:02x}); not a text OBJ file")
+
+    # Same-length rewrites keep byte offsets, hence line numbers, valid.
+    if b"\r" in data:
+        data = data.replace(b"\r", b"\n" if b"\n" not in data else b" ")
+        st.orig = data
+    if data.find(b"\\") >= 0 and b"\\\n" in data:  # line continuation
+        data = data.replace(b"\\\n", b"  ")
+    if b"#" in data:  # comments run to the end of the line
+        data = _blank_comments(data)
+
+    buf = np.frombuffer(data + b"\n\n\n", np.uint8)
+    n = len(data)
+    nl = np.flatnonzero(buf[:n] == 10)
+    starts = np.r_[0, nl + 1]
+    ends = np.r_[nl, n]
+    if starts[-1] >= n:  # file ends with a newline: no last empty line
+        starts, ends = starts[:-1], ends[:-1]
+    line_start = starts
+    # Lines with leading whitespace: move their start to the first token.
+    if (_WS[buf[starts]] & (starts < ends)).any():
+        nonws = np.flatnonzero(~_WS[buf[:n]])
+        pos = np.searchsorted(nonws, starts)
+        first = np.where(pos < len(nonws), nonws[np.minimum(pos, len(nonws) - 1)], n)
+        starts = np.where(first < ends, first, ends)
+    c0, c1, c2 = buf[starts], buf[starts + 1], buf[starts + 2]
+    ws1, ws2 = _WS[c1], _WS[c2]
+    kinds = np.full(len(starts), K_OTHER, dtype=np.int8)
+    kinds[starts >= ends] = K_BLANK
+    kinds[(c0 == 118) & ws1] = K_V
+    kinds[(c0 == 118) & (c1 == 116) & ws2] = K_VT
+    kinds[(c0 == 118) & (c1 == 110) & ws2] = K_VN
+    kinds[(c0 == 102) & ws1] = K_F
+    # Lines whose keyword sits at the line start followed by one space: the fast path.
+    simple = (starts == line_start) & np.where((kinds == K_VT) | (kinds == K_VN), c2 == 32, c1 == 32)
+
+    # Other statements: objects / groups, ignored ones, unknown ones (an error).
+    objects_o: list[tuple[str, int]] = []
+    objects_g: list[tuple[str, int]] = []
+    other = np.flatnonzero(kinds == K_OTHER)
+    if other.size:
+        face_lines_before = np.cumsum(kinds == K_F) - (kinds == K_F)
+        for i in other.tolist():
+            line = data[starts[i] : ends[i]]
+            parts = line.split(None, 1)
+            kw = parts[0]
+            if kw in (b"o", b"g"):
+                nm = parts[1].strip().decode("utf-8", "replace") if len(parts) > 1 else ""
+                (objects_o if kw == b"o" else objects_g).append((nm, int(face_lines_before[i])))
+            elif kw not in _IGNORED:
+                txt = kw[:40].decode("utf-8", "replace")
+                raise st.error(int(starts[i]), f"unknown statement {txt!r}; not a Wavefront OBJ file?")
+
+    # Vertices, UVs, normals.
+    vblob, vlines = _kind_blob(data, starts, ends, kinds, K_V, b"v", simple)
+    vals, counts = _parse_floats(st, vblob, vlines, starts, "vertex (v)")
+    vertices = _take_columns(st, vals, counts, vlines, starts, "vertex (v)", 3, 7, 3)
+    tblob, tlines = _kind_blob(data, starts, ends, kinds, K_VT, b"vt", simple)
+    vals, counts = _parse_floats(st, tblob, tlines, starts, "texture coordinate (vt)")
+    uv = _take_columns(st, vals, counts, tlines, starts, "texture coordinate (vt)", 1, 3, 2)
+    nblob, nlines = _kind_blob(data, starts, ends, kinds, K_VN, b"vn", simple)
+    vals, counts = _parse_floats(st, nblob, nlines, starts, "normal (vn)")
+    vn = _take_columns(st, vals, counts, nlines, starts, "normal (vn)", 3, 3, 3)
+
+    # Faces.
+    fblob, flines = _kind_blob(data, starts, ends, kinds, K_F, b"f", simple)
+    if flines.size == 0:
+        raise InputError(
+            f"{p}: no faces (no 'f' lines; {len(vertices)} vertices); expected a surface mesh, "
+            "not a point cloud or polyline"
+        )
+    cpl, raw, present, corner_line = _parse_faces(st, fblob, flines, starts)
+    corner_gline = flines[corner_line]
+
+    def before(kind):  # number of elements of a kind defined before each line
+        k = kinds == kind
+        return np.cumsum(k) - k
+
+    nb = before(K_V) if (raw[:, 0] < 0).any() else None
+    vidx, badv, msg, off = _resolve(raw[:, 0], present[:, 0], corner_gline, nb, len(vertices), starts, "vertex")
+    if badv is not None:
+        raise st.error(off, msg)
+
+    poly_first = np.r_[0, np.cumsum(cpl)[:-1]]
+    n_poly = len(cpl)
+    corner_poly = corner_line  # one face line per polygon
+
+    def per_poly_all_or_none(idx_arr, has_arr, what):
+        """-1 for a whole polygon unless every corner has a valid reference."""
+        n_has = np.bincount(corner_poly, weights=has_arr, minlength=n_poly)
+        partial = (n_has > 0) & (n_has < cpl)
+        if partial.any():
+            i = int(np.argmax(partial))
+            m = f"face with {what} on only some corners"
+            if strict:
+                raise st.error(int(starts[flines[i]]), m)
+            st.warn(int(starts[flines[i]]), m + f"; {what} of this face dropped")
+        keep = (n_has == cpl)[corner_poly]
+        return np.where(keep, idx_arr, -1)
+
+    def optional_refs(k, total, kind, what):
+        r, pr = raw[:, k], present[:, k]
+        if not pr.any():
+            return None
+        nb = before(kind) if (r[pr] < 0).any() else None
+        idx, bad, msg, off = _resolve(r, pr, corner_gline, nb, total, starts, what)
+        if bad is not None:
+            if strict:
+                raise st.error(off, msg)
+            st.warn(off, msg + f"; {what} reference dropped")
+            idx = np.where(bad, -1, idx)
+            if bad.sum() > 1:
+                st.warn(off, f"{int(bad.sum())} {what} references in all point nowhere and were dropped")
+        idx = np.where(pr, idx, -1)
+        return per_poly_all_or_none(idx, idx >= 0, what)
+
+    tidx = optional_refs(1, len(uv), K_VT, "texture coordinate (vt)")
+    nidx = optional_refs(2, len(vn), K_VN, "normal (vn)")
+
+    # Fan triangulation: polygon (c0, c1, ..., ck) -> (c0, ci, ci+1).
+    ntri = cpl - 2
+    tri_poly = np.repeat(np.arange(n_poly), ntri)
+    j = np.arange(len(tri_poly)) - np.repeat(np.r_[0, np.cumsum(ntri)[:-1]], ntri)
+    c_a = poly_first[tri_poly]
+    c_b = c_a + 1 + j
+    c_c = c_b + 1
+    corners = np.stack([c_a, c_b, c_c], axis=1)
+    faces = vidx[corners]
+    uv_faces = None if tidx is None else tidx[corners]
+    normal_faces = None if nidx is None else nidx[corners]
+    face_polygon = None if np.all(cpl == 3) else tri_poly
+    tri_first = np.r_[0, np.cumsum(ntri)]  # first triangle of each polygon (+ total)
+
+    objects = [(nm, int(tri_first[k])) for nm, k in (objects_o or objects_g)]
+    objects = [(nm or f"object_{i}", ff) for i, (nm, ff) in enumerate(objects)]
+
+    # Keep the vt / vn tables even where no face uses them, so that they round-trip.
+    uv_arg = uv if len(uv) else None
+    uv_faces = None if uv_arg is None else (np.full_like(faces, -1) if uv_faces is None else uv_faces)
+    cn_arg = vn if len(vn) else None
+    normal_faces = None if cn_arg is None else (np.full_like(faces, -1) if normal_faces is None else normal_faces)
+    normals = None
+    if cn_arg is not None and (normal_faces >= 0).any():
+        normals = corner_normals_to_vertex_normals(len(vertices), faces, cn_arg, normal_faces)
+        missing = ~np.any(normals != 0, axis=1)
+        if missing.any():
+            normals[missing] = vertex_normals(vertices, faces)[missing]
+
+    return Mesh(
+        vertices,
+        faces,
+        uv=uv_arg,
+        uv_faces=uv_faces,
+        normals=normals,
+        corner_normals=cn_arg,
+        normal_faces=normal_faces,
+        face_polygon=face_polygon,
+        objects=objects,
+        name=objects[0][0] if objects else None,
+    )
+
+
+# -- writer -----------------------------------------------------------------------------------
+
+
+def _float_lines(kw: str, arr: np.ndarray) -> bytes:
+    """``kw x y z`` lines with repr (shortest exact) formatting."""
+    if len(arr) == 0:
+        return b""
+    cols = arr.shape[1]
+    fmt = kw + " " + " ".join(["{!r}"] * cols) + "\n"
+    # Python floats (tolist) so that repr is the bare shortest round-trip decimal.
+    return "".join(fmt.format(*row) for row in arr.tolist()).encode("ascii")
+
+
+def _polygon_runs(mesh: Mesh) -> np.ndarray:
+    """(F,) bool: True where a triangle starts a new polygon in the written file.
+
+    A triangle continues the previous one's polygon when both came from the same polygon and
+    they form a fan (same first corner, shared edge) in every index array, and no object starts
+    there. Stale ``face_polygon`` data therefore never produces a wrong face.
+    """
+    f = mesh.faces
+    nf = len(f)
+    new = np.ones(nf, dtype=bool)
+    if mesh.face_polygon is None or nf < 2:
+        return new
+    fp = mesh.face_polygon
+    cont = fp[1:] == fp[:-1]
+    for a in (mesh.faces, mesh.uv_faces, mesh.normal_faces):
+        if a is None:
+            continue
+        cont &= (a[1:, 0] == a[:-1, 0]) & (a[1:, 1] == a[:-1, 2])
+    new[1:] = ~cont
+    for _, first in mesh.objects:
+        if 0 <= first < nf:
+            new[first] = True
+    return new
+
+
+def _corner_strings(v, t, n) -> list[str]:
+    vs = (v + 1).astype(str)
+    if t is None and n is None:
+        return vs.tolist()
+    if t is not None and n is not None and (t >= 0).all() and (n >= 0).all():
+        out = np.char.add(np.char.add(np.char.add(np.char.add(vs, "/"), (t + 1).astype(str)), "/"), (n + 1).astype(str))
+        return out.tolist()
+    # General case, element-wise presence.
+    ts = np.where(t >= 0, (t + 1).astype(str), "") if t is not None else np.full(len(v), "")
+    ns = np.where(n >= 0, (n + 1).astype(str), "") if n is not None else np.full(len(v), "")
+    has_t = ts != ""
+    has_n = ns != ""
+    out = np.where(
+        has_n,
+        np.char.add(np.char.add(np.char.add(np.char.add(vs, "/"), ts), "/"), ns),
+        np.where(has_t, np.char.add(np.char.add(vs, "/"), ts), vs),
+    )
+    return out.tolist()
+
+
+def write_obj(mesh: Mesh, path, overwrite: bool = False) -> Path:
+    """Write a :class:`~napari_tissue_cartography.types.Mesh` as a Wavefront OBJ file.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Written as is: vertices (µm, in stored axis order), faces with their winding, UVs
+        (``vt``), normals (``vn``) and objects (``o``).
+    path : str or os.PathLike
+        Target file; its folder must exist.
+    overwrite : bool, default False
+        Replace an existing file. Without it an existing ``path`` raises
+        :class:`OutputExistsError` and nothing is written.
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Notes
+    -----
+    * Normals: the file's own per-corner normals (``corner_normals`` / ``normal_faces``)
+      unchanged when the mesh has them, else explicitly set per-vertex normals (one ``vn`` per
+      vertex); normals that were only computed from the faces are not written (any reader
+      recomputes them identically).
+    * Polygons: consecutive triangles of one original polygon (``face_polygon``) that still
+      form a fan are written back as that polygon.
+    * Numbers are written with ``repr``: the shortest decimal that reads back to the same
+      float64, so a read -> write -> read cycle is exact.
+    * The file is written to a temporary file in the same folder and renamed into place, so
+      an interrupted write never leaves a partial OBJ under ``path``.
+    * Blender: import with "Forward Y, Up Z" keeps the coordinates unchanged.
+    """
+    if not isinstance(mesh, Mesh):
+        raise InputError(f"mesh: expected a napari_tissue_cartography Mesh, got {type(mesh).__name__}")
+    p = _check_output_path(path, overwrite)
+
+    faces = mesh.faces
+    tf = mesh.uv_faces if mesh.uv is not None else None
+    if mesh.corner_normals is not None:
+        vn, nf = mesh.corner_normals, mesh.normal_faces
+    elif mesh.has_file_normals:
+        vn, nf = mesh.normals, faces
+    else:
+        vn, nf = None, None
+    if tf is not None and not (tf >= 0).any():
+        tf_w = None  # keep the vt table, but no face references it
+    else:
+        tf_w = tf
+    nf_w = nf if nf is not None and (nf >= 0).any() else None
+
+    new = _polygon_runs(mesh)
+    # Corners to write: all three of a polygon's first triangle, then the last of each next one.
+    sel = np.zeros((len(faces), 3), dtype=bool)
+    sel[new] = True
+    sel[~new, 2] = True
+    flat = sel.ravel()
+    cv = faces.ravel()[flat]
+    ct = tf_w.ravel()[flat] if tf_w is not None else None
+    cn = nf_w.ravel()[flat] if nf_w is not None else None
+    cs = _corner_strings(cv, ct, cn)
+    n_per_face = sel.sum(axis=1)
+    poly_start_face = np.flatnonzero(new)
+    corner_off = np.r_[0, np.cumsum(n_per_face)]
+    bounds = corner_off[np.r_[poly_start_face, len(faces)]].tolist()
+
+    obj_at: dict[int, list[str]] = {}
+    objects = list(mesh.objects)
+    if not objects and mesh.name:
+        objects = [(mesh.name, 0)]
+    for nm, first in objects:
+        obj_at.setdefault(int(first), []).append(nm)
+    start_face = poly_start_face.tolist()
+
+    def face_chunks():
+        buf = []
+        for k in range(len(start_face)):
+            names = obj_at.get(start_face[k])
+            if names is not None and start_face[k] != 0:
+                buf.extend(f"o {nm}\n" for nm in names)
+            buf.append("f " + " ".join(cs[bounds[k] : bounds[k + 1]]) + "\n")
+        for nm in obj_at.get(len(faces), []) if len(faces) else []:
+            buf.append(f"o {nm}\n")
+        return "".join(buf).encode("utf-8")
+
+    from .. import __version__ as _ver
+
+    head = [f"# napari-tissue-cartography {_ver}\n".encode()]
+    if 0 in obj_at:
+        head.append("".join(f"o {nm}\n" for nm in obj_at[0]).encode("utf-8"))
+    chunks = head + [
+        _float_lines("v", mesh.vertices),
+        _float_lines("vt", mesh.uv) if mesh.uv is not None else b"",
+        _float_lines("vn", vn) if vn is not None else b"",
+        face_chunks(),
+    ]
+    _atomic_write_bytes(p, chunks, overwrite)
+    return p
