@@ -1,0 +1,279 @@
+"""Measure and Distortion dock widgets (Plugins ▸ Tissue Cartography ▸ 8 Measure / 9 Distortion).
+
+* :class:`MeasureWidget`: a Labels layer drawn or segmented on a projection + the projection
+  → :func:`~napari_tissue_cartography.measure_labels` in a worker → the table goes to the
+  Labels layer's ``features`` (hover a cell to see its values in the status bar), to a table
+  dock beside the viewer, and to a CSV file on request.
+* :class:`DistortionWidget`: a projection → Image layers of the true area per pixel (µm²)
+  and the angle distortion σ1/σ2, overlaid on the projection (same scale and translate).
+
+The projection is found in an Image layer's ``metadata["ntc_projection"]`` (layers made by
+the project widget, or opened from a projection file); a plain positions Image layer
+(3, H, W), µm, is accepted too (geometry only, no intensity columns).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from magicgui.widgets import CheckBox, ComboBox, FileEdit, Label, PushButton
+from napari.utils.notifications import show_error, show_info
+
+from ..measure import angle_distortion, area_factor, measure_labels
+from ..types import InputError, Projection
+from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind
+from ._widgets import _StepWidget
+from ._worker import error_message
+
+__all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic"]
+
+
+def _is_projection_source(layer) -> bool:
+    if layer_kind(layer) != "image":
+        return False
+    if isinstance((layer.metadata or {}).get(PROJECTION_KEY), Projection):
+        return True
+    shape = getattr(layer.data, "shape", ())
+    return len(shape) == 3 and shape[0] == 3
+
+
+def layer_geometry(layer):
+    """The Projection of an Image layer, or its (3, H, W) positions array.
+
+    Raises
+    ------
+    InputError
+        The layer is not a projection layer nor a (3, H, W) positions image.
+    """
+    if layer is None:
+        raise InputError("projection: no projection layer chosen")
+    proj = (layer.metadata or {}).get(PROJECTION_KEY)
+    if isinstance(proj, Projection):
+        return proj
+    data = np.asarray(layer.data)
+    if layer_kind(layer) == "image" and data.ndim == 3 and data.shape[0] == 3:
+        return data.astype(np.float64)
+    raise InputError(
+        f"projection: layer {layer.name!r} carries no projection (metadata['{PROJECTION_KEY}']) and is not a "
+        f"(3, H, W) positions image (shape {getattr(layer.data, 'shape', None)})"
+    )
+
+
+def _labels_plane(viewer, layer, hw: tuple[int, int]) -> np.ndarray:
+    """The (H, W) labels of a Labels layer; a stack (…, H, W) drawn over an (L, H, W)
+    projection gives the plane at the viewer's current slider position."""
+    data = np.asarray(layer.data)
+    if data.ndim > 2 and tuple(data.shape[-2:]) == tuple(hw):
+        lead = data.shape[:-2]
+        step = tuple(viewer.dims.current_step)[-data.ndim :][: len(lead)] if viewer is not None else ()
+        idx = tuple(min(int(s), n - 1) for s, n in zip(step, lead)) if len(step) == len(lead) else (0,) * len(lead)
+        plane = data[idx]
+        if not plane.any():
+            # the current plane is empty: use the only non-empty one, if there is one
+            flat = data.reshape((-1,) + tuple(hw))
+            nz = [i for i in range(len(flat)) if flat[i].any()]
+            if len(nz) == 1:
+                plane = flat[nz[0]]
+        return plane
+    return data
+
+
+def write_csv_atomic(df, path, overwrite: bool = False) -> Path:
+    """Write a DataFrame to CSV through a temporary file in the same folder (atomic rename).
+
+    Raises ``FileExistsError`` when ``path`` exists and ``overwrite`` is False.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".csv":
+        path = path.with_suffix(".csv")
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; tick 'overwrite' to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
+            df.to_csv(fh, index=False)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _measure_step(geom, labels, intensity: bool):
+    yield "measuring labels"
+    df = measure_labels(geom, labels, intensity=intensity)
+    return df
+
+
+def _distortion_step(geom):
+    yield "area factor"
+    a = area_factor(geom)
+    yield "angle distortion"
+    c = angle_distortion(geom)
+    return a, c
+
+
+class MeasureWidget(_StepWidget):
+    """Measure a Labels layer on a projection: true areas, perimeters, centroids, … → table."""
+
+    what = "measure labels"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer)
+        self.labels_box = self._layer_box("labels", ("labels",))
+        self.projection_box = self._layer_box("projection", ("image",), pred=_is_projection_source)
+        self.intensity = CheckBox(value=True, text="mean intensity per channel and layer")
+        self.measure_button = PushButton(text="Measure")
+        self.measure_button.changed.connect(self.run)
+        self.csv_path = FileEdit(label="CSV file", mode="w", filter="*.csv", value=Path.home() / "measurements.csv")
+        self.overwrite = CheckBox(value=False, text="overwrite")
+        self.export_button = PushButton(text="Export CSV", enabled=False)
+        self.export_button.changed.connect(self.export_csv)
+        self._busy_buttons = [self.measure_button]
+        self.results = None
+        self._measured_layer = None
+        self.table = None
+        self.table_dock = None
+        self.extend(
+            [
+                self.labels_box,
+                self.projection_box,
+                self.intensity,
+                self.measure_button,
+                self.csv_path,
+                self.overwrite,
+                self.export_button,
+                self._cancel,
+                self._status,
+            ]
+        )
+
+    def run(self, _=None):
+        """Start the measurement in a worker (errors become notifications)."""
+        try:
+            lab_layer = self.labels_box.value
+            if lab_layer is None:
+                raise InputError("labels: no Labels layer chosen")
+            geom = layer_geometry(self.projection_box.value)
+            hw = geom.shape if isinstance(geom, Projection) else geom.shape[1:]
+            labels = _labels_plane(self.viewer, lab_layer, hw)
+        except Exception as exc:
+            self._fail(exc)
+            return None
+
+        def done(df):
+            self._show(df, lab_layer)
+
+        return self._run(_measure_step, geom, labels, bool(self.intensity.value), on_done=done)
+
+    def _show(self, df, lab_layer):
+        self.results = df
+        self._measured_layer = lab_layer
+        feats = df.copy()
+        feats.insert(0, "index", df["label"].to_numpy())
+        try:
+            lab_layer.features = feats
+        except Exception as exc:  # a layer whose data changed shape meanwhile: keep the table
+            show_error(f"measure labels: could not set the layer's features: {exc}")
+        self._fill_table(df)
+        self.export_button.enabled = True
+        self._status.value = f"{len(df)} labels measured; total area {df['area_um2'].sum():.4g} µm²"
+
+    def _fill_table(self, df):
+        from qtpy.QtWidgets import QTableWidget, QTableWidgetItem
+
+        if self.table is None:
+            self.table = QTableWidget()
+            self.table.setObjectName("ntc_measurements_table")
+            self.table.setMinimumHeight(220)
+            self.table_dock = self.viewer.window.add_dock_widget(self.table, name="Measurements", area="right")
+        t = self.table
+        t.clear()
+        t.setRowCount(len(df))
+        t.setColumnCount(len(df.columns))
+        t.setHorizontalHeaderLabels([str(c) for c in df.columns])
+        values = df.to_numpy()
+        for i in range(len(df)):
+            for j in range(len(df.columns)):
+                v = values[i, j]
+                if isinstance(v, (float, np.floating)):
+                    text = f"{v:.5g}"
+                else:
+                    text = str(v)
+                t.setItem(i, j, QTableWidgetItem(text))
+        t.resizeColumnsToContents()
+
+    def export_csv(self, _=None):
+        """Write the last measurement to the CSV path (atomic; refuses to overwrite unless ticked)."""
+        try:
+            if self.results is None:
+                raise InputError("export: nothing measured yet (press Measure first)")
+            path = write_csv_atomic(self.results, self.csv_path.value, overwrite=bool(self.overwrite.value))
+        except Exception as exc:
+            show_error(error_message(exc, "export CSV"))
+            self._status.value = f"export failed: {exc}"[:200]
+            return None
+        show_info(f"measurements written to {path}")
+        self._status.value = f"written: {path}"
+        return path
+
+
+class DistortionWidget(_StepWidget):
+    """Show the distortion of a projection: true µm² per pixel and angle distortion layers."""
+
+    what = "distortion"
+
+    def __init__(self, napari_viewer):
+        super().__init__(napari_viewer)
+        self.projection_box = self._layer_box("projection", ("image",), pred=_is_projection_source)
+        self.button = PushButton(text="Show distortion")
+        self.button.changed.connect(self.run)
+        self._busy_buttons = [self.button]
+        self._info = Label(value="area factor: µm² of tissue per pixel; angle distortion: σ1/σ2 (1 = conformal)")
+        self.extend([self.projection_box, self.button, self._cancel, self._info, self._status])
+
+    def run(self, _=None):
+        try:
+            src = self.projection_box.value
+            geom = layer_geometry(src)
+        except Exception as exc:
+            self._fail(exc)
+            return None
+        # overlay on the projection: the (H, W) plane takes the last two axes' scale/translate
+        scale = tuple(np.asarray(src.scale)[-2:])
+        translate = tuple(np.asarray(src.translate)[-2:])
+        base = src.name.rsplit(" ", 1)[0] if isinstance(geom, Projection) else src.name
+
+        def done(result):
+            a, c = result
+            fin = a[np.isfinite(a)]
+            cf = c[np.isfinite(c)]
+            lim_a = (float(np.percentile(fin, 0.5)), float(np.percentile(fin, 99.5))) if fin.size else (0.0, 1.0)
+            lim_c = (1.0, float(max(np.percentile(cf, 99.5), 1.0 + 1e-6))) if cf.size else (1.0, 2.0)
+            if lim_a[1] <= lim_a[0]:
+                lim_a = (lim_a[0], lim_a[0] + 1e-9 + abs(lim_a[0]) * 1e-6)
+            tuples = [
+                (
+                    a.astype(np.float32),
+                    dict(name=f"{base} area factor (µm²/px)", colormap="viridis", scale=scale,
+                         translate=translate, contrast_limits=lim_a,
+                         metadata={"ntc_distortion": "area_factor", "units": "µm² per pixel"}),
+                    "image",
+                ),
+                (
+                    c.astype(np.float32),
+                    dict(name=f"{base} angle distortion", colormap="magma", scale=scale,
+                         translate=translate, contrast_limits=lim_c, visible=False,
+                         metadata={"ntc_distortion": "angle_distortion", "units": "σ1/σ2"}),
+                    "image",
+                ),
+            ]
+            add_layer_tuples(self.viewer, tuples)
+            self._status.value = f"total area {np.nansum(a):.5g} µm² over {fin.size} pixels"
+
+        return self._run(_distortion_step, geom, on_done=done)

@@ -1,0 +1,136 @@
+"""GUI test of the Measure and Distortion widgets (Xvfb): analytic sphere projection."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import napari_tissue_cartography as ntc
+
+pytest.importorskip("napari")
+
+R = 10.0
+CENTER = np.array([50.0, 60.0, 70.0])
+DOCS_IMAGES = Path(__file__).resolve().parents[2] / "docs" / "images"
+
+
+def _sphere_projection(n=256):
+    i, j = np.mgrid[0:n, 0:n].astype(np.float64)
+    u, v = (j + 0.5) / n, 1 - (i + 0.5) / n
+    phi, th = 2 * np.pi * u, np.pi * (1 - v)
+    unit = np.stack([np.cos(th), np.sin(th) * np.cos(phi), np.sin(th) * np.sin(phi)])
+    pos = CENTER[:, None, None] + R * unit
+    # a pattern of "cells": bright rings of latitude/longitude
+    img = 1 + np.cos(12 * phi) * np.cos(12 * th)
+    data = np.stack([img[None], np.stack([pos[0]])])  # (2 channels, 1 layer, H, W)
+    return ntc.Projection(data=data, positions=pos, normals=unit, offsets=[0.0], channel_names=["membrane", "z"])
+
+
+def _tiles(n, k=4):
+    return ((np.arange(n)[:, None] * k // n) * k + (np.arange(n)[None, :] * k // n) + 1).astype(np.int32)
+
+
+def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, errors, tmp_path):
+    from napari_tissue_cartography._napari._layers import add_layer_tuples, projection_to_layer_tuples
+    from napari_tissue_cartography._napari._measure_widget import DistortionWidget, MeasureWidget
+
+    viewer = make_napari_viewer(show=True)
+    proj = _sphere_projection(256)
+    layers = add_layer_tuples(viewer, projection_to_layer_tuples(proj, name="sphere"))
+    lab = viewer.add_labels(_tiles(256), name="cells", opacity=0.35)
+
+    w = MeasureWidget(viewer)
+    viewer.window.add_dock_widget(w, name="Measure", area="right")
+    w.labels_box.value = lab
+    w.projection_box.value = layers[0]
+    w.run()
+    wait_widget(w)
+    assert errors() == []
+    df = w.results
+    assert len(df) == 16
+    assert abs(df["area_um2"].sum() / (4 * np.pi * R**2) - 1) < 5e-3
+    feats = lab.features
+    assert list(feats["index"]) == list(range(1, 17))
+    np.testing.assert_allclose(feats["area_um2"], df["area_um2"])
+    assert w.table.rowCount() == 16
+    assert "perimeter_um" in [w.table.horizontalHeaderItem(k).text() for k in range(w.table.columnCount())]
+    assert "mean_c0_l0" in df.columns
+
+    # CSV: written atomically, never overwritten unless ticked
+    out = tmp_path / "cells.csv"
+    w.csv_path.value = out
+    assert w.export_csv() == out
+    back = pd.read_csv(out)
+    np.testing.assert_allclose(back["area_um2"], df["area_um2"])
+    out.write_text("keep me")
+    assert w.export_csv() is None
+    assert any("exists" in e for e in errors())
+    assert out.read_text() == "keep me"
+    w.overwrite.value = True
+    assert w.export_csv() == out
+    assert len(pd.read_csv(out)) == 16
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+    # the positions layer alone (geometry only)
+    pos_layer = viewer.add_image(np.asarray(proj.positions), name="bare positions", visible=False)
+    w.reset_choices()
+    w.projection_box.value = pos_layer
+    w.run()
+    wait_widget(w)
+    assert not any(c.startswith("mean_") for c in w.results.columns)
+
+    d = DistortionWidget(viewer)
+    viewer.window.add_dock_widget(d, name="Distortion", area="right")
+    d.projection_box.value = layers[0]
+    d.run()
+    wait_widget(d)
+    area = viewer.layers["sphere area factor (µm²/px)"].data
+    assert area.shape == (256, 256)
+    assert abs(np.nansum(area) / (4 * np.pi * R**2) - 1) < 5e-3
+    ang = viewer.layers["sphere angle distortion"].data
+    assert np.nanmin(ang) >= 1.0
+    np.testing.assert_allclose(viewer.layers["sphere angle distortion"].scale, layers[0].scale[-2:])
+
+    # screenshot of the viewer with both docks and the table
+    viewer.layers["sphere angle distortion"].visible = False
+    viewer.layers["sphere area factor (µm²/px)"].visible = False
+    viewer.layers.selection.active = lab
+    w.projection_box.value = layers[0]
+    w.csv_path.value = Path.home() / "cells.csv"
+    viewer.window._qt_window.resize(1500, 950)
+    qtbot.wait(300)
+    DOCS_IMAGES.mkdir(parents=True, exist_ok=True)
+    shot = viewer.screenshot(canvas_only=False, flash=False)
+    from skimage.io import imsave
+
+    imsave(DOCS_IMAGES / "measure_widget.png", shot, check_contrast=False)
+    assert shot.shape[0] > 200
+
+
+def test_measure_widget_bad_input(make_napari_viewer, wait_widget, errors):
+    from napari_tissue_cartography._napari._layers import add_layer_tuples, projection_to_layer_tuples
+    from napari_tissue_cartography._napari._measure_widget import MeasureWidget
+
+    viewer = make_napari_viewer()
+    proj = _sphere_projection(64)
+    layers = add_layer_tuples(viewer, projection_to_layer_tuples(proj, name="sphere"))
+    lab = viewer.add_labels(np.ones((32, 64), np.int32), name="wrong")
+    w = MeasureWidget(viewer)
+    w.labels_box.value = lab
+    w.projection_box.value = layers[0]
+    w.run()
+    wait_widget(w)
+    msgs = errors()
+    assert any("(H, W) = (64, 64)" in m for m in msgs), msgs
+    assert w.results is None
+    # nothing measured: export refuses with a message
+    assert w.export_csv() is None
+    assert any("nothing measured" in m for m in errors())
+    # a plain image that is not a projection is not offered
+    viewer.add_image(np.zeros((64, 64)), name="plain")
+    w.reset_choices()
+    names = [getattr(c, "name", None) for c in w.projection_box.choices]
+    assert "plain" not in names
