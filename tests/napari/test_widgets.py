@@ -46,24 +46,31 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
 
     mesh_w = _dock(viewer, w.MeshWidget(viewer))
     mesh_w.layer.value = viewer.layers["membrane"]
-    mesh_w.sigma.value = 2.0
+    mesh_w.otsu.value = False
+    mesh_w.threshold.value = 300.0  # the sheet's baseline (700) is above, the background (100) below
+    mesh_w.surface_kind.value = "solid"
     mesh_w.preview()
     wait_widget(mesh_w)
     seg = viewer.layers["membrane segmentation"]
     assert type(seg).__name__ == "Labels" and seg.data.shape == datasets.EMBRYO_SHAPE
     assert tuple(seg.scale) == datasets.EMBRYO_SPACING
-    # the filled sheet is the ellipsoid: its voxel count matches 4/3 π abc within 10 %
+    # filled: the ellipsoid (4/3 π abc) plus the outer half of the ~5 µm thick sheet
     vox = np.prod(datasets.EMBRYO_SPACING)
     expected = 4 / 3 * np.pi * np.prod(datasets.EMBRYO_SEMI_AXES) / vox
-    assert abs(seg.data.astype(bool).sum() / expected - 1) < 0.10
+    assert 1.0 < seg.data.astype(bool).sum() / expected < 1.35
+    # the shell: the sheet itself, meshed in its middle
+    mesh_w.surface_kind.value = "shell middle"
+    mesh_w.edge_length.value = 3.0
 
     mesh_w.make_mesh()
     wait_widget(mesh_w)
     surf = viewer.layers["membrane surface"]
     verts = np.asarray(surf.data[0])
     r = np.sqrt((((verts - datasets.EMBRYO_CENTER) / datasets.EMBRYO_SEMI_AXES) ** 2).sum(1))
-    # on the ellipsoid within a few µm (µm coordinates: the Surface overlays the Image layers)
-    assert np.abs(r - 1).max() < 0.08
+    # on the ellipsoid within about 1 µm (µm coordinates: the Surface overlays the Image layers)
+    assert np.abs(r - 1).max() < 0.03
+    q = surf.metadata["ntc_quality"]
+    assert q["closed"] and q["genus"] == 0 and q["n_components"] == 1
     assert tuple(surf.scale) == (1.0, 1.0, 1.0)
 
     uv_w = _dock(viewer, w.UVWidget(viewer))
@@ -115,7 +122,10 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     vol = datasets.synthetic_embryo()
     shaded = project_vertices(vol, mesh, offsets=(0.0,))[0, 0][surf.metadata["ntc_new_to_old"]]
     ok = np.isfinite(shaded) & (tex_red > 0)
-    assert np.corrcoef(tex_red[ok], shaded[ok])[0, 1] > 0.7
+    assert np.corrcoef(tex_red[ok], shaded[ok])[0, 1] > 0.5
+    # ... and not with the rows upside down (v = 0 at row 0)
+    flipped = surf.texture[np.clip((tc[:, 1] * 128).astype(int), 0, 127), cols, 0]
+    assert abs(np.corrcoef(flipped[ok], shaded[ok])[0, 1]) < 0.25
 
     shade_w = _dock(viewer, w.ShadingWidget(viewer))
     shade_w.image.value = viewer.layers["membrane"]

@@ -183,6 +183,8 @@ class MeshWidget(_StepWidget):
         self.otsu = CheckBox(text="Otsu threshold", value=True)
         self.threshold = FloatSpinBox(label="threshold", value=0.5, min=-1e9, max=1e9, step=0.05)
         self.sigma = FloatSpinBox(label="smoothing σ µm", value=1.0, min=0.0, max=50.0, step=0.5)
+        self.surface_kind = ComboBox(label="surface", choices=list(s.SURFACE_KINDS), value="solid")
+        self.closing = FloatSpinBox(label="closing µm", value=0.0, min=0.0, max=100.0, step=0.5)
         self.downsample = SpinBox(label="downsample", value=1, min=1, max=16)
         self.smooth_iterations = SpinBox(label="Taubin iterations", value=10, min=0, max=1000)
         self.edge_length = FloatSpinBox(label="remesh edge µm (0: off)", value=0.0, min=0.0, max=1e4, step=0.5)
@@ -191,7 +193,8 @@ class MeshWidget(_StepWidget):
         self.preview_button.changed.connect(self.preview)
         self.mesh_button.changed.connect(self.make_mesh)
         self._busy_buttons = [self.preview_button, self.mesh_button]
-        self.extend([self.layer, self.method, self.otsu, self.threshold, self.sigma, self.downsample,
+        self.extend([self.layer, self.method, self.otsu, self.threshold, self.sigma, self.surface_kind,
+                     self.closing, self.downsample,
                      self.smooth_iterations, self.edge_length, self.preview_button, self.mesh_button,
                      self._cancel, self._status])
 
@@ -202,16 +205,21 @@ class MeshWidget(_StepWidget):
     def preview(self, _=None):
         lay = self.layer.value
         try:
+            if lay is None:
+                raise InputError("image: no Image layer chosen")
             vol = layers_to_volume(lay)
         except InputError as exc:
             self._fail(exc)
             return None
         return self._run(s.segment_step, vol, *self._seg_args(), name=f"{lay.name} segmentation",
+                         surface=self.surface_kind.value, closing=self.closing.value,
                          on_done=self._add, total=1, what="Segment")
 
     def make_mesh(self, _=None):
         lay = self.layer.value
         try:
+            if lay is None:
+                raise InputError("image: no Image or Labels layer chosen")
             vol = layers_to_volume(lay)
         except InputError as exc:
             self._fail(exc)
@@ -220,7 +228,8 @@ class MeshWidget(_StepWidget):
         edge = self.edge_length.value or None
         name = lay.name.replace(" segmentation", "") + " surface"
         return self._run(s.mesh_step, vol, *self._seg_args(), self.smooth_iterations.value, edge, is_mask,
-                         name=name, on_done=self._add, total=5)
+                         name=name, surface=self.surface_kind.value, closing=self.closing.value,
+                         on_done=self._add, total=5)
 
 
 # -- UV map -------------------------------------------------------------------------------

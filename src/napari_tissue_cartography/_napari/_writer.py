@@ -77,6 +77,8 @@ def write_projection_tif(path: str, data, attributes: dict) -> list[str]:
     if path.suffix.lower() not in (".tif", ".tiff"):
         path = path.with_suffix(".tif")
     res = ntc_io.write_projection(proj, path, overwrite=True)
+    if isinstance(res, dict) and res:
+        return [str(p) for p in res.values()]
     if isinstance(res, (list, tuple)) and res:
         return [str(p) for p in res]
     return [str(path)]

@@ -51,6 +51,7 @@ from ._worker import drain
 __all__ = [
     "UV_METHODS",
     "SEGMENT_METHODS",
+    "SURFACE_KINDS",
     "parse_offsets",
     "load_sample",
     "load_volume",
@@ -76,6 +77,8 @@ __all__ = [
 UV_METHODS = ("import OBJ", "automatic", "disk", "tube", "cylinder", "sphere", "axis", "seam from points")
 #: segmentation methods of :func:`segment_preview` / :func:`mesh_volume`
 SEGMENT_METHODS = ("threshold", "chan_vese", "geodesic")
+#: what the segmentation is: the solid object, or a sheet (thin shell) meshed in its middle / outer face
+SURFACE_KINDS = ("solid", "shell middle", "shell outer")
 
 
 def _add(viewer, tuples):
@@ -213,46 +216,60 @@ def load_volume(viewer, path, spacing=None, channel_axis=None, kind: str = "auto
 # -- segmentation and meshing -------------------------------------------------------------
 
 
-def _segment_mask(volume: Volume, method: str, threshold, sigma: float, channel: int, downsample: int):
+def _segment_mask(volume: Volume, method: str, threshold, sigma: float, channel: int, downsample: int,
+                  fill: bool = True, closing: float = 0.0):
     from ..segment import segment
 
     if method not in SEGMENT_METHODS:
         raise InputError(f"method: expected one of {SEGMENT_METHODS}, got {method!r}")
     thr = "otsu" if threshold is None or (isinstance(threshold, str) and threshold.lower() == "otsu") else float(threshold)
     return segment(volume, int(channel), threshold=thr, sigma=float(sigma), method=method,
-                       downsample=max(int(downsample or 1), 1))
+                   downsample=max(int(downsample or 1), 1), fill_holes=bool(fill),
+                   closing=0.0 if not fill else float(closing or 0.0))
+
+
+def _check_surface_kind(surface: str):
+    if surface not in SURFACE_KINDS:
+        raise InputError(f"surface: expected one of {SURFACE_KINDS}, got {surface!r}")
 
 
 def segment_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
-                 downsample: int = 1, name: str = "segmentation"):
-    """Step: segment the tissue → a Labels layer tuple (the preview, ``scale = spacing``)."""
+                 downsample: int = 1, name: str = "segmentation", surface: str = "solid", closing: float = 0.0):
+    """Step: segment the tissue → a Labels layer tuple (the preview, ``scale = spacing``).
+
+    ``surface="solid"`` fills the object (the mask is its inside); the shell kinds keep the
+    voxels of the sheet itself (a thin-shell segmentation, e.g. a membrane-marked epithelium).
+    """
+    _check_surface_kind(surface)
     yield "segmenting"
-    mask = _segment_mask(volume, method, threshold, sigma, channel, downsample)
+    mask = _segment_mask(volume, method, threshold, sigma, channel, downsample, surface == "solid", closing)
     mask = np.asarray(mask)
     if mask.shape != tuple(volume.shape[1:]):
         raise InputError(f"segment: mask shape {mask.shape} differs from the volume's {tuple(volume.shape[1:])}")
-    if not mask.any():
-        warnings.warn("segment: the segmentation is empty; lower the threshold", stacklevel=2)
     return [
         (
             mask.astype(np.uint8),
             dict(name=name, scale=tuple(float(s) for s in volume.spacing), opacity=0.4,
-                 metadata={"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel)}),
+                 metadata={"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel,
+                                              surface=surface, closing=closing)}),
             "labels",
         )
     ]
 
 
 def segment_preview(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
-                    downsample: int = 1, name: str = "segmentation"):
-    """Segment an Image layer (threshold, Otsu or a level set) and show the mask as Labels."""
+                    downsample: int = 1, name: str | None = None, surface: str = "solid", closing: float = 0.0):
+    """Segment an Image layer (threshold / Otsu, optionally refined by a level set) and show the
+    mask as a Labels layer ``"<layer> segmentation"``. Parameters as in :func:`mesh_volume`."""
     vol = layers_to_volume(layer)
-    return _add(viewer, drain(segment_step(vol, method, threshold, sigma, channel, downsample, name)))
+    name = name or f"{(layer[0] if isinstance(layer, (list, tuple)) else layer).name} segmentation"
+    return _add(viewer, drain(segment_step(vol, method, threshold, sigma, channel, downsample, name, surface,
+                                           closing)))
 
 
 def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
               downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
-              is_mask: bool = False, name: str = "surface"):
+              is_mask: bool = False, name: str = "surface", surface: str = "solid", closing: float = 0.0):
     """Step: segment (unless ``is_mask``), marching cubes, Taubin smoothing, isotropic remeshing.
 
     Returns one Surface layer tuple (vertices µm, scale 1) with ``metadata["ntc_mesh"]`` and
@@ -260,15 +277,21 @@ def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: 
     """
     from .. import surface as srf
 
+    _check_surface_kind(surface)
     if is_mask:
         mask = np.asarray(volume.data[channel]) > 0
     else:
         yield "segmenting"
-        mask = np.asarray(_segment_mask(volume, method, threshold, sigma, channel, downsample))
+        mask = np.asarray(_segment_mask(volume, method, threshold, sigma, channel, downsample,
+                                        surface == "solid", closing))
     if not mask.any():
         raise InputError("mesh: the segmentation is empty; nothing to mesh (lower the threshold)")
     yield "marching cubes"
-    mesh = srf.marching_cubes(mask.astype(np.float32), level=0.5, spacing=volume.spacing)
+    if surface == "solid":
+        mesh = srf.marching_cubes(mask.astype(np.float32), level=0.5, spacing=volume.spacing)
+    else:
+        mesh = srf.mesh_thin_shell(mask, volume.spacing, closing=float(closing or 0.0),
+                                   surface="middle" if surface == "shell middle" else "outer")
     if smooth_iterations and int(smooth_iterations) > 0:
         yield "smoothing"
         mesh = srf.smooth_taubin(mesh, iterations=int(smooth_iterations))
@@ -277,18 +300,17 @@ def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: 
         mesh = srf.remesh_isotropic(mesh, float(target_edge_length))
     yield "checking quality"
     mesh.name = name
-    meta = {"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel,
-                               smooth_iterations=smooth_iterations, target_edge_length=target_edge_length)}
-    try:
-        meta["ntc_quality"] = srf.mesh_quality(mesh)
-    except Exception as exc:  # the report is informative only
-        warnings.warn(f"mesh_quality failed: {exc}", stacklevel=2)
+    meta = {"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel, surface=surface,
+                               closing=closing, smooth_iterations=smooth_iterations,
+                               target_edge_length=target_edge_length)}
+    q = srf.mesh_quality(mesh)
+    meta["ntc_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
     return [mesh_to_surface_tuple(mesh, name, metadata=meta)]
 
 
 def mesh_volume(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
                 downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
-                name: str | None = None):
+                name: str | None = None, surface: str = "solid", closing: float = 0.0):
     """Segment and mesh an Image layer (or mesh a Labels layer as is) → a Surface layer.
 
     Parameters
@@ -296,19 +318,36 @@ def mesh_volume(viewer, layer, method: str = "threshold", threshold=None, sigma:
     viewer : napari.Viewer or None
     layer : napari Image or Labels layer (or a list of Image layers = channels)
         A Labels layer (e.g. the segmentation preview) is meshed as it is.
-    method, threshold, sigma, channel, downsample
-        Segmentation (see :func:`napari_tissue_cartography.segment`).
+    method : {"threshold", "chan_vese", "geodesic"}
+        Threshold alone, or refined by a morphological level set
+        (:func:`napari_tissue_cartography.segment`).
+    threshold : float or None
+        Intensity threshold; None: Otsu's.
+    sigma : float
+        Gaussian smoothing before thresholding, µm.
+    channel : int
+        Channel of a multi-channel input.
+    downsample : int
+        Segment a block-mean copy reduced by this factor (mapped back exactly).
     smooth_iterations : int
         Taubin smoothing iterations (0: none).
     target_edge_length : float, optional
         µm; isotropic remeshing to this edge length (None: none).
+    surface : {"solid", "shell middle", "shell outer"}
+        ``"solid"``: the object is filled and its boundary meshed. The shell kinds treat the
+        segmentation as a sheet (e.g. a membrane-marked epithelium) and mesh its middle
+        (or outer face) with :func:`napari_tissue_cartography.surface.mesh_thin_shell`.
+    closing : float
+        µm; morphological closing that bridges gaps in the sheet before filling.
     """
     layers = layer if isinstance(layer, (list, tuple)) else [layer]
+    if not layers or layers[0] is None:
+        raise InputError("image: no Image or Labels layer chosen")
     is_mask = len(layers) == 1 and layer_kind(layers[0]) == "labels"
     vol = layers_to_volume(layers)
-    name = name or f"{layers[0].name} surface"
+    name = name or f"{layers[0].name.replace(' segmentation', '')} surface"
     return _add(viewer, drain(mesh_step(vol, method, threshold, sigma, channel, downsample, smooth_iterations,
-                                        target_edge_length, is_mask, name)))
+                                        target_edge_length, is_mask, name, surface, closing)))
 
 
 # -- UV maps ------------------------------------------------------------------------------
@@ -575,8 +614,14 @@ def save_step(folder, basename: str, mesh: Mesh | None = None, projection: Proje
     if projection is not None:
         targets.append(folder / f"{basename}_projection.tif")
     session = folder / f"{basename}_session.json"
+    everything = list(targets) + [session]
+    if projection is not None:
+        from ..io.projection import projection_paths
+
+        everything += list(projection_paths(targets[-1]).values())
     if not overwrite:
-        for t in targets + [session]:
+        # check every file first, so that a refused save writes nothing
+        for t in everything:
             if t.exists():
                 raise InputError(f"save: {t} exists; tick 'overwrite' or choose another name")
     folder.mkdir(parents=True, exist_ok=True)
@@ -588,7 +633,9 @@ def save_step(folder, basename: str, mesh: Mesh | None = None, projection: Proje
     if projection is not None:
         yield "writing projection"
         res = ntc_io.write_projection(projection, targets[-1], overwrite=overwrite)
-        if isinstance(res, (list, tuple)):
+        if isinstance(res, dict):
+            written.extend(str(p) for p in res.values())
+        elif isinstance(res, (list, tuple)):
             written.extend(str(p) for p in res)
         elif res is not None and isinstance(res, (str, os.PathLike)):
             written.append(str(res))

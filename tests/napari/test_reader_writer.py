@@ -1,0 +1,132 @@
+"""The npe2 reader, writers and the scripted save/open round trip (no display needed for most)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from napari_tissue_cartography import datasets, read_obj, write_obj
+from napari_tissue_cartography._napari import _reader, _writer, scripting
+from napari_tissue_cartography._napari._layers import (
+    layers_to_volume,
+    mesh_to_surface_tuple,
+    projection_to_layer_tuples,
+    surface_to_mesh,
+)
+from napari_tissue_cartography._napari._worker import drain
+from napari_tissue_cartography.types import InputError
+
+
+@pytest.fixture(scope="module")
+def embryo():
+    return datasets.synthetic_embryo(), datasets.embryo_mesh()
+
+
+@pytest.fixture(scope="module")
+def projection(embryo):
+    vol, mesh = embryo
+    tuples = drain(scripting.project_step(vol, mesh, 64, "-2, 0, 2", texture=False))
+    return tuples[0][1]["metadata"]["ntc_projection"]
+
+
+def test_get_reader_patterns(tmp_path):
+    assert _reader.get_reader(str(tmp_path / "a.obj")) is _reader.read_obj_layers
+    assert _reader.get_reader(str(tmp_path / "a.OBJ")) is _reader.read_obj_layers
+    assert _reader.get_reader(str(tmp_path / "a.h5")) is _reader.read_h5_layers
+    assert _reader.get_reader(str(tmp_path / "a.tif")) is None
+    assert _reader.get_reader([str(tmp_path / "a.obj"), str(tmp_path / "b.obj")]) is None
+
+
+def test_obj_reader_keeps_uv_and_adds_texture(tmp_path, embryo, projection):
+    _, mesh = embryo
+    write_obj(mesh, tmp_path / "embryo.obj")
+    (v, f, vals), kw, lt = _reader.read_obj_layers(str(tmp_path / "embryo.obj"))[0]
+    assert lt == "surface" and kw["name"] == "embryo"
+    m = kw["metadata"]["ntc_mesh"]
+    assert m.has_uv and np.array_equal(m.uv_faces, mesh.uv_faces) and np.allclose(m.uv, mesh.uv)
+    assert np.allclose(v, mesh.vertices, atol=1e-4) and "texture" not in kw
+    # with a projection of this mesh beside it (as the save widget writes it), it is the texture
+    drain(scripting.save_step(tmp_path, "embryo", None, projection, overwrite=True))
+    (v2, f2, _), kw2, _ = _reader.read_obj_layers(str(tmp_path / "embryo.obj"))[0]
+    assert kw2["texture"].shape == (64, 64, 3)
+    assert len(kw2["texcoords"]) == len(v2) > len(v)  # split at the seam
+    assert np.allclose(v2, mesh.vertices[kw2["metadata"]["ntc_new_to_old"]], atol=1e-4)
+    # a projection of another mesh is not taken
+    other = datasets.ellipsoid_mesh((50, 90, 50), (30, 70, 30), 16, 32)
+    write_obj(other, tmp_path / "other.obj")
+    drain(scripting.save_step(tmp_path, "other", None, projection, overwrite=True))
+    assert "texture" not in _reader.read_obj_layers(str(tmp_path / "other.obj"))[0][1]
+
+
+def test_surface_writer_keeps_uv_of_a_textured_layer(tmp_path, embryo):
+    _, mesh = embryo
+    tex = np.zeros((8, 8, 3), np.float32)
+    data, kw, _ = mesh_to_surface_tuple(mesh, "m", texture=tex)
+    assert len(data[0]) > mesh.n_vertices  # seams split
+    out = _writer.write_surface_obj(str(tmp_path / "m.obj"), data, kw)
+    back = read_obj(out[0])
+    # the original (unsplit) mesh with its seamed UV map is written, not the split copy
+    assert back.n_vertices == mesh.n_vertices
+    assert np.array_equal(back.uv_faces, mesh.uv_faces) and np.allclose(back.uv, mesh.uv, atol=1e-6)
+    # edited geometry: a plain mesh of the layer's data (with its texcoords as UVs)
+    moved = (data[0] + 1.0, data[1], data[2])
+    back2 = read_obj(_writer.write_surface_obj(str(tmp_path / "moved.obj"), moved, kw)[0])
+    assert back2.n_vertices == len(data[0]) and np.allclose(back2.vertices, data[0] + 1.0, atol=1e-4)
+    assert back2.has_uv and np.allclose(back2.uv, kw["texcoords"], atol=1e-6)
+    # a layer without metadata: a plain mesh
+    back3 = read_obj(_writer.write_surface_obj(str(tmp_path / "plain"), (mesh.vertices, mesh.faces), {})[0])
+    assert back3.uv is None and back3.n_faces == mesh.n_faces
+
+
+def test_projection_writer(tmp_path, projection):
+    from napari_tissue_cartography.io.projection import read_projection
+
+    data, kw, _ = projection_to_layer_tuples(projection)[0]
+    paths = _writer.write_projection_tif(str(tmp_path / "p.tif"), data, kw)
+    assert any(p.endswith("p.tif") for p in paths) and any(p.endswith(".json") for p in paths)
+    back = read_projection(tmp_path / "p.tif")
+    assert np.array_equal(np.isnan(back.data), np.isnan(projection.data))
+    assert np.allclose(np.nan_to_num(back.data), np.nan_to_num(projection.data))
+    with pytest.raises(InputError, match="carries no projection"):
+        _writer.write_projection_tif(str(tmp_path / "q.tif"), data, {"name": "plain", "metadata": {}})
+
+
+def test_save_refuses_to_overwrite_and_writes_nothing(tmp_path, embryo, projection):
+    _, mesh = embryo
+    paths = drain(scripting.save_step(tmp_path, "run", mesh, projection))
+    side = json.loads((tmp_path / "run_session.json").read_text())
+    assert side["mesh"]["has_uv"] and side["projection"]["shape_CLHW"] == [2, 3, 64, 64]
+    assert len(paths) == 6  # obj, 4 projection files, session
+    (tmp_path / "run.obj").unlink()
+    with pytest.raises(InputError, match="exists"):
+        drain(scripting.save_step(tmp_path, "run", mesh, projection))
+    assert not (tmp_path / "run.obj").exists()  # nothing written by the refused save
+
+
+def test_layers_to_volume_and_back(embryo):
+    napari = pytest.importorskip("napari")
+    vol, mesh = embryo
+    img = [napari.layers.Image(d, **{k: v for k, v in kw.items()}) for d, kw, _ in scripting.load_sample(None)]
+    back = layers_to_volume(img)
+    assert back.shape == vol.shape and np.allclose(back.spacing, vol.spacing)
+    assert back.channel_names == ["membrane", "nuclei"]
+    data, kw, _ = mesh_to_surface_tuple(mesh, "m")
+    surf = napari.layers.Surface(data, **kw)
+    assert surface_to_mesh(surf) is mesh
+    # a translated layer: world µm, the UV map (layer-independent) is dropped with the match
+    surf.translate = (1.0, 0.0, 0.0)
+    m2 = surface_to_mesh(surf)
+    assert np.allclose(m2.vertices, mesh.vertices + [1, 0, 0], atol=1e-4)
+    with pytest.raises(InputError, match="no UV map"):
+        surface_to_mesh(surf, require_uv=True)
+
+
+def test_parse_offsets():
+    assert scripting.parse_offsets("-2:2:1").tolist() == [-2, -1, 0, 1, 2]
+    assert scripting.parse_offsets("-2, 0 2").tolist() == [-2, 0, 2]
+    assert scripting.parse_offsets(1.5).tolist() == [1.5]
+    for bad in ("", "a, b", "2:-2:1", "0:1:0"):
+        with pytest.raises(InputError, match="offsets"):
+            scripting.parse_offsets(bad)
