@@ -465,6 +465,21 @@ def _resolve(raw, present, corner_global_line, n_before_line, n_total, starts, w
     return idx, None, None, None
 
 
+def _polygon_vertex_normals(n_vertices, cv, cn, corner_poly, n_poly, vn) -> np.ndarray:
+    """Per polygon the mean of its corner normals, per vertex the mean over its polygons."""
+    has_poly = np.bincount(corner_poly, weights=cn >= 0, minlength=n_poly) == np.bincount(corner_poly, minlength=n_poly)
+    use = has_poly[corner_poly]
+    cnt_poly = np.bincount(corner_poly, minlength=n_poly).astype(np.float64)
+    out = np.zeros((n_vertices, 3))
+    count = np.bincount(cv[use], minlength=n_vertices).astype(np.float64)
+    for d in range(3):
+        per_poly = np.bincount(corner_poly[use], weights=vn[cn[use], d], minlength=n_poly) / np.maximum(cnt_poly, 1)
+        out[:, d] = np.bincount(cv[use], weights=per_poly[corner_poly[use]], minlength=n_vertices)
+    out = np.divide(out, count[:, None], out=np.zeros_like(out), where=count[:, None] > 0)
+    ln = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.divide(out, ln, out=np.zeros_like(out), where=ln > 0)
+
+
 def _blank_comments(data: bytes) -> bytes:
     """Comments (``#`` to the end of the line) replaced by spaces of the same length."""
     out = bytearray(data)
@@ -636,10 +651,10 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
         if bad is not None:
             if strict:
                 raise st.error(off, msg)
-            st.warn(off, msg + f"; {what} reference dropped")
+            nb_bad = int(bad.sum())
+            more = f" ({nb_bad} such references in the file)" if nb_bad > 1 else ""
+            st.warn(off, msg + f"; dropped{more}")
             idx = np.where(bad, -1, idx)
-            if bad.sum() > 1:
-                st.warn(off, f"{int(bad.sum())} {what} references in all point nowhere and were dropped")
         idx = np.where(pr, idx, -1)
         return per_poly_all_or_none(idx, idx >= 0, what)
 
@@ -670,7 +685,11 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
     normal_faces = None if cn_arg is None else (np.full_like(faces, -1) if normal_faces is None else normal_faces)
     normals = None
     if cn_arg is not None and (normal_faces >= 0).any():
-        normals = corner_normals_to_vertex_normals(len(vertices), faces, cn_arg, normal_faces)
+        if face_polygon is None:
+            normals = corner_normals_to_vertex_normals(len(vertices), faces, cn_arg, normal_faces)
+        else:
+            # btc's rule with the file's polygons as the faces (each polygon counts once).
+            normals = _polygon_vertex_normals(len(vertices), vidx, nidx, corner_poly, n_poly, cn_arg)
         missing = ~np.any(normals != 0, axis=1)
         if missing.any():
             normals[missing] = vertex_normals(vertices, faces)[missing]
