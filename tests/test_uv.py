@@ -364,6 +364,12 @@ def test_axis_projection_of_a_height_field():
     np.testing.assert_allclose(out.uv[:, 0], v[:, 2] / 8)
     np.testing.assert_allclose(out.uv[:, 1], 0.5 + (2 - v[:, 1]) / 8)
     assert U.uv_quality(out)["n_flipped"] == 0
+    # btc's project_from_axis(axis1, axis2): u, v along given directions
+    d = U.uv_axis(hf, directions=[(0, 0, 2.0), (0, 1.0, 0)])
+    np.testing.assert_allclose(d.uv[:, 0], v[:, 2] / 8)
+    np.testing.assert_allclose(d.uv[:, 1], 0.5 + (v[:, 1] - 2) / 8)
+    with pytest.raises(InputError, match="parallel"):
+        U.uv_axis(hf, directions=[(0, 0, 1.0), (0, 0, 2.0)])
     with pytest.warns(UserWarning, match="fold back"):
         U.uv_axis(unit_sphere(12, 24), axis=1)
 

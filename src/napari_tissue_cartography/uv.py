@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 from scipy.sparse.csgraph import dijkstra
 
-from .mesh import boundary_loops, face_areas, face_normals
+from .mesh import face_areas
 from .types import InputError, Mesh
 
 __all__ = [
@@ -78,14 +78,17 @@ def _edge_key(a, b, n):
     return np.minimum(a, b) * n + np.maximum(a, b)
 
 
-def _unique_edges(faces: np.ndarray) -> np.ndarray:
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return np.unique(np.sort(e, axis=1), axis=0)
+def _unique_edges(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray:
+    """(E, 2) undirected edges (smaller index first), sorted."""
+    f = np.asarray(faces, dtype=np.int64)
+    n = int(f.max()) + 1 if n_vertices is None else n_vertices
+    k = np.unique(_edge_key(f.ravel(), f[:, [1, 2, 0]].ravel(), n))
+    return np.stack([k // n, k % n], axis=1)
 
 
 def _edge_graph(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
     """Symmetric sparse graph of the mesh edges weighted by their 3D length (µm)."""
-    e = _unique_edges(faces)
+    e = _unique_edges(faces, len(vertices))
     w = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
     # zero-length edges would vanish from a sparse matrix: keep them with a tiny weight
     w = np.maximum(w, 1e-12)
@@ -95,40 +98,86 @@ def _edge_graph(vertices: np.ndarray, faces: np.ndarray) -> sp.csr_matrix:
 
 
 def _face_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.ndarray]:
-    """Connected components of faces sharing a vertex."""
-    nf = len(faces)
-    if nf == 0:
+    """Connected components of faces sharing a vertex: (count, (F,) label 0..count-1)."""
+    f = np.asarray(faces, dtype=np.int64)
+    if len(f) == 0:
         return 0, np.zeros(0, np.int64)
-    rows = np.repeat(np.arange(nf), 3)
-    inc = sp.csr_matrix((np.ones(3 * nf, np.int8), (rows, faces.ravel())), shape=(nf, n_vertices))
-    n, lab = _cc(inc @ inc.T, directed=False)
-    return n, lab
+    i = np.concatenate([f[:, 0], f[:, 1]])
+    j = np.concatenate([f[:, 1], f[:, 2]])
+    g = sp.coo_matrix((np.ones(len(i), np.int8), (i, j)), shape=(n_vertices, n_vertices))
+    _, vlab = _cc(g, directed=False)
+    uniq, lab = np.unique(vlab[f[:, 0]], return_inverse=True)
+    return len(uniq), lab.astype(np.int64)
 
 
-def _topology(faces: np.ndarray, n_vertices: int, what: str = "mesh") -> dict:
-    """Counts that decide which maps apply; raises on non-manifold input."""
+def _loops_from_directed(be: np.ndarray, n_vertices: int) -> list[np.ndarray]:
+    """Chain directed boundary edges (a -> b) into loops, longest first."""
+    if len(be) == 0:
+        return []
+    nxt = np.full(n_vertices, -1, np.int64)
+    nxt[be[:, 0]] = be[:, 1]
+    seen = np.zeros(n_vertices, bool)
+    loops = []
+    for start in be[:, 0].tolist():
+        if seen[start]:
+            continue
+        loop = [start]
+        seen[start] = True
+        cur = int(nxt[start])
+        while cur != start and cur >= 0 and not seen[cur]:
+            loop.append(cur)
+            seen[cur] = True
+            cur = int(nxt[cur])
+        loops.append(np.asarray(loop, dtype=np.int64))
+    loops.sort(key=len, reverse=True)
+    return loops
+
+
+def _boundary_loops(faces: np.ndarray, n_vertices: int) -> list[np.ndarray]:
+    """Boundary loops in face winding order (the surface lies to their left), longest first.
+
+    Same result as :func:`~napari_tissue_cartography.mesh.boundary_loops` for manifold
+    meshes, with one integer sort instead of a row-wise unique.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    a = f.ravel()
+    b = f[:, [1, 2, 0]].ravel()
+    key = _edge_key(a, b, n_vertices)
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    one = cnt[inv] == 1
+    return _loops_from_directed(np.stack([a[one], b[one]], axis=1), n_vertices)
+
+
+def _topology(faces: np.ndarray, n_vertices: int, what: str = "mesh", check_vertices: bool = True) -> dict:
+    """Counts that decide which maps apply; raises on non-manifold input.
+
+    ``check_vertices=False`` skips the vertex-manifold test (0.1 s on 40k faces) for meshes
+    derived from an already checked one.
+    """
     f = np.asarray(faces, dtype=np.int64)
     if len(f) == 0:
         raise InputError(f"{what}: the mesh has no faces")
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    if np.any(e[:, 0] == e[:, 1]):
-        bad = int(np.argmax(e[:, 0] == e[:, 1]) % len(f))
+    a = f.ravel()
+    b = f[:, [1, 2, 0]].ravel()
+    if np.any(a == b):
+        bad = int(np.argmax(a == b) // 3)
         raise InputError(f"{what}: face {bad} repeats a vertex (degenerate connectivity)")
-    key = _edge_key(e[:, 0], e[:, 1], n_vertices)
-    uk, cnt = np.unique(key, return_counts=True)
+    key = _edge_key(a, b, n_vertices)
+    uk, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
     if np.any(cnt > 2):
         k = int(uk[np.argmax(cnt > 2)])
         raise InputError(
             f"{what}: non-manifold edge ({k // n_vertices}, {k % n_vertices}) is shared by "
             f"{int(cnt.max())} faces; a UV map needs an edge-manifold surface (at most 2 faces per edge)"
         )
-    # directed edges used twice in the same direction: inconsistent winding
-    dkey = e[:, 0] * n_vertices + e[:, 1]
-    consistent = len(np.unique(dkey)) == len(dkey)
+    # an interior edge used twice in the same direction: inconsistent winding
+    two = cnt[inv] == 2
+    fwd = np.bincount(inv[two], weights=(a[two] < b[two]).astype(float), minlength=len(uk))
+    consistent = bool(np.all(fwd[cnt == 2] == 1))
     used = np.unique(f)
     import igl
 
-    vm = igl.is_vertex_manifold(f)
+    vm = igl.is_vertex_manifold(f) if check_vertices else np.ones(n_vertices, bool)
     if not np.all(vm[used]):
         bad = int(used[np.argmax(~vm[used])])
         raise InputError(
@@ -136,7 +185,8 @@ def _topology(faces: np.ndarray, n_vertices: int, what: str = "mesh") -> dict:
             "surfaces touching at a point); split it or remove the faces first"
         )
     n_comp, _ = _face_components(f, n_vertices)
-    loops = boundary_loops(f)
+    one = cnt[inv] == 1
+    loops = _loops_from_directed(np.stack([a[one], b[one]], axis=1), n_vertices)
     chi = len(used) - len(uk) + len(f)
     return dict(euler=int(chi), loops=loops, n_components=int(n_comp), consistent=consistent)
 
@@ -335,7 +385,7 @@ def uv_quality(mesh: Mesh) -> dict:
         conformal_max=stat(np.max, conf[okv]),
         uv_per_um=float(np.sqrt(totuv / tot3)) if tot3 > 0 else np.nan,
         n_charts=int(n_charts),
-        n_uv_boundary_loops=len(boundary_loops(uvf)) if len(uvf) else 0,
+        n_uv_boundary_loops=len(_boundary_loops(uvf, len(uv))) if len(uvf) else 0,
         n_uv_outside=int(np.sum(np.any((uvu < 0) | (uvu > 1), axis=1))),
         area_distortion_per_face=full(logr),
         area_ratio_per_face=full(ratio),
@@ -437,7 +487,7 @@ def _disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter
     """UV of a compact disk mesh (every vertex used, one boundary loop), raw scale."""
     import igl
 
-    bnd = boundary_loops(F)[0]  # in face winding order: the disk lies to its left
+    bnd = _boundary_loops(F, len(V))[0]  # in face winding order: the disk lies to its left
     # the circle gets the 3D perimeter's radius so that every method has a physical scale
     perim = np.linalg.norm(V[bnd] - V[np.roll(bnd, -1)], axis=1).sum()
     radius = perim / (2 * np.pi)
@@ -460,13 +510,19 @@ def _disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter
     else:
         init = igl.harmonic(V, F, bnd, circle, 1)
         if method == "arap":
+            if boundary == "free":
+                # start at the 3D area: the local-global iterations then only fix shapes
+                a_uv = np.abs(_signed_uv_area(init, F)).sum()
+                init = init * np.sqrt(face_areas(V, F).sum() / max(a_uv, 1e-300))
             data = igl.ARAPData()
-            data.with_dynamics = True
+            # the dynamic variant (libigl's tutorial setting) diverges on closed-surface cuts
+            data.with_dynamics = False
             data.max_iter = int(n_iter)
             if boundary == "circle":
                 b, bc = bnd.astype(np.int32), circle
             else:
-                b, bc = np.zeros(0, np.int32), np.zeros((0, 2))
+                # one pinned vertex removes the translation null space of the global solve
+                b, bc = bnd[:1].astype(np.int32), init[bnd[:1]]
             igl.arap_precomputation(V, F, 2, b, data)
             uv = igl.arap_solve(bc, data, init)
         else:  # slim
@@ -519,7 +575,7 @@ def uv_disk(mesh: Mesh, method: str = "lscm", boundary: str | None = None, n_ite
         spacing; ``igl.harmonic``). ``"lscm"``: least-squares conformal map (``igl.lscm``); free
         boundary pinned at two far-apart boundary vertices, or the boundary on the circle.
         ``"arap"``: as-rigid-as-possible (``igl.arap_solve``, local-global, ``n_iter``
-        iterations) from the harmonic map. ``"slim"``: symmetric-Dirichlet energy with SLIM
+        iterations, static) from the harmonic map scaled to the 3D area. ``"slim"``: symmetric-Dirichlet energy with SLIM
         (``igl.slim_solve``, ``n_iter`` iterations) from the harmonic map; it keeps the map free
         of flips.
     boundary : {"free", "circle"}, optional
@@ -686,7 +742,8 @@ def _corner_copies(faces: np.ndarray, n_vertices: int, cut_keys: np.ndarray):
 
 def _path_keys(mesh: Mesh, path: np.ndarray, what: str) -> np.ndarray:
     n = mesh.n_vertices
-    ekeys = np.unique(_edge_key(*_unique_edges(mesh.faces).T, n))
+    f = mesh.faces
+    ekeys = np.unique(_edge_key(f.ravel(), f[:, [1, 2, 0]].ravel(), n))
     pk = _edge_key(path[:-1], path[1:], n)
     missing = ~np.isin(pk, ekeys)
     if missing.any():
@@ -746,7 +803,7 @@ def cut_along_path(mesh: Mesh, path_vertices) -> tuple[Mesh, np.ndarray]:
     pk = _path_keys(mesh, path, what)
     new_faces, new_to_old = _corner_copies(mesh.faces, mesh.n_vertices, pk)
     cut = Mesh(mesh.vertices[new_to_old], new_faces, name=mesh.name)
-    ct = _topology(new_faces, len(new_to_old), f"{what}: cut mesh")
+    ct = _topology(new_faces, len(new_to_old), f"{what}: cut mesh", check_vertices=False)
     if ct["n_components"] != 1 or len(ct["loops"]) != 1 or ct["euler"] != 1:
         raise InputError(
             f"{what}: cutting along the path does not give a disk (Euler characteristic "
@@ -1022,20 +1079,23 @@ def uv_tube(
 # ------------------------------------------------------------------------------------------
 # projections (btc's Blender workflow: view / cylinder / sphere projection)
 # ------------------------------------------------------------------------------------------
-def uv_axis(mesh: Mesh, axis: int = 0, margin: float = 0.0) -> Mesh:
+def uv_axis(mesh: Mesh, axis: int = 0, directions=None, margin: float = 0.0) -> Mesh:
     """Orthographic projection along a coordinate axis (Blender's "project from view").
 
     The two remaining axes (rows, columns) in (Z, Y, X) order give ``u`` = the column axis
     and ``v`` = minus the row axis, so that the UV image looks like napari's view of the
     volume along ``axis`` (e.g. ``axis=0``: u = X, v = -Y, the usual Z projection). Seamless
     and distortion-free for a height field over that plane; a surface that folds over along
-    ``axis`` (front and back) gets a warning.
+    the projection (front and back) gets a warning.
 
     Parameters
     ----------
     mesh : Mesh
     axis : {0, 1, 2}
         Projection direction: 0 = Z, 1 = Y, 2 = X.
+    directions : ((3,), (3,)) array_like, optional
+        Instead of ``axis``: the (Z, Y, X) directions that become ``u`` and ``v``
+        (btc's ``project_from_axis(mesh, axis1, axis2)``), normalised.
     margin : float
 
     Returns
@@ -1044,17 +1104,28 @@ def uv_axis(mesh: Mesh, axis: int = 0, margin: float = 0.0) -> Mesh:
         One UV per vertex (``uv_faces == faces``).
     """
     mesh = _check_mesh(mesh, "uv_axis: mesh")
-    if axis not in (0, 1, 2):
-        raise InputError(f"uv_axis: axis must be 0 (Z), 1 (Y) or 2 (X), got {axis!r}")
-    r, c = [k for k in range(3) if k != axis]
-    uv = np.stack([mesh.vertices[:, c], -mesh.vertices[:, r]], axis=1)
+    if directions is not None:
+        d = np.asarray(directions, dtype=np.float64)
+        if d.shape != (2, 3) or not np.all(np.isfinite(d)) or np.any(np.linalg.norm(d, axis=1) == 0):
+            raise InputError(f"uv_axis: directions must be two non-zero (Z, Y, X) vectors, got {directions!r}")
+        d = d / np.linalg.norm(d, axis=1, keepdims=True)
+        if abs(d[0] @ d[1]) > 1 - 1e-9:
+            raise InputError("uv_axis: the two directions are parallel")
+        uv = mesh.vertices @ d.T
+        axis_txt = "the projection"
+    else:
+        if axis not in (0, 1, 2):
+            raise InputError(f"uv_axis: axis must be 0 (Z), 1 (Y) or 2 (X), got {axis!r}")
+        r, c = [k for k in range(3) if k != axis]
+        uv = np.stack([mesh.vertices[:, c], -mesh.vertices[:, r]], axis=1)
+        axis_txt = f"axis {axis}"
     sa = _signed_uv_area(uv, mesh.faces)
     a = face_areas(mesh.vertices, mesh.faces)
     major = np.sign((np.sign(sa) * a).sum()) or 1.0
     folded = (np.sign(sa) == -major) & (np.abs(sa) > 1e-12 * max(a.max(), 1e-300))
     if folded.any():
         warnings.warn(
-            f"uv_axis: {int(folded.sum())} of {mesh.n_faces} faces fold back along axis {axis} "
+            f"uv_axis: {int(folded.sum())} of {mesh.n_faces} faces fold back along {axis_txt} "
             "(the surface is not a height field over that plane): their UV triangles overlap others",
             stacklevel=2,
         )
