@@ -316,3 +316,36 @@ def test_bad_input():
         ntc.measure_labels(proj, np.ones((64, 64), int), layer=3)
     empty = ntc.measure_labels(proj, np.zeros((64, 64), int))
     assert len(empty) == 0 and "area_um2" in empty.columns
+
+
+def test_baked_projection_of_a_mesh_round_trips():
+    """With the package's own UV -> 3D bake: area = mesh area; pixel -> 3D -> UV -> pixel."""
+    m = ntc.datasets.embryo_mesh(24, 48)
+    area = ntc.surface_area(m)
+    for grid in ("center", "btc"):
+        pos, nrm = ntc.uv_to_3d(m, 256, grid=grid)
+        proj = ntc.Projection(data=pos[None, :1], positions=pos, normals=nrm, offsets=[0.0], grid=grid)
+        assert abs(np.nansum(ntc.area_factor(proj)) / area - 1) < 3e-3
+        assert abs(np.nansum(ntc.area_factor(proj, mesh=m)) / area - 1) < 3e-3
+        rc = np.array([[40.3, 17.2], [128.0, 128.0], [200.5, 250.1]])
+        p3 = M.points_to_3d(proj, rc)
+        uv = M.points_3d_to_uv(m, p3)
+        np.testing.assert_allclose(M.uv_to_pixel(uv, 256, grid), rc, atol=0.05)
+
+
+def test_btc_oracle_positions_area(shared_data):
+    """btc's own 512² bake of the Drosophila mesh: the pixel areas add up to the mesh's area."""
+    import tifffile
+
+    d = shared_data / "drosophila"
+    m = ntc.read_obj(d / "Drosophila_CAAX-mCherry_mesh_uv.obj")
+    pos = tifffile.imread(d / "Drosophila_CAAX-mCherry_3d_coordinates.tif")
+    area = ntc.surface_area(m)
+    a = ntc.area_factor(pos, grid="btc")
+    assert abs(np.nansum(a) / area - 1) < 1e-3
+    assert np.array_equal(np.isnan(a), np.isnan(pos[0]))
+    am = ntc.area_factor(pos, grid="btc", mesh=m)
+    assert abs(np.nansum(am) / area - 1) < 1e-3
+    # per pixel the two agree (btc's boundary-band pixels copy one boundary point: area 0)
+    both = np.isfinite(a) & np.isfinite(am) & (am > 0)
+    assert np.median(np.abs(a[both] / am[both] - 1)) < 0.01

@@ -191,60 +191,53 @@ def vertex_uv(mesh: Mesh) -> np.ndarray:
 def _diff(p: np.ndarray, axis: int) -> np.ndarray:
     """Derivative of (3, H, W) positions along pixel axis 1 (rows) or 2 (cols).
 
-    Central differences where both neighbours are valid and continuous, one-sided at the
-    layout's edge (NaN neighbour) and across a seam (a jump: one side much longer than the
-    other, then the shorter, continuous side is used).
+    Central differences where both neighbours are valid and continuous; one-sided at the
+    layout's edge (NaN neighbour) and across a seam (a jump: one side more than 3x longer
+    than the other, then the shorter, continuous side is used). One-sided differences are
+    second order, (-3P0 + 4P1 - P2)/2, where the step after the next is valid and continuous.
     """
-    n = p.shape[axis]
-    d = np.full(p.shape, np.nan)
+    q = p if axis == 1 else p.transpose(0, 2, 1)
+    n, m = q.shape[1], q.shape[2]
     if n < 2:
-        return d
-    step = np.diff(p, axis=axis)  # (3, ..n-1..)
-    fwd = np.full(p.shape, np.nan)
-    bwd = np.full(p.shape, np.nan)
-    sl_lo = [slice(None)] * 3
-    sl_hi = [slice(None)] * 3
-    sl_lo[axis] = slice(0, n - 1)
-    sl_hi[axis] = slice(1, n)
-    fwd[tuple(sl_lo)] = step
-    bwd[tuple(sl_hi)] = step
-    nf = np.sqrt((fwd**2).sum(0))
-    nb = np.sqrt((bwd**2).sum(0))
-    okf = np.isfinite(nf)
-    okb = np.isfinite(nb)
+        return np.full(p.shape, np.nan)
+    # S[:, k] = q[k] - q[k-1] for k = 1..n-1, NaN padding so that S[:, -1] is NaN too
+    S = np.full((3, n + 3, m), np.nan)
+    S[:, 1:n] = q[:, 1:] - q[:, :-1]
+    N = np.sqrt(np.einsum("kij,kij->ij", S, S))
+    fwd, bwd = S[:, 1 : n + 1], S[:, 0:n]
+    nf, nb = N[1 : n + 1], N[0:n]
+    okf, okb = np.isfinite(nf), np.isfinite(nb)
     with np.errstate(invalid="ignore"):
         jump_f = okf & okb & (nf > _JUMP_RATIO * nb) & (nf > 0)
         jump_b = okf & okb & (nb > _JUMP_RATIO * nf) & (nb > 0)
-    use_c = okf & okb & ~jump_f & ~jump_b
-    use_f = (okf & ~okb) | jump_b
-    use_b = (okb & ~okf) | jump_f
-    # second-order one-sided differences (-3P0 + 4P1 - P2)/2 where the next step is valid and
-    # continuous too: the edge pixels' derivative is then as accurate as the central one
-    fwd2 = _one_sided_2nd(fwd, nf, axis, +1)
-    bwd2 = _one_sided_2nd(bwd, nb, axis, -1)
-    d = np.where(use_c, 0.5 * (fwd + bwd), d)
-    d = np.where(use_f, fwd2, d)
-    d = np.where(use_b, bwd2, d)
-    # pixels of the layout with no valid neighbour along this axis stay NaN
-    return d
+    d = 0.5 * (fwd + bwd)  # NaN where a side is missing
+    for use, sgn in (((okf & ~okb) | jump_b, +1), ((okb & ~okf) | jump_f, -1)):
+        ii, jj = np.nonzero(use)
+        if not len(ii):
+            continue
+        k0 = ii + 1 if sgn > 0 else ii  # the step on the continuous side
+        k1 = ii + 2 if sgn > 0 else ii - 1  # the one after it
+        s0, s1 = S[:, k0, jj], S[:, k1, jj]
+        n0, n1 = N[k0, jj], N[k1, jj]
+        with np.errstate(invalid="ignore"):
+            ok2 = np.isfinite(n1) & (n1 <= _JUMP_RATIO * n0) & (n0 <= _JUMP_RATIO * n1)
+        d[:, ii, jj] = np.where(ok2[None], 1.5 * s0 - 0.5 * s1, s0)
+    return d if axis == 1 else d.transpose(0, 2, 1)
 
 
-def _one_sided_2nd(step: np.ndarray, norm: np.ndarray, axis: int, direction: int) -> np.ndarray:
-    """1.5 s0 - 0.5 s1 (s1 the step one further out) where s1 is valid and continuous, else s0."""
-    nxt = np.full(step.shape, np.nan)
-    nn = np.full(norm.shape, np.nan)
-    n = step.shape[axis]
-    src = [slice(None)] * 3
-    dst = [slice(None)] * 3
-    if direction > 0:
-        src[axis], dst[axis] = slice(1, n), slice(0, n - 1)
-    else:
-        src[axis], dst[axis] = slice(0, n - 1), slice(1, n)
-    nxt[tuple(dst)] = step[tuple(src)]
-    nn[tuple(dst[1:])] = norm[tuple(src[1:])]
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(nn) & (nn <= _JUMP_RATIO * norm) & (norm <= _JUMP_RATIO * nn)
-    return np.where(ok[None], 1.5 * step - 0.5 * nxt, step)
+def _fill_isolated(jac: np.ndarray, inside: np.ndarray) -> None:
+    """In place: layout pixels without a valid neighbour along an axis (one-pixel strips)
+    take the mean derivative of their 8 neighbours."""
+    for a in range(2):
+        hole = inside & ~np.isfinite(jac[a, 0])
+        if not hole.any():
+            continue
+        ok = np.isfinite(jac[a, 0])
+        cnt = ndi.convolve(ok.astype(np.float64), np.ones((3, 3)), mode="constant")
+        for k in range(3):
+            tot = ndi.convolve(np.where(ok, jac[a, k], 0.0), np.ones((3, 3)), mode="constant")
+            with np.errstate(invalid="ignore", divide="ignore"):
+                jac[a, k][hole] = (tot / cnt)[hole]
 
 
 def _cell_weights(h: int, w: int, grid: str) -> np.ndarray:
@@ -326,6 +319,7 @@ def pixel_jacobian(projection, *, mesh: Mesh | None = None, grid: str | None = N
     jac = np.stack([_diff(pos, 1), _diff(pos, 2)])
     inside = np.isfinite(pos[0])
     jac[:, :, ~inside] = np.nan
+    _fill_isolated(jac, inside)
     if mesh is not None:
         fi = _rasterize_faces(mesh, (h, w), grid, where=inside)
         juv = _face_jacobian_uv(mesh)  # (F, 3, 2)
