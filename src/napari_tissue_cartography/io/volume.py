@@ -1,9 +1,660 @@
-"""PLACEHOLDER: being written (replace this whole file)."""
+"""Volumes from files: tif (ImageJ / OME / plain), HDF5, ilastik exports, ``.npy``.
+
+Every reader returns a :class:`~napari_tissue_cartography.types.Volume`: data ``(C, Z, Y, X)``
+(channel first; a 2D image becomes ``Z = 1``), ``spacing`` in µm along (Z, Y, X).
+
+Axes come from the file's metadata (tifffile's ``series.axes`` for ImageJ / OME / shaped tifs,
+``axistags`` for ilastik); where a file has none, the layout is inferred only where it is
+unambiguous, and otherwise the reader asks for ``axes=``. The spacing comes from ImageJ
+(``spacing`` + ``unit`` + the X/Y resolution tags), OME (``PhysicalSize{X,Y,Z}`` and their
+units), TIFF resolution tags in cm / inch, ilastik ``axistags`` resolutions or the HDF5
+attribute ``element_size_um``; units are converted to µm. A file without a spacing gets 1 µm
+per voxel and an :class:`~napari_tissue_cartography.io.obj.InputWarning`; an explicit
+``spacing=`` always wins (and silences the warning).
+
+Large files are not copied into memory: uncompressed tifs are memory-mapped (read-only numpy
+memmap), compressed tifs above ``lazy_bytes`` and HDF5 datasets above it become dask arrays
+that read on access. Truncated or corrupted files raise
+:class:`~napari_tissue_cartography.types.InputError` instead of returning a partial image.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import warnings
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ..types import InputError, Volume
+from .obj import InputFileNotFoundError, InputWarning, _check_input_path
+
+__all__ = ["read_volume", "read_ilastik", "unit_to_um"]
+
+#: Files (compressed tif, HDF5) above this many bytes are loaded lazily with dask.
+LAZY_BYTES = 1 << 30
+
+# Length units -> µm. Keys are lower case; the micro sign (U+00B5), Greek mu (U+03BC) and
+# ImageJ's literal "\u00B5m" escape all appear in real files.
+_UNITS = {
+    "m": 1e6, "meter": 1e6, "metre": 1e6,
+    "cm": 1e4, "centimeter": 1e4,
+    "mm": 1e3, "millimeter": 1e3, "millimetre": 1e3,
+    "um": 1.0, "µm": 1.0, "μm": 1.0, "\\u00b5m": 1.0, "\\u03bcm": 1.0, "micron": 1.0,
+    "microns": 1.0, "micrometer": 1.0, "micrometre": 1.0, "micrometers": 1.0, "micrometres": 1.0,
+    "nm": 1e-3, "nanometer": 1e-3, "nanometre": 1e-3,
+    "pm": 1e-6, "å": 1e-4, "angstrom": 1e-4, "a": 1e-4,
+    "in": 25400.0, "inch": 25400.0,
+}  # fmt: skip
+
+_MAGIC_TIF = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+_MAGIC_H5 = b"\x89HDF\r\n\x1a\n"
+_MAGIC_NPY = b"\x93NUMPY"
 
 
-def read_volume(*args, **kwargs):
-    raise NotImplementedError("read_volume")
+def unit_to_um(unit) -> float | None:
+    """µm per ``unit`` (e.g. ``"nm"`` -> 0.001, ``"micron"`` -> 1), or None if unknown."""
+    if unit is None:
+        return None
+    if isinstance(unit, bytes):
+        unit = unit.decode("utf-8", "replace")
+    u = str(unit).strip().lower().replace("\x00", "")
+    return _UNITS.get(u)
 
 
-def read_ilastik(*args, **kwargs):
-    raise NotImplementedError("read_ilastik")
+# -- axes ---------------------------------------------------------------------------------------
+
+
+def _axes_to_czyx(arr, axes: str, path, t=None, where: str = "image"):
+    """Rearrange ``arr`` with axis letters ``axes`` (tifffile codes) to (C, Z, Y, X).
+
+    Unknown axes (tifffile's ``Q`` and ``I``) of size > 1 are resolved only where unambiguous:
+    one becomes Z (or C when Z is known); two become (Z, C) with C the clearly smaller one.
+    Returns the array (a view where possible) and the final axes of the source, for messages.
+    """
+    axes = axes.upper()
+    if len(axes) != arr.ndim:
+        raise InputError(f"{path}: axes {axes!r} do not match the {arr.ndim}D {where} of shape {tuple(arr.shape)}")
+    shape = dict(zip(range(arr.ndim), arr.shape))
+    letters = list(axes)
+    # Drop singleton axes other than Y and X (keeps Z / C of size 1 where named).
+    index: list = []
+    kept: list[str] = []
+    for i, a in enumerate(letters):
+        if shape[i] == 1 and a not in "YXZC":
+            index.append(0)
+        else:
+            index.append(slice(None))
+            kept.append(a)
+    arr = arr[tuple(index)]
+    letters = kept
+    if len(set(a for a in letters if a not in "QI")) != len([a for a in letters if a not in "QI"]):
+        raise InputError(f"{path}: repeated axis letter in {axes!r}")
+    unknown = [i for i, a in enumerate(letters) if a in "QI"]
+    if unknown:
+        known = set(letters) - {"Q", "I"}
+        sizes = [arr.shape[i] for i in unknown]
+        hint = "pass axes= (a string such as 'ZCYX' or 'TZCYX', one letter per axis)"
+        if len(unknown) == 1:
+            letters[unknown[0]] = "Z" if "Z" not in known else ("C" if "C" not in known and "S" not in known else "?")
+        elif len(unknown) == 2 and not ({"Z", "C", "S"} & known):
+            a, b = sizes
+            if min(a, b) <= 8 and min(a, b) * 2 <= max(a, b):
+                small = 0 if a < b else 1
+                letters[unknown[small]] = "C"
+                letters[unknown[1 - small]] = "Z"
+                warnings.warn(
+                    f"{path}: no axis metadata; read the axes of shape {tuple(arr.shape)} as "
+                    f"{''.join(letters)} (channels = the small axis); {hint} to override",
+                    InputWarning,
+                    stacklevel=4,
+                )
+            else:
+                letters = ["?"] * len(letters)
+        else:
+            letters = ["?"] * len(letters)
+        if "?" in letters:
+            raise InputError(
+                f"{path}: {arr.ndim}D {where} of shape {tuple(arr.shape)} has no axis metadata "
+                f"(axes {axes!r}), so its channel / z / time axes are ambiguous; {hint}"
+            )
+    if "Y" not in letters or "X" not in letters:
+        raise InputError(f"{path}: the {where} (axes {axes!r}) has no Y and X axes")
+    if "T" in letters:
+        ti = letters.index("T")
+        nt = arr.shape[ti]
+        if t is None:
+            raise InputError(
+                f"{path}: the {where} has a time axis with {nt} frames; pass t= (0 to {nt - 1}) to choose one"
+            )
+        if not -nt <= int(t) < nt:
+            raise InputError(f"{path}: t={t} out of range for {nt} frames")
+        arr = arr[(slice(None),) * ti + (int(t),)]
+        letters.pop(ti)
+    elif t not in (None, 0):
+        raise InputError(f"{path}: t={t} given, but the {where} has no time axis")
+    other = [a for a in letters if a not in "ZCYXS"]
+    if other:
+        i = letters.index(other[0])
+        raise InputError(
+            f"{path}: unsupported axis {other[0]!r} of size {arr.shape[i]} in {''.join(letters)}; "
+            "pass axes= to name it (T, Z, C, Y, X or S)"
+        )
+    # Samples (RGB) are channels; with both C and S, channels run C-major.
+    if "S" in letters:
+        if "C" in letters:
+            ci, si = letters.index("C"), letters.index("S")
+            order = [i for i in range(len(letters)) if i not in (ci, si)]
+            arr = arr.transpose(order + [ci, si])
+            letters = [letters[i] for i in order] + ["C", "S"]
+            arr = arr.reshape(arr.shape[:-2] + (arr.shape[-2] * arr.shape[-1],))
+            letters = letters[:-2] + ["C"]
+        else:
+            letters[letters.index("S")] = "C"
+    for a in "ZC":
+        if a not in letters:
+            arr = arr[None]
+            letters.insert(0, a)
+    return arr.transpose([letters.index(a) for a in "CZYX"])
+
+
+# -- tif ----------------------------------------------------------------------------------------
+
+
+@contextmanager
+def _tifffile_errors(path):
+    """Turn tifffile's logged parse errors (it logs, then returns a partial series) into one
+    :class:`InputError`."""
+    records: list[logging.LogRecord] = []
+
+    class _H(logging.Handler):
+        def emit(self, record):
+            records.append(record)
+
+    h = _H(level=logging.WARNING)
+    log = logging.getLogger("tifffile")
+    log.addHandler(h)
+    try:
+        yield records
+    finally:
+        log.removeHandler(h)
+
+
+def _tif_spacing(tf, series, path):
+    """(z, y, x) µm with None where the file says nothing, and channel names (or None)."""
+    sz = sy = sx = None
+    names = None
+    page = series.pages[0] if len(series.pages) else tf.pages[0]
+    if tf.is_ome and tf.ome_metadata:
+        try:
+            root = ET.fromstring(tf.ome_metadata)
+        except ET.ParseError as exc:
+            raise InputError(f"{path}: OME-XML metadata does not parse ({exc})") from None
+        pix = next((el for el in root.iter() if el.tag.endswith("}Pixels") or el.tag == "Pixels"), None)
+        if pix is not None:
+            vals = []
+            for ax in "ZYX":
+                v = pix.get(f"PhysicalSize{ax}")
+                f = unit_to_um(pix.get(f"PhysicalSize{ax}Unit", "µm"))
+                vals.append(float(v) * f if v is not None and f is not None and float(v) > 0 else None)
+            sz, sy, sx = vals
+            chans = [el for el in pix if el.tag.endswith("Channel")]
+            if chans and all(c.get("Name") for c in chans):
+                names = [c.get("Name") for c in chans]
+    if tf.is_imagej and tf.imagej_metadata is not None:
+        md = tf.imagej_metadata
+        f = unit_to_um(md.get("unit"))
+        if f is not None:  # ImageJ keeps the unit in its description, ResolutionUnit is NONE
+            if sz is None and md.get("spacing"):
+                sz = float(md["spacing"]) * f
+            ry, rx = _resolution(page)
+            if sy is None and ry is not None:
+                sy = f / ry
+            if sx is None and rx is not None:
+                sx = f / rx
+    if sy is None and sx is None:
+        # Plain TIFF: resolution tags with a real unit (2 = inch, 3 = centimeter).
+        unit = page.tags.get("ResolutionUnit")
+        unit = None if unit is None else int(unit.value)
+        f = {2: 25400.0, 3: 1e4}.get(unit)
+        if f is not None:
+            ry, rx = _resolution(page)
+            sy = None if ry is None else f / ry
+            sx = None if rx is None else f / rx
+    return (sz, sy, sx), names
+
+
+def _resolution(page):
+    """(pixels per unit along Y, along X) from the TIFF tags, None where absent or zero."""
+    out = []
+    for tag in ("YResolution", "XResolution"):
+        t = page.tags.get(tag)
+        if t is None:
+            out.append(None)
+            continue
+        v = t.value
+        r = v[0] / v[1] if isinstance(v, tuple) and len(v) == 2 and v[1] else float(v) if not isinstance(v, tuple) else 0
+        out.append(r if r and np.isfinite(r) and r > 0 else None)
+    return tuple(out)
+
+
+def _check_tif_extent(tf, series, path, size):
+    """The image data must lie inside the file (a truncated file fails here, also when the
+    data are memory-mapped or read lazily)."""
+    end = 0
+    if series.dataoffset is not None:
+        end = series.dataoffset + series.nbytes
+    else:
+        for pg in series.pages:
+            if pg is None:
+                raise InputError(f"{path}: missing image page (truncated or corrupted file)")
+            offs = getattr(pg, "dataoffsets", ())
+            cnts = getattr(pg, "databytecounts", ())
+            if len(offs) and len(cnts):
+                end = max(end, max(o + c for o, c in zip(offs, cnts)))
+    if end > size:
+        raise InputError(
+            f"{path}: truncated file: the image data end at byte {end}, the file has {size} bytes"
+        )
+
+
+def _read_tif(path: Path, axes, t, lazy, lazy_bytes):
+    import tifffile
+
+    size = path.stat().st_size
+    with _tifffile_errors(path) as logged:
+        try:
+            tf = tifffile.TiffFile(path)
+        except Exception as exc:  # tifffile raises several types for broken files
+            raise InputError(f"{path}: not a readable tif ({type(exc).__name__}: {exc})") from None
+    try:
+        with _tifffile_errors(path) as logged2:
+            if not tf.series:
+                raise InputError(f"{path}: the tif contains no image")
+            series = tf.series[0]
+            s_axes, s_shape = series.axes, tuple(series.shape)
+            if logged or logged2:
+                msg = "; ".join(r.getMessage() for r in (logged + logged2))[:300]
+                raise InputError(f"{path}: truncated or corrupted tif ({msg})")
+            if tf.is_imagej and tf.imagej_metadata and tf.imagej_metadata.get("images"):
+                planes = int(np.prod(s_shape)) // max(1, int(np.prod(series.keyframe.shape)))
+                if planes < int(tf.imagej_metadata["images"]):
+                    raise InputError(
+                        f"{path}: truncated tif: {planes} of the {tf.imagej_metadata['images']} images "
+                        "its ImageJ metadata announce"
+                    )
+            _check_tif_extent(tf, series, path, size)
+            spacing, names = _tif_spacing(tf, series, path)
+            data = None
+            if lazy is not False and _is_memmappable(series):
+                try:
+                    data = tifffile.memmap(path, series=0, mode="r")
+                except (ValueError, OSError):
+                    data = None  # e.g. non-native layouts tifffile cannot map: read instead
+                if data is not None and tuple(data.shape) != s_shape:
+                    data = data.reshape(s_shape)
+                if data is not None and not data.dtype.isnative:
+                    # ImageJ writes big-endian; downstream kernels want native numbers.
+                    native = data.dtype.newbyteorder("=")
+                    if lazy or (lazy is None and series.nbytes > lazy_bytes):
+                        import dask.array as da
+
+                        data = da.from_array(data, chunks=(1,) * (data.ndim - 2) + data.shape[-2:]).astype(native)
+                    else:
+                        data = np.asarray(data).astype(native)
+            if data is None:
+                if lazy or (lazy is None and series.nbytes > lazy_bytes):
+                    data = _lazy_tif(path, series)
+                else:
+                    try:
+                        data = series.asarray()
+                    except Exception as exc:
+                        raise InputError(f"{path}: could not read the image data ({type(exc).__name__}: {exc})") from None
+            if logged2:
+                msg = "; ".join(r.getMessage() for r in logged2)[:300]
+                raise InputError(f"{path}: truncated or corrupted tif ({msg})")
+    finally:
+        tf.close()
+    if tuple(data.shape) != s_shape:
+        raise InputError(f"{path}: read shape {tuple(data.shape)}, expected {s_shape} (corrupted file?)")
+    src_axes = s_axes if axes is None else axes
+    if axes is not None and len(axes) != len(s_shape):
+        raise InputError(f"{path}: axes={axes!r} has {len(axes)} letters for the {len(s_shape)}D image {s_shape}")
+    out = _axes_to_czyx(data, src_axes, path, t)
+    return out, spacing, names
+
+
+def _is_memmappable(series) -> bool:
+    try:
+        return bool(series.keyframe.is_memmappable) and series.dataoffset is not None
+    except AttributeError:
+        return False
+
+
+def _lazy_tif(path: Path, series):
+    """A dask array reading one tif page at a time (for compressed files)."""
+    import dask
+    import dask.array as da
+    import tifffile
+
+    page_shape = tuple(series.keyframe.shape)
+    n = int(np.prod(series.shape)) // max(1, int(np.prod(page_shape)))
+
+    def load(i):
+        return tifffile.imread(path, series=0, key=i)
+
+    blocks = [da.from_delayed(dask.delayed(load)(i), shape=page_shape, dtype=series.dtype) for i in range(n)]
+    return da.stack(blocks).reshape(tuple(series.shape))
+
+
+# -- h5 / ilastik -------------------------------------------------------------------------------
+
+
+def _h5_datasets(f) -> list[str]:
+    import h5py
+
+    names: list[str] = []
+    f.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+    return names
+
+
+def _parse_axistags(raw, path, dset_name, ndim):
+    """Axis letters (upper case, tifffile codes) and per-axis resolution from ilastik axistags."""
+    if isinstance(raw, np.ndarray):
+        raw = raw.reshape(-1)[0] if raw.size else ""
+    if isinstance(raw, (bytes, np.bytes_)):
+        raw = bytes(raw).decode("utf-8", "replace")
+    try:
+        tags = json.loads(str(raw))
+        axes = tags["axes"]
+        keys = [str(a["key"]).lower() for a in axes]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(
+            f"{path}: dataset {dset_name!r}: attribute 'axistags' is not ilastik axistags JSON ({exc})"
+        ) from None
+    if len(keys) != ndim:
+        raise InputError(
+            f"{path}: dataset {dset_name!r}: axistags name {len(keys)} axes ({''.join(keys)}) for {ndim}D data"
+        )
+    bad = [k for k in keys if k not in "tzyxc" or len(k) != 1]
+    if bad:
+        raise InputError(f"{path}: dataset {dset_name!r}: unknown axis key {bad[0]!r} in axistags")
+    res = {}
+    for k, a in zip(keys, axes):
+        try:
+            r = float(a.get("resolution", 0) or 0)
+        except (TypeError, ValueError):
+            r = 0.0
+        if r > 0 and np.isfinite(r):
+            res[k] = r
+    return "".join(keys).upper(), res
+
+
+def _infer_ilastik_axes(shape, path, dset_name) -> str:
+    """Axes of an ilastik export without axistags: the last axis, when small, is classes."""
+    nd = len(shape)
+    small_last = shape[-1] <= 16 and shape[-1] < min(shape[:-1]) if nd > 1 else False
+    if nd == 5 and small_last:
+        return "TZYXC"
+    if nd == 4 and small_last:
+        return "ZYXC"
+    if nd == 4 and shape[0] <= 16 and shape[0] < min(shape[1:]):
+        return "CZYX"
+    if nd == 3 and small_last:
+        return "YXC"
+    if nd == 3:
+        return "ZYX"
+    if nd == 2:
+        return "YX"
+    raise InputError(
+        f"{path}: dataset {dset_name!r} of shape {tuple(shape)} has no axistags and no small channel "
+        "axis to infer the layout from; pass axes= (e.g. 'TZYXC')"
+    )
+
+
+def _maybe_lazy(dset, lazy, lazy_bytes):
+    if lazy or (lazy is None and dset.size * dset.dtype.itemsize > lazy_bytes):
+        import dask.array as da
+
+        return da.from_array(dset, chunks=dset.chunks or "auto")
+    return dset[()]
+
+
+def _open_h5(path: Path):
+    import h5py
+
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise InputError(f"{path}: not a readable HDF5 file ({exc})") from None
+
+
+def read_ilastik(
+    path,
+    spacing=None,
+    *,
+    t: int | None = None,
+    dataset: str = "exported_data",
+    axes: str | None = None,
+    lazy: bool | None = None,
+) -> Volume:
+    """Read an ilastik export (HDF5 ``exported_data``): one channel per class.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.h5`` file ilastik wrote (pixel classification probabilities, simple
+        segmentation, ...).
+    spacing : float or (3,) float, optional
+        µm per voxel (Z, Y, X); overrides the ``resolution`` entries of the axistags.
+    t : int, optional
+        Frame to read when the export has a time axis (required then).
+    dataset : str, default "exported_data"
+        Name of the dataset inside the file.
+    axes : str, optional
+        Axis letters of the dataset (e.g. ``"zyxc"``), overriding the axistags.
+    lazy : bool, optional
+        True: a dask array reading on access; False: load into memory; None (default):
+        lazy above :data:`LAZY_BYTES`.
+
+    Returns
+    -------
+    Volume
+        ``data`` (C, Z, Y, X), one channel per class (``channel_names`` ``"class 0"``, ...);
+        ``spacing`` from the axistags resolutions where they are > 0, else 1 µm with a warning.
+
+    Notes
+    -----
+    The axis order comes from the dataset's ``axistags`` attribute (stored as str or bytes;
+    any order such as zyxc, tzyxc, czyx). Without it: the last axis is the class axis when it
+    is small (<= 16 and smaller than the others), so 5D is tzyxc, 4D zyxc, 3D yxc; a 4D array
+    with a small first axis is czyx; a 3D one otherwise zyx.
+
+    Raises
+    ------
+    InputError
+        File missing (:class:`InputFileNotFoundError`) or not HDF5, no ``exported_data``
+        (the message lists the datasets found), malformed axistags, a time axis without ``t``.
+    """
+    p = _check_input_path(path)
+    f = _open_h5(p)
+    close = True
+    try:
+        if dataset not in f:
+            found = _h5_datasets(f)
+            raise InputError(
+                f"{p}: no dataset {dataset!r} (not an ilastik export?); datasets in the file: "
+                f"{found[:10] if found else 'none'}"
+            )
+        dset = f[dataset]
+        if not hasattr(dset, "shape") or not hasattr(dset, "dtype"):
+            raise InputError(f"{p}: {dataset!r} is a group, not a dataset")
+        if dset.ndim < 2:
+            raise InputError(f"{p}: dataset {dataset!r} has shape {dset.shape}; expected an image")
+        res: dict = {}
+        if axes is not None:
+            ax = axes.upper()
+        elif "axistags" in dset.attrs:
+            ax, res = _parse_axistags(dset.attrs["axistags"], p, dataset, dset.ndim)
+        else:
+            ax = _infer_ilastik_axes(dset.shape, p, dataset)
+        data = _maybe_lazy(dset, lazy, LAZY_BYTES)
+        close = not hasattr(data, "dask")  # a lazy array keeps the file open
+        arr = _axes_to_czyx(data, ax, p, t, where=f"dataset {dataset!r}")
+    finally:
+        if close:
+            f.close()
+    names = [f"class {i}" for i in range(arr.shape[0])]
+    sp = _final_spacing(p, spacing, (res.get("z"), res.get("y"), res.get("x")), arr.shape)
+    return Volume(arr, sp, names, path=str(p))
+
+
+def _read_h5(path: Path, dataset, axes, t, lazy, lazy_bytes):
+    f = _open_h5(path)
+    close = True
+    try:
+        if dataset is None and "exported_data" in f:
+            dataset = "exported_data"
+        if dataset == "exported_data":
+            return None  # the caller reads it as an ilastik export
+        found = _h5_datasets(f)
+        if dataset is None:
+            img = [n for n in found if f[n].ndim >= 3]
+            if len(img) != 1:
+                raise InputError(
+                    f"{path}: {'no' if not img else len(img)} 3D+ datasets; pass dataset= one of {found[:10]}"
+                )
+            dataset = img[0]
+        if dataset not in f or not hasattr(f[dataset], "shape"):
+            raise InputError(f"{path}: no dataset {dataset!r}; datasets in the file: {found[:10] if found else 'none'}")
+        dset = f[dataset]
+        res: dict = {}
+        if axes is not None:
+            ax = axes.upper()
+        elif "axistags" in dset.attrs:
+            ax, res = _parse_axistags(dset.attrs["axistags"], path, dataset, dset.ndim)
+        elif dset.ndim == 3:
+            ax = "ZYX"
+        elif dset.ndim == 4:
+            ax = "QQYX"
+        else:
+            ax = "Q" * (dset.ndim - 2) + "YX"
+        sp = [res.get(k) for k in "zyx"]
+        el = dset.attrs.get("element_size_um")
+        if el is not None and np.size(el) == 3 and all(s is None for s in sp):
+            sp = [float(v) if float(v) > 0 else None for v in np.ravel(el)]
+        data = _maybe_lazy(dset, lazy, lazy_bytes)
+        close = not hasattr(data, "dask")
+        arr = _axes_to_czyx(data, ax, path, t, where=f"dataset {dataset!r}")
+        return arr, tuple(sp), None
+    finally:
+        if close:
+            f.close()
+
+
+# -- entry point --------------------------------------------------------------------------------
+
+
+def _final_spacing(path, spacing, found, shape):
+    if spacing is not None:
+        return spacing
+    if all(s is not None for s in found):
+        return found
+    missing = "".join(a for a, s in zip("ZYX", found) if s is None)
+    if shape[1] == 1 and missing == "Z":
+        return (1.0,) + tuple(found[1:])  # a single plane: z spacing is irrelevant
+    warnings.warn(
+        f"{path}: no voxel size for axis {', '.join(missing)} in the file; assuming 1 µm "
+        "(pass spacing=(z, y, x) in µm to set it)",
+        InputWarning,
+        stacklevel=3,
+    )
+    return tuple(1.0 if s is None else s for s in found)
+
+
+def read_volume(
+    path,
+    spacing=None,
+    *,
+    axes: str | None = None,
+    t: int | None = None,
+    dataset: str | None = None,
+    lazy: bool | None = None,
+) -> Volume:
+    """Read a 3D (or 2D, multichannel, time-lapse frame) image into a ``(C, Z, Y, X)`` Volume.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A tif (ImageJ hyperstack, OME-TIFF or plain), an HDF5 file (an ilastik export is read
+        with :func:`read_ilastik`) or a ``.npy`` array. The format is recognised by content.
+    spacing : float or (3,) float, optional
+        µm per voxel along (Z, Y, X); overrides the file's metadata.
+    axes : str, optional
+        Axis letters of the stored array (``T``, ``Z``, ``C``, ``Y``, ``X``, ``S`` = RGB
+        samples), e.g. ``"ZCYX"``; overrides the metadata. Needed for files whose layout
+        cannot be inferred (e.g. a 5D/6D tif without axis metadata).
+    t : int, optional
+        Frame of a time-lapse file (required when the file has a time axis longer than 1).
+    dataset : str, optional
+        HDF5 dataset name (default: ``exported_data`` if present, else the only 3D+ dataset).
+    lazy : bool, optional
+        None (default): memory-map uncompressed tifs and load other files lazily (dask) above
+        :data:`LAZY_BYTES`; True: always memory-map / dask; False: always read into memory.
+
+    Returns
+    -------
+    Volume
+        ``data`` (C, Z, Y, X) numpy array, read-only numpy memmap or dask array;
+        ``spacing`` µm (Z, Y, X); ``channel_names`` (OME channel names where present).
+
+    Raises
+    ------
+    InputError
+        Missing file (:class:`InputFileNotFoundError`, also a ``FileNotFoundError``), empty or
+        unknown format, truncated or corrupted tif, ambiguous axes without ``axes=``, a time
+        axis without ``t=``, HDF5 without a suitable dataset. Messages name the file.
+
+    Examples
+    --------
+    The organoid of the reference data is stored (Z, C, Y, X) with ImageJ metadata::
+
+        vol = read_volume("Neural_tube_organoid_DAPI_betaCat-small.tif")
+        vol.shape    # (2, 31, 114, 114)
+        vol.spacing  # array([3.3409..., 3.4125..., 3.4125...])
+    """
+    p = _check_input_path(path)
+    with open(p, "rb") as fh:
+        head = fh.read(8)
+    if not head:
+        raise InputError(f"{p}: empty file")
+    if head[:4] in _MAGIC_TIF:
+        arr, found, names = _read_tif(p, axes, t, lazy, LAZY_BYTES)
+    elif head == _MAGIC_H5:
+        r = _read_h5(p, dataset, axes, t, lazy, LAZY_BYTES)
+        if r is None:
+            return read_ilastik(p, spacing, t=t, axes=axes, lazy=lazy)
+        arr, found, names = r
+    elif head[:6] == _MAGIC_NPY:
+        try:
+            data = np.load(p, mmap_mode="r" if lazy is not False else None, allow_pickle=False)
+        except (ValueError, OSError) as exc:
+            raise InputError(f"{p}: not a readable .npy file ({exc})") from None
+        ax = axes or {2: "YX", 3: "ZYX", 4: "CZYX"}.get(data.ndim)
+        if ax is None:
+            raise InputError(f"{p}: {data.ndim}D array of shape {data.shape}; pass axes=")
+        arr, found, names = _axes_to_czyx(data, ax, p, t), (None, None, None), None
+    else:
+        raise InputError(
+            f"{p}: unknown file format (first bytes {head[:8]!r}); expected a tif, an HDF5 / ilastik "
+            "file or a .npy array"
+        )
+    sp = _final_spacing(p, spacing, found, arr.shape)
+    if names is not None and len(names) != arr.shape[0]:
+        names = None
+    return Volume(arr, sp, names, path=str(p))
