@@ -184,6 +184,7 @@ class RigidResult:
     mean_distance: float
     prealign_distances: dict = field(default_factory=dict)
     mirror_suspected: bool = False
+    mirror_distance: float | None = None
     iterations: int = 0
     target_radius: float = 0.0
 
@@ -224,11 +225,13 @@ def _vertex_normals(v, f):
     return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
 
 
-def _point_to_plane_step(x, q, n, w, scale):
-    """One linearised point-to-plane similarity step: returns (R, s, t) acting on ``x``.
+def _point_to_plane_step(x, q, n, w, scale, point_weight=0.3):
+    """One linearised ICP similarity step: returns (R, s, t) acting on ``x``.
 
-    Minimises Σ w ((x + ω×x + σ x + t - q)·n)² over the rotation vector ω, the scale
-    increment σ and the translation t, with ``x`` centred for conditioning.
+    Minimises Σ w [((x' - q)·n)² + λ² |x' - q|²] with ``x' = x + ω×x_c + σ x_c + t`` over the
+    rotation vector ω, the scale increment σ and the translation t (``x_c`` centred for
+    conditioning). The point-to-point part (λ = ``point_weight``) keeps directions that the
+    planes do not constrain (sliding along a tube) from drifting.
     """
     c = (w[:, None] * x).sum(0) / w.sum()
     xc = x - c
@@ -237,8 +240,29 @@ def _point_to_plane_step(x, q, n, w, scale):
     if scale:
         cols.append(np.einsum("pi,pi->p", xc, n)[:, None])
     A = np.concatenate(cols, 1)
-    sw = np.sqrt(w)
-    sol, *_ = np.linalg.lstsq(A * sw[:, None], -r * sw, rcond=None)
+    Aw = A * w[:, None]
+    M = Aw.T @ A
+    rhs = -(Aw.T @ r)
+    if point_weight > 0:
+        z = np.zeros(len(x))
+        lam2 = point_weight**2
+        rot_rows = [
+            np.stack([z, xc[:, 2], -xc[:, 1]], 1),
+            np.stack([-xc[:, 2], z, xc[:, 0]], 1),
+            np.stack([xc[:, 1], -xc[:, 0], z], 1),
+        ]
+        for k in range(3):
+            e = np.zeros((len(x), 3))
+            e[:, k] = 1.0
+            Ak = [rot_rows[k], e]
+            if scale:
+                Ak.append(xc[:, k : k + 1])
+            Ak = np.concatenate(Ak, 1)
+            Akw = Ak * (lam2 * w)[:, None]
+            M += Akw.T @ Ak
+            rhs -= Akw.T @ (x[:, k] - q[:, k])
+    # normal equations of a 7-unknown problem: cheaper than a threaded lstsq on a busy machine
+    sol = np.linalg.solve(M + 1e-12 * np.eye(M.shape[0]), rhs)
     R = _rotvec(sol[:3])
     s = 1.0 + (sol[6] if scale else 0.0)
     # x' = s R (x - c) + c + t
@@ -254,7 +278,7 @@ def rigid_align(
     icp: bool = True,
     max_iterations: int = 40,
     n_samples: int = 2000,
-    tolerance: float = 1e-5,
+    tolerance: float = 1e-4,
     seed: int = 0,
     _target_surface: _Surface | None = None,
     _checked: bool = False,
@@ -303,7 +327,10 @@ def rigid_align(
     radius = math.sqrt(max(np.trace(Mt), 1e-300))
     er, Er = np.linalg.eigh(Mr)
     et, Et = np.linalg.eigh(Mt)
-    s0 = math.sqrt(At / Ar) if scale else 1.0
+    # candidates are scored at matched size even without scaling (a size mismatch would
+    # otherwise decide the orientation), then ICP starts from the allowed scale
+    s_fit = math.sqrt(At / Ar)
+    s0 = s_fit if scale else 1.0
     sr = rng.choice(len(Vr), min(n_samples, len(Vr)), replace=False)
     st = rng.choice(len(tgt.V), min(n_samples, len(tgt.V)), replace=False)
     Pr = Vr[sr]
@@ -312,48 +339,83 @@ def rigid_align(
 
     cands = []
     for signs in np.array(np.meshgrid([1, -1], [1, -1], [1, -1])).T.reshape(-1, 3):
-        R = Et @ np.diag(signs) @ Er.T
-        det = np.linalg.det(R)
-        t = ct - s0 * R @ cr
-        d, _ = kt.query(Pr[:1000] @ (s0 * R).T + t)
-        cands.append((det > 0, float(d.mean()), R, t))
-    proper = sorted([c for c in cands if c[0]], key=lambda c: c[1])
-    improper = sorted([c for c in cands if not c[0]], key=lambda c: c[1])
+        cands.append(Et @ np.diag(signs) @ Er.T)
+    # frames of a movie usually share coordinates: the identity is a candidate too (it wins
+    # when the inertia axes are nearly degenerate and their eigenvectors arbitrary)
+    cands.append(np.eye(3))
+    scored = []
+    for R in cands:
+        t = ct - s_fit * R @ cr
+        d, _ = kt.query(Pr[:1000] @ (s_fit * R).T + t)
+        scored.append((np.linalg.det(R) > 0, float(d.mean()), R, ct - s0 * R @ cr))
+    proper = sorted([c for c in scored if c[0]], key=lambda c: c[1])
+    improper = sorted([c for c in scored if not c[0]], key=lambda c: c[1])
     pre = {f"proper {k}": c[1] for k, c in enumerate(proper)}
     pre.update({f"mirror {k}": c[1] for k, c in enumerate(improper)})
-    R, s, t = proper[0][2], s0, proper[0][3]
-    mirror_suspected = improper[0][1] < 0.5 * proper[0][1]
+    kr = cKDTree(Vr, balanced_tree=False, compact_nodes=False)
+    nt = _vertex_normals(tgt.V, tgt.F) if icp else None
+    nr = _vertex_normals(Vr, Fr) if icp else None
 
-    it = 0
-    if icp:
-        kr = cKDTree(Vr, balanced_tree=False, compact_nodes=False)
-        nt = _vertex_normals(tgt.V, tgt.F)
-        nr = _vertex_normals(Vr, Fr)
-        for it in range(1, max_iterations + 1):
-            X = Pr @ (s * R).T + t  # reference samples, moving
+    def run_icp(R, s, t, src_V, src_normals, src_tree):
+        P = src_V[sr]
+
+        def cost_of(R, s, t):
+            da, _ = kt.query(P @ (s * R).T + t)
+            db, _ = src_tree.query(((Pt - t) @ R) / s)
+            return float(0.5 * (da.mean() + s * db.mean()))
+
+        best = (cost_of(R, s, t), R, s, t)
+        it = 0
+        for it in range(1, max_iterations + 1 if icp else 1):
+            X = P @ (s * R).T + t  # reference samples, moving
             _, ia = kt.query(X)
             # target samples -> nearest reference vertex (query in reference coordinates)
-            _, ib = kr.query(((Pt - t) @ R) / s)
-            Y = Vr[ib] @ (s * R).T + t
+            _, ib = src_tree.query(((Pt - t) @ R) / s)
+            Y = src_V[ib] @ (s * R).T + t
             x = np.concatenate([X, Y])
             q = np.concatenate([tgt.V[ia], Pt])
-            n = np.concatenate([nt[ia], nr[ib] @ R.T])
+            n = np.concatenate([nt[ia], src_normals[ib] @ R.T])
             e = np.linalg.norm(x - q, axis=1)
-            keep = e <= 3.0 * max(np.median(e), 1e-12)
-            w = keep.astype(float)
+            w = (e <= 3.0 * max(np.median(e), 1e-12)).astype(float)
             dR, ds, dt = _point_to_plane_step(x, q, n, w, scale)
             R, s, t = dR @ R, ds * s, ds * dR @ t + dt
-            move = np.linalg.norm(Pr @ (s * R).T + t - X, axis=1).max()
+            move = np.linalg.norm(P @ (s * R).T + t - X, axis=1).max()
             if move < tolerance * radius:
                 break
+        c = cost_of(R, s, t)
+        if c > best[0]:  # never return something worse than the start
+            c, R, s, t = best
+        return R, s, t, it, c
+
+    # the inertia frame leaves near-ties between sign choices for shapes with weak features:
+    # refine every close candidate and keep the best fit
+    tries = []
+    for c in proper:
+        if c[1] <= 1.25 * proper[0][1] and all(np.abs(c[2] - o[2]).max() > 0.2 for o in tries):
+            tries.append(c)
+    tries = tries[:3]
+    fits = [run_icp(c[2], s0, c[3], Vr, nr, kr) for c in tries]
+    R, s, t, it, _ = min(fits, key=lambda f: f[4])
+    Pr = Vr[sr]
+    mirror_suspected = improper[0][1] < proper[0][1]
+    mirror_distance = None
+    if mirror_suspected and icp:
+        # a reflection fits the inertia frames better than any rotation: fit the mirrored
+        # reference too, only to decide whether the target is a mirror image (it is never
+        # returned); both fits are scored by exact distances to the target surface
+        Mx = np.diag([1.0, 1.0, -1.0])
+        Vm = Vr @ Mx
+        km = cKDTree(Vm, balanced_tree=False, compact_nodes=False)
+        Rm0 = improper[0][2] @ Mx  # proper rotation acting on the mirrored coordinates
+        Rm, sm, tm, *_ = run_icp(Rm0, s0, improper[0][3], Vm, nr @ Mx, km)
+        mirror_distance = float(np.sqrt(tgt.closest(Vm[sr] @ (sm * Rm).T + tm)[0]).mean())
     # symmetric mean distance: reference samples to the target surface, target samples to
     # the nearest reference vertex (a bound within an edge length; no second AABB needed)
     d2a, _, _ = tgt.closest(Pr @ (s * R).T + t)
-    if icp:
-        db, _ = kr.query(((Pt - t) @ R) / s)
-    else:
-        db, _ = cKDTree(Vr).query(((Pt - t) @ R) / s)
+    db, _ = kr.query(((Pt - t) @ R) / s)
     cost = float(0.5 * (np.sqrt(d2a).mean() + s * db.mean()))
+    if mirror_distance is not None:
+        mirror_suspected = mirror_distance < 0.5 * float(np.sqrt(d2a).mean())
     return RigidResult(
         matrix=_matrix(R, s, t),
         rotation=R,
@@ -363,6 +425,7 @@ def rigid_align(
         mean_distance=cost,
         prealign_distances=pre,
         mirror_suspected=bool(mirror_suspected),
+        mirror_distance=mirror_distance,
         iterations=it,
         target_radius=radius,
     )
@@ -375,14 +438,13 @@ def _check_overlap(rig: RigidResult, target: Mesh, tgt: _Surface, max_rigid_dist
         limit = 0.15 * radius
     else:
         limit = float(max_rigid_distance)
+    if rig.mirror_suspected and rig.mirror_distance is not None:
+        raise InputError(
+            f"target: the surface looks like a mirror image of the reference (a reflection fits with a mean "
+            f"distance of {rig.mirror_distance:.3g} µm, the best rotation {rig.mean_distance:.3g} µm); mirror "
+            f"solutions are refused -- check the axis order / handedness of the frame"
+        )
     if rig.mean_distance > limit:
-        if rig.mirror_suspected:
-            raise InputError(
-                f"target: the surface looks like a mirror image of the reference (a reflection fits "
-                f"{min(v for k, v in rig.prealign_distances.items() if k.startswith('mirror')):.3g} µm, "
-                f"the best rotation {rig.mean_distance:.3g} µm); mirror solutions are refused -- "
-                f"check the axis order / handedness of the frame"
-            )
         raise InputError(
             f"target: the frames do not overlap: after rigid alignment the mean surface distance is "
             f"{rig.mean_distance:.3g} µm, above the limit {limit:.3g} µm "
