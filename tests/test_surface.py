@@ -224,6 +224,16 @@ def test_thin_shell_outer_and_middle():
     assert S.mesh_quality(ntc.marching_cubes(m, spacing=sp))["n_components"] == 2
 
 
+def test_thin_shell_poisson_optional():
+    pytest.importorskip("pymeshlab")
+    m, sp, c = shell_mask()
+    out = S.mesh_thin_shell(m, sp, method="poisson", poisson_depth=6)
+    q = S.mesh_quality(out)
+    assert q["closed"] and q["genus"] == 0 and q["outward"] and q["n_components"] == 1
+    r = np.linalg.norm(out.vertices - c, axis=1)
+    assert abs(r.mean() - 9.0) < 0.4 and r.std() < 0.3  # through the middle of the shell
+
+
 def test_thin_shell_with_gap_needs_closing():
     m, sp, c = shell_mask(gap=True)
     with pytest.raises(ntc.InputError, match="closing"):
@@ -271,6 +281,16 @@ def test_remesh_isotropic_good_triangles_on_sphere():
     fine = S.remesh_isotropic(out, 0.6, iterations=4)
     qf = S.mesh_quality(fine)
     assert qf["edge_mean"] == pytest.approx(0.6, rel=0.15) and qf["quality_min"] > 0.3 and qf["closed"]
+
+
+@pytest.mark.parametrize("method", ["pymeshlab", "gpytoolbox"])
+def test_remesh_optional_backends(method):
+    pytest.importorskip(method)
+    m, c, r = mc_sphere()
+    out = S.remesh_isotropic(m, 1.2, method=method)
+    q = S.mesh_quality(out)
+    assert q["closed"] and q["genus"] == 0 and q["outward"] and q["quality_mean"] > 0.9
+    assert q["edge_mean"] == pytest.approx(1.2, rel=0.2)
 
 
 def test_remesh_open_surface_keeps_boundary():

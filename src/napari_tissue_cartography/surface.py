@@ -232,7 +232,7 @@ def mesh_thin_shell(
     surface="outer",
     method="fill",
     origin=(0.0, 0.0, 0.0),
-    poisson_depth: int = 8,
+    poisson_depth: int = 7,
     **marching_kwargs,
 ) -> Mesh:
     """Mesh a thin-shell segmentation: the voxels *of* a surface, not the solid inside it.
@@ -317,7 +317,8 @@ def _poisson_shell(shell, filled, sp_, origin, depth) -> Mesh:
     n = n[ok] / ln[ok]
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=pts, v_normals_matrix=n))
-    ms.generate_surface_reconstruction_screened_poisson(depth=int(depth), preclean=True)
+    # one thread: MeshLab's OpenMP loop slows down >10x when the cores are shared
+    ms.generate_surface_reconstruction_screened_poisson(depth=int(depth), preclean=True, threads=1)
     out = ms.current_mesh()
     mesh = Mesh(out.vertex_matrix(), out.face_matrix())
     mesh = _largest_component(mesh)
@@ -714,7 +715,7 @@ def remesh_isotropic(
     method="builtin",
     project: bool = True,
     seed: int = 0,
-    decimator="auto",
+    decimator="igl",
 ) -> Mesh:
     """Isotropic remeshing to a target edge length: near-equilateral triangles, valence 6.
 
@@ -740,6 +741,11 @@ def remesh_isotropic(
         Project relaxed vertices back onto the input surface (builtin).
     seed : int
         Tie-breaking of simultaneous flips (builtin); the result is deterministic for a seed.
+    decimator : str
+        The :func:`decimate` method of the builtin route's coarsening step. ``"igl"``
+        (shortest-edge collapse) leaves the most regular triangles; ``"fast_simplification"``
+        is quicker but its quadric collapses leave uneven edges that the rounds only partly
+        even out.
 
     Returns
     -------
@@ -767,7 +773,7 @@ def remesh_isotropic(
     return out
 
 
-def _remesh_builtin(mesh: Mesh, L: float, iterations: int, project: bool, seed: int, decimator="auto") -> Mesh:
+def _remesh_builtin(mesh: Mesh, L: float, iterations: int, project: bool, seed: int, decimator="igl") -> Mesh:
     import igl
 
     v0 = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
