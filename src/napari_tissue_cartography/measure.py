@@ -20,9 +20,11 @@ v = 1 - i / (H - 1).
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 
 import numpy as np
+from numba import njit
 from scipy import ndimage as ndi
 
 from .types import InputError, Mesh, Projection
@@ -252,27 +254,30 @@ def _cell_weights(h: int, w: int, grid: str) -> np.ndarray:
 
 
 def _rasterize_faces(mesh: Mesh, shape: tuple[int, int], grid: str, where=None) -> np.ndarray:
-    """(H, W) int64 index of the UV face under each pixel (-1: none)."""
+    """(H, W) int64 index of the UV face under each pixel (-1: none; overlaps: lowest index).
+
+    The projection stage's compiled rasteriser, so the pixels are exactly those its bake
+    fills from a face (btc's boundary band excluded). ``where`` (H, W) bool masks the result.
+    """
     if not mesh.has_uv:
         raise InputError("mesh: every face needs UV coordinates (uv / uv_faces) for the per-face Jacobian")
-    import igl
+    from . import _kernels as K
+    from . import project as _project
 
     h, w = shape
-    ii, jj = np.mgrid[0:h, 0:w]
-    rc = np.stack([ii.ravel(), jj.ravel()], axis=1).astype(np.float64)
-    sel = np.ones(len(rc), bool) if where is None else np.asarray(where).ravel()
-    out = np.full(h * w, -1, dtype=np.int64)
-    if not sel.any():
-        return out.reshape(h, w)
-    q = pixel_to_uv(rc[sel], shape, grid)
-    # igl wants 3D points (2D input aborts its AABB): pad UV with a zero column
-    uv3 = np.column_stack([mesh.uv, np.zeros(len(mesh.uv))])
-    q3 = np.column_stack([q, np.zeros(len(q))])
-    sqd, fi, _ = igl.point_mesh_squared_distance(q3, uv3, mesh.uv_faces)
-    # inside (or on the edge of) a face, up to rounding: 1e-6 of a pixel
-    tol = (1e-6 / max(h, w)) ** 2
-    out[np.flatnonzero(sel)] = np.where(sqd <= tol, fi, -1)
-    return out.reshape(h, w)
+    corner_uv = np.ascontiguousarray(mesh.uv[mesh.uv_faces], dtype=np.float64)
+    ok = np.ones(mesh.n_faces, dtype=np.bool_)
+    dummy = np.zeros((mesh.n_faces, 3, 1))
+    out = np.empty((1, h, w))
+    face_id = np.empty((h, w), dtype=np.int32)
+    au, bu, av, bv = K.grid_affine(h, w, grid)
+    # the projection stage serialises its parallel kernels (numba's thread pool is shared)
+    with getattr(_project, "_KERNEL_LOCK", contextlib.nullcontext()):
+        K.rasterize_kernel(corner_uv, dummy, ok, au, bu, av, bv, out, face_id, -1)
+    fi = face_id.astype(np.int64)
+    if where is not None:
+        fi[~np.asarray(where, bool)] = -1
+    return fi
 
 
 def _face_jacobian_uv(mesh: Mesh) -> np.ndarray:
@@ -493,34 +498,87 @@ def _unit_normals(projection, pos: np.ndarray, jac: np.ndarray) -> np.ndarray:
         return n / ln
 
 
+@njit(cache=True)
+def _dp_keep(pts, tol):  # pragma: no cover - compiled
+    """Douglas-Peucker: which points of a polyline to keep (distance to the chord segment)."""
+    n = pts.shape[0]
+    keep = np.zeros(n, np.bool_)
+    if n == 0:
+        return keep
+    keep[0] = True
+    keep[n - 1] = True
+    stack = np.empty((n + 1, 2), np.int64)
+    stack[0, 0] = 0
+    stack[0, 1] = n - 1
+    top = 1
+    tol2 = tol * tol
+    while top > 0:
+        top -= 1
+        s = stack[top, 0]
+        e = stack[top, 1]
+        if e <= s + 1:
+            continue
+        ax = pts[s, 0]
+        ay = pts[s, 1]
+        dx = pts[e, 0] - ax
+        dy = pts[e, 1] - ay
+        l2 = dx * dx + dy * dy
+        best = -1.0
+        bi = -1
+        for k in range(s + 1, e):
+            px = pts[k, 0] - ax
+            py = pts[k, 1] - ay
+            t = 0.0
+            if l2 > 0:
+                t = min(max((px * dx + py * dy) / l2, 0.0), 1.0)
+            qx = px - t * dx
+            qy = py - t * dy
+            d = qx * qx + qy * qy
+            if d > best:
+                best = d
+                bi = k
+        if best > tol2:
+            keep[bi] = True
+            stack[top, 0] = s
+            stack[top, 1] = bi
+            stack[top + 1, 0] = bi
+            stack[top + 1, 1] = e
+            top += 2
+    return keep
+
+
 def _contours(mask: np.ndarray, tolerance: float) -> list[np.ndarray]:
     """Closed outlines of a binary mask in pixel (row, col): marching squares at 0.5,
     simplified (Douglas-Peucker, ``tolerance`` px) to remove the pixel staircase."""
-    from skimage.measure import approximate_polygon, find_contours
+    from skimage.measure import find_contours
 
     cs = find_contours(np.pad(mask.astype(np.float64), 1), 0.5)
     if tolerance > 0:
-        cs = [approximate_polygon(c, tolerance) for c in cs]
+        cs = [c[_dp_keep(np.ascontiguousarray(c), float(tolerance))] for c in cs]
     return [c - 1 for c in cs]
+
+
+def _resample(rc: np.ndarray, step: float, closed: bool) -> np.ndarray:
+    """Points along a polyline every <= ``step`` px, both ends included."""
+    if closed and len(rc) > 1 and not np.array_equal(rc[0], rc[-1]):
+        rc = np.vstack([rc, rc[:1]])
+    if len(rc) < 2:
+        return rc
+    seg = np.diff(rc, axis=0)
+    ln = np.sqrt((seg**2).sum(1))
+    nsub = np.maximum(np.ceil(ln / step).astype(np.int64), 1)
+    idx = np.repeat(np.arange(len(seg)), nsub)
+    t = (np.arange(nsub.sum()) - np.repeat(np.cumsum(nsub) - nsub, nsub)) / np.repeat(nsub, nsub)
+    return np.vstack([rc[idx] + seg[idx] * t[:, None], rc[-1:]])
 
 
 def _polyline_length_3d(pos: np.ndarray, rc: np.ndarray, step: float = 0.5, closed: bool = False) -> float:
     """3D length of a polyline in pixel coordinates, resampled every ``step`` px."""
-    rc = np.asarray(rc, dtype=np.float64)
-    if closed and len(rc) > 1 and not np.allclose(rc[0], rc[-1]):
-        rc = np.vstack([rc, rc[:1]])
-    if len(rc) < 2:
+    pts = _resample(np.asarray(rc, dtype=np.float64), step, closed)
+    if len(pts) < 2:
         return 0.0
-    seg = np.diff(rc, axis=0)
-    ln = np.sqrt((seg**2).sum(1))
-    nsub = np.maximum(np.ceil(ln / step).astype(np.int64), 1)
-    # dense resampling: each segment split into nsub pieces
-    idx = np.repeat(np.arange(len(seg)), nsub)
-    t = (np.arange(nsub.sum()) - np.repeat(np.cumsum(nsub) - nsub, nsub)) / np.repeat(nsub, nsub)
-    pts = np.vstack([rc[idx] + seg[idx] * t[:, None], rc[-1:]])
     p3 = _bilinear(pos, pts)
-    d = np.sqrt((np.diff(p3, axis=0) ** 2).sum(1))
-    return float(np.nansum(d))
+    return float(np.nansum(np.sqrt((np.diff(p3, axis=0) ** 2).sum(1))))
 
 
 def measure_labels(
@@ -635,30 +693,38 @@ def measure_labels(
         aniso = np.where(l1 > 0, 1 - l2 / l1, 0.0)
     for k, ax in enumerate("zyx"):
         cols[f"centroid_{ax}"] = cen[:, k]
-    perim = np.zeros(n)
     touches = np.zeros(n, dtype=bool)
     objs = ndi.find_objects(lut[lab])
     border = ~inside
-    border_img = np.zeros((h, w), bool)
-    border_img[[0, -1], :] = True
-    border_img[:, [0, -1]] = True
+    border[[0, -1], :] = True
+    border[:, [0, -1]] = True
+    # a label touches the edge when it has a pixel on the image border or next to a
+    # pixel outside the layout: one dilation of the "outside" mask for all labels
+    near = ndi.binary_dilation(~inside, structure=np.ones((3, 3), bool)) | border
+    touch_ids = np.unique(lut[lab][near])
+    touches[touch_ids[touch_ids > 0] - 1] = True
+    # outlines of all labels, resampled, then one interpolation through the positions map
+    pts_all, owner, last = [], [], []
     for k, sl in enumerate(objs):
         if sl is None:
             continue
-        r0, r1 = sl[0].start, sl[0].stop
-        c0, c1 = sl[1].start, sl[1].stop
-        mask = lut[lab[r0:r1, c0:c1]] == k + 1
-        length = 0.0
+        r0, c0 = sl[0].start, sl[1].start
+        mask = lut[lab[sl]] == k + 1
         for c in _contours(mask, perimeter_tolerance):
-            c = c + (r0, c0)
-            length += _polyline_length_3d(pos, c, step=0.5, closed=True)
-        perim[k] = length
-        grown = ndi.binary_dilation(np.pad(mask, 1))
-        rr0, cc0 = r0 - 1, c0 - 1
-        rs = slice(max(rr0, 0), min(r1 + 1, h))
-        cs = slice(max(cc0, 0), min(c1 + 1, w))
-        gsub = grown[rs.start - rr0 : rs.stop - rr0, cs.start - cc0 : cs.stop - cc0]
-        touches[k] = bool((gsub & border[rs, cs]).any() or (mask & border_img[r0:r1, c0:c1]).any())
+            q = _resample(c + (r0, c0), 0.5, closed=True)
+            pts_all.append(q)
+            owner.append(np.full(len(q), k))
+            stop = np.zeros(len(q), bool)
+            stop[-1] = True  # no segment from one outline to the next
+            last.append(stop)
+    perim = np.zeros(n)
+    if pts_all:
+        q = np.concatenate(pts_all)
+        p3 = _bilinear(pos, q)
+        seg = np.sqrt((np.diff(p3, axis=0) ** 2).sum(1))
+        own = np.concatenate(owner)[:-1]
+        use = ~np.concatenate(last)[:-1] & np.isfinite(seg)
+        perim = np.bincount(own[use], weights=seg[use], minlength=n)
     cols["perimeter_um"] = perim
     for k, ax in enumerate("zyx"):
         cols[f"normal_{ax}"] = nmean[:, k]
