@@ -545,6 +545,8 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
         raise st.error(off, f"binary data (byte 0x{bad[0]:02x}); not a text OBJ file")
 
     # Same-length rewrites keep byte offsets, hence line numbers, valid.
+    if data.startswith(b"\xef\xbb\xbf"):  # UTF-8 byte order mark (Windows editors)
+        data = b"   " + data[3:]
     if b"\r" in data:
         data = data.replace(b"\r", b"\n" if b"\n" not in data else b" ")
         st.orig = data

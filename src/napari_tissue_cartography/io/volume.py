@@ -398,7 +398,8 @@ def _parse_axistags(raw, path, dset_name, ndim):
 def _infer_ilastik_axes(shape, path, dset_name) -> str:
     """Axes of an ilastik export without axistags: the last axis, when small, is classes."""
     nd = len(shape)
-    small_last = shape[-1] <= 16 and shape[-1] < min(shape[:-1]) if nd > 1 else False
+    spatial = shape[max(0, nd - 4) : nd - 1]  # the axes before the last, time excluded
+    small_last = nd > 2 and shape[-1] <= 16 and shape[-1] < min(spatial)
     if nd == 5 and small_last:
         return "TZYXC"
     if nd == 4 and small_last:
