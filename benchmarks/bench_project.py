@@ -4,12 +4,13 @@ Drosophila ``_mesh_uv.obj`` (8,160 vertices) from ../shared/data, a (190, 509, 1
 volume (the tiny stack upsampled with ``scipy.ndimage.zoom(order=1)``), 5 normal offsets
 -2..2 µm, one channel, 1.05 µm voxels. Each measurement runs in its own subprocess (ours in
 this venv, btc in ``$BTC_PYTHON``, default /work/btcvenv/bin/python), so that peak RSS
-(``VmHWM`` of /proc/self/status, the process's own high-water mark) is that of one projection. Times are of the projection call only,
-median of repeats, after one warm-up call (numba kernels loaded from cache).
+(``VmHWM`` of /proc/self/status, the process's own high-water mark) is that of one projection. Times are of the projection call only
+(wall clock and process CPU time), after one warm-up call (numba kernels loaded from cache);
+btc and ours run in interleaved rounds so that both see the same load of a shared machine.
 
 Run::
 
-    python benchmarks/bench_project.py [--sizes 512 1024 2048] [--repeats 3]
+    python benchmarks/bench_project.py [--sizes 512 1024 2048] [--rounds 3] [--repeats 3]
 
 Prints a markdown table.
 """
@@ -95,15 +96,16 @@ def worker(args) -> None:
     run(64)  # warm-up (numba cache load / first-call overheads)
     warm = time.perf_counter() - t
     before = _rss_mb()
-    times = []
+    times, cpu = [], []
     for _ in range(args.repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = run(args.size)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
         if args.save:
             np.save(args.save, np.asarray(out, np.float32))
         del out
-    print(json.dumps({"times": times, "warmup_s": warm, "rss_before_mb": before, "peak_mb": _peak_mb()}))
+    print(json.dumps({"times": times, "cpu": cpu, "warmup_s": warm, "rss_before_mb": before, "peak_mb": _peak_mb()}))
 
 
 def _has_read_obj(ntc) -> bool:
@@ -152,7 +154,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[512, 1024, 2048])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--btc-repeats", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--worker", choices=["ours", "btc"])
     ap.add_argument("--size", type=int)
     ap.add_argument("--grid", default="btc")
@@ -170,28 +172,46 @@ def main() -> None:
         vol_mb = vol_path.stat().st_size / 2**20
         rows = []
         for n in args.sizes:
-            b_save = Path(tmp) / f"btc_{n}.npy"
-            btc = _spawn(BTC_PYTHON, "btc", n, "btc", args.btc_repeats, vol_path, save=b_save)
-            for grid in ("btc", "center"):
-                o_save = Path(tmp) / f"ours_{n}_{grid}.npy"
-                ours = _spawn(sys.executable, "ours", n, grid, args.repeats, vol_path, save=o_save)
-                agree = ""
-                if grid == "btc":
-                    a, b = np.load(o_save), np.load(b_save)
+            # interleaved rounds (btc, ours btc grid, ours centre grid) so that all three see
+            # the same machine load; medians over all rounds
+            res = {"btc": [], "ours-btc": [], "ours-center": []}
+            agree = ""
+            for rnd in range(args.rounds):
+                b_save = Path(tmp) / f"btc_{n}.npy" if rnd == 0 else None
+                res["btc"].append(_spawn(BTC_PYTHON, "btc", n, "btc", 1, vol_path, save=b_save))
+                for grid in ("btc", "center"):
+                    o_save = Path(tmp) / f"ours_{n}.npy" if (rnd == 0 and grid == "btc") else None
+                    res[f"ours-{grid}"].append(_spawn(sys.executable, "ours", n, grid, args.repeats, vol_path, save=o_save))
+                if rnd == 0:
+                    a, b = np.load(Path(tmp) / f"ours_{n}.npy"), np.load(b_save)
                     same_nan = bool(np.array_equal(np.isnan(a), np.isnan(b)))
                     ok = ~np.isnan(a)
                     rel = float(np.max(np.abs(a[ok] - b[ok])) / max(np.max(np.abs(b[ok])), 1e-30))
                     agree = f"NaN masks {'identical' if same_nan else 'DIFFER'}, max rel diff {rel:.1e}"
-                tb, to = float(np.median(btc["times"])), float(np.median(ours["times"]))
-                rows.append((n, grid, tb, to, tb / to, btc["peak_mb"], ours["peak_mb"], ours["rss_before_mb"], agree))
-        print(f"Machine: {machine()}; volume {SHAPE} uint16 ({vol_mb:.0f} MB), {len(OFFSETS)} layers, 1 channel; "
-              f"ntc {ntc.__version__}, btc 0.0.5; ours median of {args.repeats}, btc median of {args.btc_repeats}\n")
-        print("| size | our grid | btc (s) | ours (s) | speed-up | btc peak RSS (MB) | our peak RSS (MB) | "
-              "our RSS before call (MB) | output vs btc |")
-        print("|---|---|---|---|---|---|---|---|---|")
-        for n, grid, tb, to, x, pb, po, rb, agree in rows:
-            print(f"| {n}² | {grid} | {tb:.2f} | {to:.3f} | {x:.0f}x | {pb:.0f} | {po:.0f} | {rb:.0f} | {agree} |")
 
+            def med(key, field="times"):
+                return float(np.median([t for r in res[key] for t in r[field]]))
+
+            def peak(key):
+                return max(r["peak_mb"] for r in res[key])
+
+            tb, cb = med("btc"), med("btc", "cpu")
+            for grid in ("btc", "center"):
+                key = f"ours-{grid}"
+                to, co = med(key), med(key, "cpu")
+                rows.append((n, grid, tb, to, tb / to, cb, co, peak("btc"), peak(key),
+                             max(r["rss_before_mb"] for r in res[key]), agree if grid == "btc" else ""))
+        load = os.getloadavg()
+        print(f"Machine: {machine()}; load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1/5/15 min)\n")
+        print(f"Volume {SHAPE} uint16 ({vol_mb:.0f} MB), {len(OFFSETS)} layers, 1 channel, {SPACING} µm voxels; "
+              f"ntc {ntc.__version__}, btc 0.0.5. {args.rounds} interleaved rounds; per round btc 1 call, ours "
+              f"{args.repeats} calls per grid; medians over all calls. CPU = process time (all threads).\n")
+        print("| size | our grid | btc (s) | ours (s) | speed-up | btc CPU (s) | our CPU (s) | btc peak RSS (MB) | "
+              "our peak RSS (MB) | our RSS before the call (MB) | output vs btc |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        for n, grid, tb, to, x, cb, co, pb, po, rb, agree in rows:
+            print(f"| {n}² | {grid} | {tb:.2f} | {to:.3f} | {x:.0f}x | {cb:.2f} | {co:.3f} | {pb:.0f} | {po:.0f} | "
+                  f"{rb:.0f} | {agree} |")
 
 if __name__ == "__main__":
     main()

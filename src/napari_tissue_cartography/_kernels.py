@@ -75,25 +75,46 @@ def _index_range(lo, hi, a, b, n, margin):
     return s, e
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _scan_range(c, s, ja, jb):
+    """Columns j in [ja, jb] where c + s*j >= -INSIDE_TOL, widened by one for rounding."""
+    t = -INSIDE_TOL - c
+    if s > 0:
+        lo = t / s
+        if lo > jb + 1:
+            return 1, 0
+        ja = max(ja, int(np.floor(lo)) - 1)
+    elif s < 0:
+        hi = t / s
+        if hi < ja - 1:
+            return 1, 0
+        jb = min(jb, int(np.ceil(hi)) + 1)
+    elif c < -INSIDE_TOL:
+        return 1, 0
+    return ja, jb
+
+
+@njit(cache=True, parallel=True)
 def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, face_id, renorm_from):
     """Rasterise UV triangles; each covered pixel gets the barycentric mix of corner values.
 
     Faces are drawn in index order and a pixel keeps the first face that covers it, so on
-    overlaps the lowest face index wins (deterministic).
+    overlaps the lowest face index wins (deterministic). Parallel over bands of rows: each
+    band draws, in face order, the faces that reach into it, so the result does not depend
+    on the number of threads.
 
     Parameters
     ----------
     corner_uv : (F, 3, 2) float64
     corner_values : (F, 3, K) float64
     face_ok : (F,) bool
-        Faces to draw (False: no UV, or degenerate).
+        Faces to draw (False: no UV).
     au, bu, av, bv : float
         Grid affine map, see :func:`grid_affine`.
-    out : (K, H, W) float array, NaN on entry
-        Written in place where covered.
-    face_id : (H, W) int32, -1 on entry
-        Written in place: index of the covering face.
+    out : (K, H, W) float array
+        Overwritten: NaN where no face covers the pixel.
+    face_id : (H, W) int32
+        Overwritten: index of the covering face, -1 where none.
     renorm_from : int
         Components ``renorm_from:renorm_from+3`` are rescaled to unit length (normals);
         -1 for none.
@@ -107,10 +128,9 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
     k_dim = corner_values.shape[2]
     h = out.shape[1]
     w = out.shape[2]
-    n_overlap = 0
+    # pixel bounding box of every face (row range empty for faces not drawn)
+    box = np.empty((nf, 4), np.int64)
     for f in range(nf):
-        if not face_ok[f]:
-            continue
         u0 = corner_uv[f, 0, 0]
         v0 = corner_uv[f, 0, 1]
         u1 = corner_uv[f, 1, 0]
@@ -118,48 +138,85 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
         u2 = corner_uv[f, 2, 0]
         v2 = corner_uv[f, 2, 1]
         d = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
-        if d == 0.0:
+        if not face_ok[f] or d == 0.0:
+            box[f, 0] = 0
+            box[f, 1] = -1
             continue
-        inv_d = 1.0 / d
-        j0, j1 = _index_range(min(u0, u1, u2), max(u0, u1, u2), au, bu, w, 1)
         i0, i1 = _index_range(min(v0, v1, v2), max(v0, v1, v2), av, bv, h, 1)
-        for i in range(i0, i1 + 1):
-            v = av * i + bv
-            for j in range(j0, j1 + 1):
-                u = au * j + bu
-                l0, l1, l2 = _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d)
-                if l0 < -INSIDE_TOL or l1 < -INSIDE_TOL or l2 < -INSIDE_TOL:
-                    continue
-                g = face_id[i, j]
-                if g >= 0:
-                    if min(l0, l1, l2) > OVERLAP_TOL:
-                        gu0 = corner_uv[g, 0, 0]
-                        gv0 = corner_uv[g, 0, 1]
-                        gu1 = corner_uv[g, 1, 0]
-                        gv1 = corner_uv[g, 1, 1]
-                        gu2 = corner_uv[g, 2, 0]
-                        gv2 = corner_uv[g, 2, 1]
-                        gd = (gu1 - gu0) * (gv2 - gv0) - (gu2 - gu0) * (gv1 - gv0)
-                        m0, m1, m2 = _bary(u, v, gu0, gv0, gu1, gv1, gu2, gv2, 1.0 / gd)
-                        if min(m0, m1, m2) > OVERLAP_TOL:
-                            n_overlap += 1
-                    continue
-                face_id[i, j] = f
-                for k in range(k_dim):
-                    out[k, i, j] = (
-                        l0 * corner_values[f, 0, k] + l1 * corner_values[f, 1, k] + l2 * corner_values[f, 2, k]
-                    )
-                if renorm_from >= 0:
-                    r = renorm_from
-                    a = out[r, i, j]
-                    b = out[r + 1, i, j]
-                    c = out[r + 2, i, j]
-                    nrm = np.sqrt(a * a + b * b + c * c)
-                    if nrm > 0:
-                        out[r, i, j] = a / nrm
-                        out[r + 1, i, j] = b / nrm
-                        out[r + 2, i, j] = c / nrm
-    return n_overlap
+        j0, j1 = _index_range(min(u0, u1, u2), max(u0, u1, u2), au, bu, w, 1)
+        box[f, 0] = i0
+        box[f, 1] = i1
+        box[f, 2] = j0
+        box[f, 3] = j1
+    n_bands = min(h, 64)
+    counts = np.zeros(n_bands, np.int64)  # overlaps per band (no parfor scalar reduction)
+    for band in prange(n_bands):
+        r0 = band * h // n_bands
+        r1 = (band + 1) * h // n_bands  # exclusive
+        for i in range(r0, r1):
+            for j in range(w):
+                face_id[i, j] = -1
+        for f in range(nf):
+            ia = max(box[f, 0], r0)
+            ib = min(box[f, 1], r1 - 1)
+            if ia > ib:
+                continue
+            u0 = corner_uv[f, 0, 0]
+            v0 = corner_uv[f, 0, 1]
+            u1 = corner_uv[f, 1, 0]
+            v1 = corner_uv[f, 1, 1]
+            u2 = corner_uv[f, 2, 0]
+            v2 = corner_uv[f, 2, 1]
+            inv_d = 1.0 / ((u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0))
+            for i in range(ia, ib + 1):
+                v = av * i + bv
+                # scanline: the barycentrics are affine in j, l_k = c_k + s_k * j; keep the
+                # columns where all three are >= -INSIDE_TOL (then test each pixel anyway)
+                c0_, c1_, c2_ = _bary(bu, v, u0, v0, u1, v1, u2, v2, inv_d)
+                e0_, e1_, e2_ = _bary(bu + au, v, u0, v0, u1, v1, u2, v2, inv_d)
+                ja, jb = _scan_range(c0_, e0_ - c0_, box[f, 2], box[f, 3])
+                ja2, jb2 = _scan_range(c1_, e1_ - c1_, ja, jb)
+                ja, jb = _scan_range(c2_, e2_ - c2_, ja2, jb2)
+                for j in range(ja, jb + 1):
+                    u = au * j + bu
+                    l0, l1, l2 = _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d)
+                    if l0 < -INSIDE_TOL or l1 < -INSIDE_TOL or l2 < -INSIDE_TOL:
+                        continue
+                    g = face_id[i, j]
+                    if g >= 0:
+                        if min(l0, l1, l2) > OVERLAP_TOL:
+                            gu0 = corner_uv[g, 0, 0]
+                            gv0 = corner_uv[g, 0, 1]
+                            gu1 = corner_uv[g, 1, 0]
+                            gv1 = corner_uv[g, 1, 1]
+                            gu2 = corner_uv[g, 2, 0]
+                            gv2 = corner_uv[g, 2, 1]
+                            gd = (gu1 - gu0) * (gv2 - gv0) - (gu2 - gu0) * (gv1 - gv0)
+                            m0, m1, m2 = _bary(u, v, gu0, gv0, gu1, gv1, gu2, gv2, 1.0 / gd)
+                            if min(m0, m1, m2) > OVERLAP_TOL:
+                                counts[band] += 1
+                        continue
+                    face_id[i, j] = f
+                    for k in range(k_dim):
+                        out[k, i, j] = (
+                            l0 * corner_values[f, 0, k] + l1 * corner_values[f, 1, k] + l2 * corner_values[f, 2, k]
+                        )
+                    if renorm_from >= 0:
+                        r = renorm_from
+                        a = np.float64(out[r, i, j])
+                        b = np.float64(out[r + 1, i, j])
+                        c = np.float64(out[r + 2, i, j])
+                        nrm = np.sqrt(a * a + b * b + c * c)
+                        if nrm > 0:
+                            out[r, i, j] = a / nrm
+                            out[r + 1, i, j] = b / nrm
+                            out[r + 2, i, j] = c / nrm
+        for i in range(r0, r1):  # NaN where nothing was drawn
+            for j in range(w):
+                if face_id[i, j] < 0:
+                    for k in range(k_dim):
+                        out[k, i, j] = np.nan
+    return counts.sum()
 
 
 @njit(cache=True)
@@ -276,48 +333,50 @@ def _sample_trilinear_kernel(vol, positions, normals, offsets, spacing, out):
     isz = 1.0 / spacing[0]
     isy = 1.0 / spacing[1]
     isx = 1.0 / spacing[2]
-    for i in prange(h):
-        for j in range(w):
-            pz = np.float64(positions[0, i, j])
-            if pz != pz:  # outside the layout
-                for li in range(nl):
-                    out[li, i, j] = np.nan
-                continue
-            py = np.float64(positions[1, i, j])
-            px = np.float64(positions[2, i, j])
-            a = np.float64(normals[0, i, j])
-            b = np.float64(normals[1, i, j])
-            c = np.float64(normals[2, i, j])
-            nn = np.sqrt(a * a + b * b + c * c)
-            if nn > 0:
-                a /= nn
-                b /= nn
-                c /= nn
-            for li in range(nl):
-                o = offsets[li]
-                qz = (pz + o * a) * isz
-                qy = (py + o * b) * isy
-                qx = (px + o * c) * isx
-                if not (qz >= 0 and qz <= nz - 1 and qy >= 0 and qy <= ny - 1 and qx >= 0 and qx <= nx - 1):
-                    out[li, i, j] = np.nan
+    n_bands = min(h, 64)
+    for band in prange(n_bands):
+        for i in range(band, h, n_bands):  # interleaved rows: layouts are uneven top to bottom
+            for j in range(w):
+                pz = np.float64(positions[0, i, j])
+                if pz != pz:  # outside the layout
+                    for li in range(nl):
+                        out[li, i, j] = np.nan
                     continue
-                iz = min(int(qz), nz - 2)  # int() is floor for q >= 0; q = n-1 uses the last cell
-                iy = min(int(qy), ny - 2)
-                ix = min(int(qx), nx - 2)
-                fz = qz - iz
-                fy = qy - iy
-                fx = qx - ix
-                v000 = np.float64(vol[iz, iy, ix])
-                v010 = np.float64(vol[iz, iy + 1, ix])
-                v100 = np.float64(vol[iz + 1, iy, ix])
-                v110 = np.float64(vol[iz + 1, iy + 1, ix])
-                c00 = v000 + fx * (vol[iz, iy, ix + 1] - v000)
-                c01 = v010 + fx * (vol[iz, iy + 1, ix + 1] - v010)
-                c10 = v100 + fx * (vol[iz + 1, iy, ix + 1] - v100)
-                c11 = v110 + fx * (vol[iz + 1, iy + 1, ix + 1] - v110)
-                c0 = c00 + fy * (c01 - c00)
-                c1 = c10 + fy * (c11 - c10)
-                out[li, i, j] = c0 + fz * (c1 - c0)
+                py = np.float64(positions[1, i, j])
+                px = np.float64(positions[2, i, j])
+                a = np.float64(normals[0, i, j])
+                b = np.float64(normals[1, i, j])
+                c = np.float64(normals[2, i, j])
+                nn = np.sqrt(a * a + b * b + c * c)
+                if nn > 0:
+                    a /= nn
+                    b /= nn
+                    c /= nn
+                for li in range(nl):
+                    o = offsets[li]
+                    qz = (pz + o * a) * isz
+                    qy = (py + o * b) * isy
+                    qx = (px + o * c) * isx
+                    if not (qz >= 0 and qz <= nz - 1 and qy >= 0 and qy <= ny - 1 and qx >= 0 and qx <= nx - 1):
+                        out[li, i, j] = np.nan
+                        continue
+                    iz = min(int(qz), nz - 2)  # int() is floor for q >= 0; q = n-1 uses the last cell
+                    iy = min(int(qy), ny - 2)
+                    ix = min(int(qx), nx - 2)
+                    fz = qz - iz
+                    fy = qy - iy
+                    fx = qx - ix
+                    v000 = np.float64(vol[iz, iy, ix])
+                    v010 = np.float64(vol[iz, iy + 1, ix])
+                    v100 = np.float64(vol[iz + 1, iy, ix])
+                    v110 = np.float64(vol[iz + 1, iy + 1, ix])
+                    c00 = v000 + fx * (vol[iz, iy, ix + 1] - v000)
+                    c01 = v010 + fx * (vol[iz, iy + 1, ix + 1] - v010)
+                    c10 = v100 + fx * (vol[iz + 1, iy, ix + 1] - v100)
+                    c11 = v110 + fx * (vol[iz + 1, iy + 1, ix + 1] - v110)
+                    c0 = c00 + fy * (c01 - c00)
+                    c1 = c10 + fy * (c11 - c10)
+                    out[li, i, j] = c0 + fz * (c1 - c0)
 
 
 @njit(cache=True, parallel=True)

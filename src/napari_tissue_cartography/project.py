@@ -34,6 +34,7 @@ Rules shared by both grids:
 from __future__ import annotations
 
 import numbers
+import threading
 import warnings
 
 import numpy as np
@@ -49,6 +50,10 @@ MAX_SIZE = 16384
 BTC_BAND_D2 = 1e-4
 
 _GRIDS = ("center", "btc")
+
+# numba's parallel kernels must not be launched from two threads at once with some threading
+# layers (workqueue aborts); napari workers and scripts may do so, hence one lock
+_KERNEL_LOCK = threading.RLock()
 
 
 # -- argument checks -----------------------------------------------------------------------
@@ -194,17 +199,18 @@ def _bake(mesh: Mesh, h: int, w: int, grid: str, dtype, dilate: int = 0):
     faces = mesh.faces
     corner_values = np.concatenate([mesh.vertices[faces], mesh.normals[faces]], axis=2)  # (F, 3, 6)
     au, bu, av, bv = K.grid_affine(h, w, grid)
-    out = np.full((6, h, w), np.nan, dtype=dtype)
-    face_id = np.full((h, w), -1, dtype=np.int32)
-    n_overlap = K.rasterize_kernel(
-        corner_uv, corner_values, ok, au, bu, av, bv, out, face_id, 3 if grid == "center" else -1
-    )
-    n_band = 0
-    if grid == "btc":
-        edge_uv, edge_values = _boundary_edges(mesh, ok, corner_uv, corner_values)
-        best = np.full((h, w), np.inf)
-        n_band = K.boundary_band_kernel(edge_uv, edge_values, au, bu, av, bv, BTC_BAND_D2, out, face_id, best)
-        del best
+    out = np.empty((6, h, w), dtype=dtype)  # the kernel initialises it (in parallel)
+    face_id = np.empty((h, w), dtype=np.int32)
+    with _KERNEL_LOCK:
+        n_overlap = K.rasterize_kernel(
+            corner_uv, corner_values, ok, au, bu, av, bv, out, face_id, 3 if grid == "center" else -1
+        )
+        n_band = 0
+        if grid == "btc":
+            edge_uv, edge_values = _boundary_edges(mesh, ok, corner_uv, corner_values)
+            best = np.full((h, w), np.inf)
+            n_band = K.boundary_band_kernel(edge_uv, edge_values, au, bu, av, bv, BTC_BAND_D2, out, face_id, best)
+            del best
     if n_overlap:
         warnings.warn(
             f"mesh: the UV map overlaps itself ({n_overlap} pixels lie inside more than one UV "
@@ -368,7 +374,8 @@ def project(
     sp = np.ascontiguousarray(vol.spacing, dtype=np.float64)
     for k, c in enumerate(chans):
         arr = _as_sampling_array(vol.data[c])  # loads one channel of a dask array
-        K.sample_kernel(arr, positions, normals, offs, sp, order, data[k])
+        with _KERNEL_LOCK:
+            K.sample_kernel(arr, positions, normals, offs, sp, order, data[k])
         del arr
     if info["n_layout_pixels"] and not _any_finite(data):
         warnings.warn(_no_overlap_message(mesh, vol, offs), UserWarning, stacklevel=2)
@@ -445,12 +452,15 @@ def project_vertices(
     order = _check_order(order)
     chans = _channel_indices(vol, channels)
     nv = mesh.n_vertices
-    pos = np.ascontiguousarray(mesh.vertices.T).reshape(3, 1, nv)
-    nrm = np.ascontiguousarray(mesh.normals.T).reshape(3, 1, nv)
-    out = np.empty((len(chans), len(offs), 1, nv), dtype=np.float32)
+    # (3, V, 1): the kernels run in parallel over the first image axis
+    pos = np.ascontiguousarray(mesh.vertices.T).reshape(3, nv, 1)
+    nrm = np.ascontiguousarray(mesh.normals.T).reshape(3, nv, 1)
+    out = np.empty((len(chans), len(offs), nv, 1), dtype=np.float32)
     sp = np.ascontiguousarray(vol.spacing, dtype=np.float64)
     for k, c in enumerate(chans):
-        K.sample_kernel(_as_sampling_array(vol.data[c]), pos, nrm, offs, sp, order, out[k])
+        arr = _as_sampling_array(vol.data[c])
+        with _KERNEL_LOCK:
+            K.sample_kernel(arr, pos, nrm, offs, sp, order, out[k])
     if nv and not np.isfinite(out).any():
         warnings.warn(_no_overlap_message(mesh, vol, offs), UserWarning, stacklevel=2)
-    return out[:, :, 0, :]
+    return out[:, :, :, 0]
