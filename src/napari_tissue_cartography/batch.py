@@ -400,7 +400,11 @@ def iter_batch_projection(
                     from .io import write_obj, write_projection
 
                     written = write_projection(proj, out / f"projection_{i:04d}.tif", overwrite=overwrite)
-                    files += [Path(p) for p in (written if isinstance(written, (list, tuple)) else [written])]
+                    if isinstance(written, dict):
+                        written = list(written.values())
+                    elif not isinstance(written, (list, tuple)):
+                        written = [written]
+                    files += [Path(p) for p in written]
                     if write_meshes:
                         (out / "meshes").mkdir(exist_ok=True)
                         files.append(Path(write_obj(m, out / "meshes" / f"frame_{i:04d}.obj", overwrite=overwrite)))
@@ -443,7 +447,6 @@ def batch_project(volumes, meshes=None, reference=None, *, stack: bool = True, *
     summary: dict = {}
     data = None
     first: Projection | None = None
-    frames: list[tuple[int, Projection | None]] = []
     n_frames = None
     t0 = time.perf_counter()
     for fr in iter_batch_projection(volumes, meshes, reference, _summary=summary, **kwargs):
@@ -456,7 +459,6 @@ def batch_project(volumes, meshes=None, reference=None, *, stack: bool = True, *
             data[fr.index] = fr.projection.data
         elif fr.projection is not None and first is None:
             first = fr.projection
-        frames.append((fr.index, None))
     meta = {"seconds": time.perf_counter() - t0}
     if first is not None:
         meta.update(channel_names=first.channel_names, spacing=first.spacing, grid=first.grid)

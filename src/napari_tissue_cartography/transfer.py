@@ -356,6 +356,8 @@ def rigid_align(
     nt = _vertex_normals(tgt.V, tgt.F) if icp else None
     nr = _vertex_normals(Vr, Fr) if icp else None
 
+    s_lo, s_hi = s_fit / 1.5, s_fit * 1.5
+
     def run_icp(R, s, t, src_V, src_normals, src_tree):
         P = src_V[sr]
 
@@ -379,6 +381,11 @@ def rigid_align(
             w = (e <= 3.0 * max(np.median(e), 1e-12)).astype(float)
             dR, ds, dt = _point_to_plane_step(x, q, n, w, scale)
             R, s, t = dR @ R, ds * s, ds * dR @ t + dt
+            if scale and not s_lo <= s <= s_hi:
+                # a collapsing (or exploding) scale fits any surface with a single point
+                s_new = min(max(s, s_lo), s_hi)
+                t = t + (s - s_new) * R @ P.mean(0)
+                s = s_new
             move = np.linalg.norm(P @ (s * R).T + t - X, axis=1).max()
             if move < tolerance * radius:
                 break
@@ -408,14 +415,22 @@ def rigid_align(
         km = cKDTree(Vm, balanced_tree=False, compact_nodes=False)
         Rm0 = improper[0][2] @ Mx  # proper rotation acting on the mirrored coordinates
         Rm, sm, tm, *_ = run_icp(Rm0, s0, improper[0][3], Vm, nr @ Mx, km)
-        mirror_distance = float(np.sqrt(tgt.closest(Vm[sr] @ (sm * Rm).T + tm)[0]).mean())
+        mirror_surface = _Surface(Vm, Fr)
+
+        def surface_cost(V, surf, R_, s_, t_):
+            da = np.sqrt(tgt.closest(V[sr] @ (s_ * R_).T + t_)[0]).mean()
+            db = np.sqrt(surf.closest(((Pt - t_) @ R_) / s_)[0]).mean() * s_
+            return float(0.5 * (da + db))
+
+        mirror_distance = surface_cost(Vm, mirror_surface, Rm, sm, tm)
+        proper_surface_distance = surface_cost(Vr, _Surface(Vr, Fr), R, s, t)
     # symmetric mean distance: reference samples to the target surface, target samples to
     # the nearest reference vertex (a bound within an edge length; no second AABB needed)
     d2a, _, _ = tgt.closest(Pr @ (s * R).T + t)
     db, _ = kr.query(((Pt - t) @ R) / s)
     cost = float(0.5 * (np.sqrt(d2a).mean() + s * db.mean()))
     if mirror_distance is not None:
-        mirror_suspected = mirror_distance < 0.5 * float(np.sqrt(d2a).mean())
+        mirror_suspected = mirror_distance < 0.5 * proper_surface_distance
     return RigidResult(
         matrix=_matrix(R, s, t),
         rotation=R,
