@@ -68,6 +68,18 @@ def open_cylinder(radius=5.0, length=40.0, n_around=32, n_along=20):
     return m
 
 
+def torus(R=3.0, r=1.0, n=24, m=12):
+    u, v = np.meshgrid(2 * np.pi * np.arange(n) / n, 2 * np.pi * np.arange(m) / m, indexing="ij")
+    verts = np.stack([r * np.sin(v).ravel(), ((R + r * np.cos(v)) * np.cos(u)).ravel(), ((R + r * np.cos(v)) * np.sin(u)).ravel()], 1)
+    vid = lambda i, j: (i % n) * m + (j % m)  # noqa: E731
+    faces = []
+    for i in range(n):
+        for j in range(m):
+            a, b, c, d = vid(i, j), vid(i + 1, j), vid(i, j + 1), vid(i + 1, j + 1)
+            faces += [[a, b, d], [a, d, c]]
+    return Mesh(verts, np.asarray(faces))
+
+
 def unit_sphere(n_lat=24, n_lon=48):
     return datasets.ellipsoid_mesh(semi_axes=(1.0, 1.0, 1.0), n_lat=n_lat, n_lon=n_lon)
 
@@ -306,7 +318,11 @@ def test_cut_rejects_bad_paths():
     inner = [5, 6, 7]  # along the tube in the middle, away from both ends
     with pytest.raises(InputError, match="does not give a disk"):
         U.cut_along_path(c, inner)
-    # ...while a path from one loop to the other cuts it into a disk
+    # a torus cut along an open path is a slit torus, not a disk
+    t = torus()
+    with pytest.raises(InputError, match="does not give a disk"):
+        U.uv_from_seam(t, [0, 12, 24, 36])  # vertices (i, 0), i = 0..3: edges along u
+    # ...while a path from one loop to the other cuts the tube into a disk
     cut, _ = U.cut_along_path(c, np.arange(11))
     assert len(boundary_loops(cut.faces)) == 1
 
@@ -332,6 +348,12 @@ def test_tube_of_a_cylinder_is_an_isometric_rectangle():
     v_of_vertex[out.faces.ravel()] = out.uv[out.uv_faces.ravel(), 1]
     y = c.vertices[:, 1]
     np.testing.assert_allclose((v_of_vertex - v_of_vertex.min()) / ext[1], y / L, atol=1e-9)
+    # ends[0] near the far loop (y = L) puts v = 0 there
+    far = int(np.argmax(y))
+    rev = U.uv_tube(c, ends=[far, 0])
+    v_rev = np.zeros(c.n_vertices)
+    v_rev[rev.faces.ravel()] = rev.uv[rev.uv_faces.ravel(), 1]
+    np.testing.assert_allclose((v_rev - v_rev.min()) / ext[1], 1 - y / L, atol=1e-9)
 
 
 def test_tube_of_a_closed_elongated_surface_has_caps():

@@ -381,7 +381,7 @@ def uv_quality(mesh: Mesh) -> dict:
         area_log_max=stat(np.max, logr[fin_l]),
         area_log_abs_mean=float((np.abs(logr[fin_l]) * w).sum() / w.sum()) if w.sum() > 0 else np.nan,
         conformal_mean=float((conf[fin_c] * area3[fin_c]).sum() / area3[fin_c].sum()) if fin_c.any() else np.nan,
-        conformal_p95=stat(lambda x: np.percentile(x, 95), conf[okv]) if okv.any() else np.nan,
+        conformal_p95=stat(lambda x: np.percentile(x, 95, method="higher"), conf[okv]) if okv.any() else np.nan,
         conformal_max=stat(np.max, conf[okv]),
         uv_per_um=float(np.sqrt(totuv / tot3)) if tot3 > 0 else np.nan,
         n_charts=int(n_charts),
