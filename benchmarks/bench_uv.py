@@ -82,9 +82,8 @@ def main():
                        ("midgut 01", DATA / "midgut" / "meshes" / "mesh_01.obj")]:
         mf = load(path)
         m = Mesh(mf.vertices, mf.faces)
-        c, ax = U._principal_frame(m.vertices, m.faces)
-        h = (m.vertices - c) @ ax[:, 0]
-        t_path, path_v = med(lambda: U.geodesic_path(m, U.closest_vertices(m, m.vertices[[np.argmin(h), np.argmax(h)]])), R)
+        poles = m.vertices[U.principal_poles(m)]
+        t_path, path_v = med(lambda: U.geodesic_path(m, U.closest_vertices(m, poles)), R)
         rows.append((name, "closest_vertices + geodesic_path (pole to pole)", t_path, None, f"{len(path_v)} vertices | | | "))
         cut, _ = U.cut_along_path(m, path_v)
         t, _ = med(lambda: U.cut_along_path(m, path_v), R)

@@ -273,6 +273,8 @@ def test_geodesic_path_on_grid_and_sphere():
     assert p2[0] == 0 and p2[-1] == 10 and 5 * 11 + 5 in p2
     # sphere: pole to pole along a meridian (n_lat - 1 rings + 2 poles), length ~ pi
     s = unit_sphere(24, 48)
+    long_y = datasets.ellipsoid_mesh(semi_axes=(1, 2, 1), n_lat=24, n_lon=48)
+    assert sorted(U.principal_poles(long_y).tolist()) == [0, s.n_vertices - 1]
     path = U.geodesic_path(s, [0, s.n_vertices - 1])
     assert len(path) == 25
     length = np.linalg.norm(np.diff(s.vertices[path], axis=0), axis=1).sum()
@@ -479,10 +481,14 @@ def test_drosophila_seam_from_pole_to_pole(shared_data):
     qf = U.uv_quality(m)
     assert qf["n_charts"] == 3 and qf["n_flipped"] == 0
     plain = Mesh(m.vertices, m.faces)
-    c, ax = U._principal_frame(plain.vertices, plain.faces)
-    h = (plain.vertices - c) @ ax[:, 0]
-    poles = plain.vertices[[np.argmin(h), np.argmax(h)]]
-    path = U.geodesic_path(plain, U.closest_vertices(plain, poles))
+    poles = U.principal_poles(plain)
+    # the embryo's long axis is its mesh-x (the stack's z for this file): ~500 µm apart
+    d = plain.vertices[poles[1]] - plain.vertices[poles[0]]
+    assert np.argmax(np.abs(d)) == int(np.argmax(np.ptp(plain.vertices, axis=0)))
+    # picked points (µm) 1 µm off the surface snap back to the poles
+    n = plain.normals[poles]
+    assert np.array_equal(U.closest_vertices(plain, plain.vertices[poles] + n), poles)
+    path = U.geodesic_path(plain, poles)
     out = U.uv_from_seam(plain, path)
     q = U.uv_quality(out)
     assert np.array_equal(out.faces, m.faces)

@@ -21,7 +21,8 @@ Maps
 - :func:`uv_disk`: a disk-topology surface (one boundary loop) with libigl: harmonic (boundary
   on a circle), LSCM, ARAP or SLIM;
 - :func:`uv_from_seam`: a closed genus-0 surface cut open along a vertex path
-  (:func:`geodesic_path` through points snapped with :func:`closest_vertices`), then
+  (:func:`geodesic_path` through points snapped with :func:`closest_vertices`, or between
+  the :func:`principal_poles`), then
   :func:`uv_disk`; the cut itself is :func:`cut_along_path`;
 - :func:`uv_tube`: a tube (two boundary loops, or closed with two caps) to a rectangle;
 - :func:`uv_axis`, :func:`uv_cylindrical`, :func:`uv_spherical`: the projections of btc's
@@ -47,6 +48,7 @@ __all__ = [
     "normalize_uv",
     "uv_disk",
     "closest_vertices",
+    "principal_poles",
     "geodesic_path",
     "cut_along_path",
     "uv_from_seam",
@@ -652,6 +654,25 @@ def closest_vertices(mesh: Mesh, points, max_distance: float | None = None) -> n
     return corners[np.arange(len(p)), np.argmin(dc, axis=1)].astype(np.int64)
 
 
+def principal_poles(mesh: Mesh) -> np.ndarray:
+    """The two extreme vertices along the surface's principal (longest) axis.
+
+    The natural ends of a pole-to-pole seam on an elongated embryo
+    (``uv_from_seam(mesh, geodesic_path(mesh, principal_poles(mesh)))``) or of a closed tube.
+    The axis is that of the area-weighted covariance, its sign fixed so that its largest
+    component is positive; the first pole is at the low end.
+
+    Returns
+    -------
+    (2,) int64 vertex indices
+    """
+    mesh = _check_mesh(mesh, "principal_poles: mesh")
+    c, ax = _principal_frame(mesh.vertices, mesh.faces)
+    used = np.unique(mesh.faces)
+    h = (mesh.vertices[used] - c) @ ax[:, 0]
+    return np.array([used[np.argmin(h)], used[np.argmax(h)]], dtype=np.int64)
+
+
 def geodesic_path(mesh: Mesh, vertex_indices, closed: bool = False) -> np.ndarray:
     """Shortest edge path through the given vertices, in order.
 
@@ -796,7 +817,11 @@ def cut_along_path(mesh: Mesh, path_vertices) -> tuple[Mesh, np.ndarray]:
         raise InputError(f"{what}: path_vertices is closed (starts and ends at vertex {int(path[0])}); a closed seam cuts the surface into two pieces, not into a disk")
     u, cnt = np.unique(path, return_counts=True)
     if np.any(cnt > 1):
-        raise InputError(f"{what}: path_vertices visits vertex {int(u[np.argmax(cnt > 1)])} {int(cnt.max())} times; a seam must be a simple path")
+        raise InputError(
+            f"{what}: path_vertices visits vertex {int(u[np.argmax(cnt > 1)])} {int(cnt.max())} times; a seam must "
+            "be a simple path (with geodesic_path: pick the points in order along the seam, so that the "
+            "segments between them do not cross or retrace each other)"
+        )
     top = _topology(mesh.faces, mesh.n_vertices, f"{what}: mesh")
     if top["n_components"] != 1:
         raise InputError(f"{what}: the mesh has {top['n_components']} connected components; cut one (ntc.largest_component)")
@@ -860,10 +885,7 @@ def _tube_caps(mesh: Mesh, ends, cap_size: float, what: str):
     geodesic coordinate s = d_A / (d_A + d_B) from the two end vertices."""
     V, Fa = mesh.vertices, mesh.faces
     if ends is None:
-        c, ax = _principal_frame(V, Fa)
-        h = (V - c) @ ax[:, 0]
-        used = np.unique(Fa)
-        ends = (int(used[np.argmin(h[used])]), int(used[np.argmax(h[used])]))
+        ends = principal_poles(mesh)
     ends = np.asarray(ends, dtype=np.int64).reshape(-1)
     if ends.shape != (2,) or ends.min() < 0 or ends.max() >= mesh.n_vertices or ends[0] == ends[1]:
         raise InputError(f"{what}: ends must be two distinct vertex indices, got {ends.tolist()}")
