@@ -27,7 +27,7 @@ from .mesh import (
     vertex_normals,
 )
 from .io import read_ilastik, read_obj, read_volume, write_obj, write_projection, write_projection_btc
-from .segment import segment
+from . import segment  # the module (ntc.segment.segment, ...): stage functions live there
 from .surface import marching_cubes, mesh_quality
 from .uv import uv_quality
 from .project import project, project_vertices, uv_to_3d

@@ -56,11 +56,12 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_project(args) -> int:
-    from . import io, project
+    from . import io
+    from .project import project
 
     vol = io.read_volume(args.volume, spacing=args.spacing)
     mesh = io.read_obj(args.mesh)
-    proj = project.project(vol, mesh, args.size, offsets=tuple(args.offsets), grid=args.grid)
+    proj = project(vol, mesh, args.size, offsets=tuple(args.offsets), grid=args.grid)
     out = Path(args.out)
     if args.btc:
         paths = io.write_projection_btc(proj, out, overwrite=args.overwrite)

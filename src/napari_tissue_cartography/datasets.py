@@ -83,7 +83,7 @@ def synthetic_embryo(
     d, idx = tree.query(pb, k=2)
     edge = np.exp(-((d[:, 1] - d[:, 0]) ** 2) / (2 * 1.2**2))
     sheet = np.exp(-(dist[band] ** 2) / (2 * 1.5**2))
-    membrane[band] = (0.15 + edge) * sheet
+    membrane[band] = (0.4 + edge) * sheet  # cytoplasmic baseline keeps the sheet closed
     # nuclei sit 2 µm inside the surface
     nuc_centers = center + (seeds - center) * (1 - 2.0 / axes.mean())
     dn, _ = cKDTree(nuc_centers).query(pb, k=1)

@@ -33,7 +33,8 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
         ``volume``, ``mask``, ``mesh``, ``projection``, ``table`` (per-cell measurements),
         ``summary`` (numbers, also written to ``summary.json``) and ``files``.
     """
-    from . import datasets, io, measure, segment, surface, uv
+    from . import datasets, io, measure, surface, uv
+    from .segment import segment
     from .mesh import surface_area
     from .project import project
 
@@ -53,19 +54,21 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     step("synthetic embryo volume")
 
     # The membrane sheet is a thin shell: threshold it, fill its inside, keep the embryo.
-    mask = segment.segment(vol, channel="membrane", threshold="otsu", sigma=1.5, fill_holes=True,
-                           largest_component=True)
+    mask = segment(vol, channel="membrane", threshold="otsu", sigma=2.0, fill_holes=True,
+                   largest_component=True)
     step("segmentation")
-    mesh = surface.marching_cubes(mask.astype(np.float32), level=0.5, spacing=vol.spacing)
+    mesh = surface.marching_cubes(mask, spacing=vol.spacing)
     mesh = surface.smooth_taubin(mesh, iterations=10)
     mesh = surface.remesh_isotropic(mesh, target_edge_length=3.0)
     step("marching cubes + remeshing")
 
-    mesh = uv.uv_spherical(mesh, axis=1)
-    step("UV map (spherical, Y axis)")
+    mesh = uv.uv_spherical(mesh)  # polar axis: the long axis, through its extreme vertices
+    step("UV map (spherical)")
     quality = uv.uv_quality(mesh)
 
-    offsets = (-4.0, -2.0, 0.0, 2.0)
+    # The mask's surface is the outer face of the sheet; the sheet's middle lies ~3.5 µm
+    # inside it and the nuclei ~2 µm further in: peel layers from -7.5 to +0.5 µm.
+    offsets = (-7.5, -5.5, -3.5, -1.5, 0.5)
     proj = project(vol, mesh, size, offsets=offsets)
     step("projection")
 
@@ -80,7 +83,7 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     from skimage.filters import threshold_otsu
     from skimage.measure import label
 
-    li = int(np.argmin(np.abs(np.asarray(offsets) + 2.0)))
+    li = offsets.index(-5.5)
     nuc = np.nan_to_num(proj.data[1, li], nan=0.0)
     labels = label(nuc > threshold_otsu(nuc[proj.mask]))
     table = measure.measure_labels(proj, labels)
@@ -121,4 +124,7 @@ def _write_csv_atomic(table, path):
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     os.close(fd)
     df.to_csv(tmp, index=False)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
     os.replace(tmp, path)
