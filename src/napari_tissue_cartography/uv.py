@@ -934,7 +934,8 @@ def uv_tube(
     ``v = 0`` and ``1`` on the two end loops, ``u`` harmonic with ``u = 0`` and ``1`` on the two
     sides of the cut (free on the loops). The rectangle is scaled to ``C × L`` with
     ``C = sqrt(A / ∫|∇u|²)`` and ``L = sqrt(A / ∫|∇v|²)``, ``A`` the tube's area: exactly the
-    circumference and length of a cylinder, their harmonic means on other tubes.
+    circumference and length of a cylinder, energy-weighted averages on other tubes (a
+    tapering or bulging tube is not a rectangle, so its map has some conformal distortion).
 
     Parameters
     ----------
