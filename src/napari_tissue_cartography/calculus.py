@@ -188,8 +188,11 @@ def _boundary_edges_with_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """Directed boundary edges (E, 2), oriented as in their face, and that face's index (E,)."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     fidx = np.tile(np.arange(len(faces)), 3)
-    _, inv, cnt = np.unique(np.sort(e, axis=1), axis=0, return_inverse=True, return_counts=True)
-    once = cnt[inv.ravel()] == 1
+    # one int64 key per undirected edge: 1D unique is much faster than unique(axis=0)
+    nv = int(faces.max()) + 1 if faces.size else 1
+    key = np.minimum(e[:, 0], e[:, 1]) * nv + np.maximum(e[:, 0], e[:, 1])
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    once = cnt[inv] == 1
     return e[once], fidx[once]
 
 
