@@ -100,6 +100,10 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert viewer.layers["projection positions"].data.shape == (3, 128, 128)
     assert viewer.layers["projection normals"].data.shape == (3, 128, 128)
     proj = viewer.layers["projection membrane"].metadata["ntc_projection"]
+    # the flat map sits beside the surface (µm), the layer axis in µm offsets, slider at 0 µm
+    pl = viewer.layers["projection membrane"]
+    assert pl.translate[2] > verts[:, 2].max() and tuple(pl.scale)[0] == 2.0 and pl.translate[0] == -2.0
+    assert viewer.dims.point[0] == 0.0
     assert proj.data.shape == (2, 3, 128, 128)
     # coverage: the non-NaN fraction of the middle layer is the UV area of the map
     uv3 = np.zeros((len(mesh.uv), 3))

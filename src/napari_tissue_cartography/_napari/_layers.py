@@ -35,6 +35,7 @@ __all__ = [
     "mesh_to_surface_tuple",
     "surface_to_mesh",
     "projection_to_layer_tuples",
+    "projection_placement",
     "projection_texture",
     "layer_projection",
     "add_layer_tuples",
@@ -348,17 +349,59 @@ def projection_texture(projection: Projection, channels=None, layer: int = 0, co
     return np.clip(rgb, 0, 1)
 
 
-def projection_to_layer_tuples(projection: Projection, name: str = "projection", colormaps=None) -> list[tuple]:
+def projection_placement(projection: Projection) -> tuple[float, float, float]:
+    """Where the projection's (H, W) map goes in the viewer: ``(px, y0, x0)`` µm.
+
+    ``px`` is the nominal pixel size (square root of the mean 3D area of a pixel), so that
+    the flat map has about the size of the surface; the map is centred on the surface along
+    Y and placed beside it along X (a tenth of its size apart), so that in 3D the surface and
+    its map never overlap.
+    """
+    from ..io.projection import nominal_pixel_size
+
+    h, w = projection.shape
+    pos = projection.positions.reshape(3, -1)
+    fin = np.all(np.isfinite(pos), axis=0)
+    if not fin.any():
+        return (1.0, 0.0, 0.0)
+    lo, hi = pos[:, fin].min(axis=1), pos[:, fin].max(axis=1)
+    px = nominal_pixel_size(projection.positions) or float((hi - lo).max() / max(h, w))
+    gap = 0.1 * max(float((hi - lo).max()), w * px)
+    y0 = float((lo[1] + hi[1]) / 2 - h * px / 2)
+    x0 = float(hi[2] + gap)
+    return (float(px), y0, x0)
+
+
+def _layer_axis(offsets: np.ndarray) -> tuple[float, float]:
+    """(scale, translate) of the layer axis: µm offsets when they are evenly spaced."""
+    offs = np.asarray(offsets, float)
+    if len(offs) > 1:
+        d = np.diff(offs)
+        if np.all(d > 0) and np.allclose(d, d[0], rtol=1e-6):
+            return float(d[0]), float(offs[0])
+        return 1.0, 0.0
+    return 1.0, float(offs[0])
+
+
+def projection_to_layer_tuples(projection: Projection, name: str = "projection", colormaps=None,
+                               place: bool = True) -> list[tuple]:
     """Image layer data tuples of a projection.
 
-    One (L, H, W) layer per channel (the layer axis is a slider), named
-    ``"<name> <channel>"``, with ``metadata["ntc_projection"]`` (the whole Projection) and
-    ``metadata["ntc_channel"]``; then ``"<name> positions"`` and ``"<name> normals"`` (3, H, W),
-    hidden. Pixels are 1 unit (the UV grid); row 0 is v = 1.
+    One (L, H, W) layer per channel (the layer axis is a slider, in µm offsets when they are
+    evenly spaced), named ``"<name> <channel>"``, with ``metadata["ntc_projection"]`` (the
+    whole Projection) and ``metadata["ntc_channel"]``; then ``"<name> positions"`` and
+    ``"<name> normals"`` (3, H, W), hidden. Row 0 is v = 1.
+
+    With ``place`` the map gets the scale and translation of :func:`projection_placement`:
+    flat beside the surface in 3D, in µm; pixel (i, j) of the data is still pixel (i, j)
+    of the projection (a Labels layer drawn on it needs the same ``scale[-2:]`` and
+    ``translate[-2:]``). Without, pixels are 1 unit from the origin.
     """
     c = projection.data.shape[0]
     if colormaps is None:
         colormaps = ["gray"] if c == 1 else [CHANNEL_COLORMAPS[i % 6] for i in range(c)]
+    px, y0, x0 = projection_placement(projection) if place else (1.0, 0.0, 0.0)
+    ls, lt = _layer_axis(projection.offsets) if place else (1.0, 0.0)
     out = []
     for i in range(c):
         data = projection.data[i]
@@ -371,6 +414,8 @@ def projection_to_layer_tuples(projection: Projection, name: str = "projection",
                     colormap=colormaps[i],
                     blending="additive",
                     contrast_limits=_finite_limits(data),
+                    scale=(ls, px, px),
+                    translate=(lt, y0, x0),
                     metadata=meta,
                 ),
                 "image",
@@ -385,6 +430,8 @@ def projection_to_layer_tuples(projection: Projection, name: str = "projection",
                     visible=False,
                     colormap="viridis",
                     contrast_limits=_finite_limits(arr, 0, 100),
+                    scale=(1.0, px, px),
+                    translate=(0.0, y0, x0),
                     metadata={PROJECTION_KEY: projection, "ntc_field": what},
                 ),
                 "image",

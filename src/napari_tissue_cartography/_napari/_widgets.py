@@ -289,7 +289,7 @@ class UVWidget(_StepWidget):
         meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
 
         def done(tuples):
-            self._add(tuples)
+            s.add_uv_layers(self.viewer, tuples)
             q = tuples[0][1]["metadata"].get("ntc_uv_quality")
             self.quality.value = _quality_text(q)
 
@@ -357,9 +357,13 @@ class ProjectWidget(_StepWidget):
             self._fail(exc)
             return None
         meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+        def done(tuples):
+            self._add(tuples)
+            s.show_projection_layer(self.viewer, tuples)
+
         return self._run(s.project_step, vol, mesh, int(self.size.value), offs, self.grid.value,
                          self.texture.value, None, self.name.value or "projection", lay.name, meta,
-                         on_done=self._add, total=2)
+                         on_done=done, total=2)
 
 
 # -- vertex shading -----------------------------------------------------------------------
@@ -403,7 +407,7 @@ class ShadingWidget(_StepWidget):
             self._fail(exc)
             return None
         w = self._run(s.shade_step, vol, mesh, float(self.offset.value), 0, f"{lay.name} shading",
-                      on_done=self._add, total=1)
+                      on_done=lambda tuples: s.add_shading_layer(self.viewer, tuples, lay), total=1)
         w.finished.connect(self._after)
         return w
 

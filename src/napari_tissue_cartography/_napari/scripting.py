@@ -368,7 +368,8 @@ def uv_distortion(mesh: Mesh, quality: dict | None = None) -> np.ndarray:
     return uvm.face_to_vertex(mesh, q["area_distortion_per_face"])
 
 
-def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None) -> Mesh:
+def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None):
+    """The mesh with its new UV map, and the seam (µm points) for "seam from points" (else None)."""
     from .. import uv as uvm
 
     if method == "import OBJ":
@@ -377,27 +378,30 @@ def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None)
         other = ntc_io.read_obj(obj_path)
         if other.uv is None:
             raise InputError(f"obj_path: {obj_path} has no UV map (no vt lines)")
-        if other.n_vertices == mesh.n_vertices and np.allclose(other.vertices, mesh.vertices, atol=1e-3):
-            return mesh.copy(uv=other.uv, uv_faces=other.uv_faces) if np.array_equal(other.faces, mesh.faces) else other
+        same = other.n_vertices == mesh.n_vertices and np.allclose(other.vertices, mesh.vertices, atol=1e-3)
+        if same and np.array_equal(other.faces, mesh.faces):
+            return mesh.copy(uv=other.uv, uv_faces=other.uv_faces), None  # this mesh, the file's UVs
+        if same:
+            return other, None
         # a different mesh: take the file's mesh with its UVs, saying so
         warnings.warn(
             f"import OBJ: {Path(obj_path).name} has other vertices than the chosen surface; "
             "the file's mesh (with its UV map) replaces it",
             stacklevel=2,
         )
-        return other
+        return other, None
     if method == "automatic":
-        return uvm.uv_atlas(mesh)
+        return uvm.uv_atlas(mesh), None
     if method == "disk":
-        return uvm.uv_disk(mesh)
+        return uvm.uv_disk(mesh), None
     if method == "tube":
-        return uvm.uv_tube(mesh)
+        return uvm.uv_tube(mesh), None
     if method == "cylinder":
-        return uvm.uv_cylindrical(mesh, axis=axis)
+        return uvm.uv_cylindrical(mesh, axis=axis), None
     if method == "sphere":
-        return uvm.uv_spherical(mesh, axis=axis)
+        return uvm.uv_spherical(mesh, axis=axis), None
     if method == "axis":
-        return uvm.uv_axis(mesh, axis=axis)
+        return uvm.uv_axis(mesh, axis=axis), None
     if method == "seam from points":
         pts = np.asarray(points, dtype=float) if points is not None else np.zeros((0, 3))
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
@@ -407,7 +411,7 @@ def _uv_mesh(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None)
             )
         idx = uvm.closest_vertices(mesh, pts)
         path = uvm.geodesic_path(mesh, idx)
-        return uvm.uv_from_seam(mesh, path)
+        return uvm.uv_from_seam(mesh, path), mesh.vertices[path]
     raise InputError(f"method: expected one of {UV_METHODS}, got {method!r}")
 
 
@@ -421,7 +425,7 @@ def uv_step(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None, 
     from .. import uv as uvm
 
     yield f"UV map: {method}"
-    out = _uv_mesh(mesh, method, obj_path=obj_path, axis=axis, points=points)
+    out, seam = _uv_mesh(mesh, method, obj_path=obj_path, axis=axis, points=points)
     if out.uv is None:
         raise InputError(f"UV map: method {method!r} produced no UV coordinates")
     yield "distortion"
@@ -433,8 +437,13 @@ def uv_step(mesh: Mesh, method: str, obj_path=None, axis: int = 1, points=None, 
     # keep the scalar summary (the per-face arrays are recomputed when needed)
     meta["ntc_uv_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
     dist = uv_distortion(out, q)
-    return [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-1.0, 1.0),
-                                  metadata=meta)]
+    tuples = [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-1.0, 1.0),
+                                    metadata=meta)]
+    if seam is not None:
+        # the cut, vertex by vertex along the geodesic path (µm)
+        tuples.append((seam, dict(name=f"{name} seam", size=1.5, face_color="red", border_width=0,
+                                  metadata={"ntc_seam": True}), "points"))
+    return tuples
 
 
 def compute_uv(viewer, surface_layer, method: str = "automatic", obj_path=None, axis: int = 1, points_layer=None):
@@ -464,7 +473,18 @@ def compute_uv(viewer, surface_layer, method: str = "automatic", obj_path=None, 
                              "expected a Points layer")
         pts = _points_world(points_layer)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
-    return _add(viewer, drain(uv_step(mesh, method, obj_path, axis, pts, surface_layer.name, meta)))
+    tuples = drain(uv_step(mesh, method, obj_path, axis, pts, surface_layer.name, meta))
+    if viewer is not None:
+        add_uv_layers(viewer, tuples)
+    return tuples
+
+
+def add_uv_layers(viewer, tuples) -> None:
+    """Update the surface with its new UV map; drop a seam layer left from an earlier cut."""
+    add_layer_tuples(viewer, tuples)
+    seam = f"{tuples[0][1]['name']} seam"
+    if len(tuples) == 1 and seam in viewer.layers:
+        viewer.layers.remove(seam)
 
 
 def _points_world(points_layer) -> np.ndarray:
@@ -529,6 +549,16 @@ def project_step(volume: Volume, mesh: Mesh, size=256, offsets=(0.0,), grid: str
     return tuples
 
 
+def show_projection_layer(viewer, tuples) -> None:
+    """Move the layer slider (axis 0) to the projection's layer closest to offset 0."""
+    for data, kw, lt in tuples:
+        proj = kw.get("metadata", {}).get(PROJECTION_KEY)
+        if lt == "image" and proj is not None and "ntc_channel" in kw["metadata"]:
+            l0 = int(np.argmin(np.abs(proj.offsets)))
+            viewer.dims.set_point(0, kw["translate"][0] + l0 * kw["scale"][0])
+            return
+
+
 def project_to_layers(viewer, image_layers, surface_layer, size=256, offsets=(0.0,), grid: str = "center",
                       texture: bool = True, texture_channels=None, name: str = "projection"):
     """Project Image layers (the channels) onto the UV map of a Surface layer.
@@ -554,13 +584,18 @@ def project_to_layers(viewer, image_layers, surface_layer, size=256, offsets=(0.
     -------
     list of layer data tuples
         ``"<name> <channel>"`` (L, H, W) per channel, ``"<name> positions"`` and
-        ``"<name> normals"`` (3, H, W), then the textured surface.
+        ``"<name> normals"`` (3, H, W), then the textured surface. The map is placed beside the
+        surface in µm (see :func:`~._layers.projection_to_layer_tuples`) and the layer slider
+        moves to offset 0.
     """
     vol = layers_to_volume(image_layers)
     mesh = surface_to_mesh(surface_layer, require_uv=True)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
-    return _add(viewer, drain(project_step(vol, mesh, size, offsets, grid, texture, texture_channels, name,
-                                           surface_layer.name, meta)))
+    tuples = _add(viewer, drain(project_step(vol, mesh, size, offsets, grid, texture, texture_channels, name,
+                                             surface_layer.name, meta)))
+    if viewer is not None:
+        show_projection_layer(viewer, tuples)
+    return tuples
 
 
 # -- vertex shading -----------------------------------------------------------------------
@@ -579,19 +614,31 @@ def shade_step(volume: Volume, mesh: Mesh, offset: float = 0.0, channel: int = 0
         lim = tuple(float(x) for x in np.percentile(fin, [1, 99.5]))
         if not lim[1] > lim[0]:
             lim = (lim[0], lim[0] + 1.0)
-    return [mesh_to_surface_tuple(mesh, name, vertex_values=v, colormap="gray", contrast_limits=lim,
+    # flat shading: the colours are the intensities, not lit
+    return [mesh_to_surface_tuple(mesh, name, vertex_values=v, colormap="gray", contrast_limits=lim, shading="none",
                                   metadata={"ntc_offset": float(offset), "ntc_channel": int(channel)})]
+
+
+def add_shading_layer(viewer, tuples, surface_layer) -> None:
+    """Add the shading layer; the first time, hide the surface it shades (they would overlap)."""
+    first = tuples[0][1]["name"] not in viewer.layers
+    add_layer_tuples(viewer, tuples)
+    if first and surface_layer is not None and surface_layer in viewer.layers:
+        surface_layer.visible = False
 
 
 def shade_vertices(viewer, image_layer, surface_layer, offset: float = 0.0, name: str | None = None):
     """Show the intensity of ``image_layer`` at ``offset`` µm along the normals on the surface.
 
     Adds (or updates) a Surface layer ``"<surface> shading"`` whose ``vertex_values`` are the
-    sampled intensities (no UV map needed).
+    sampled intensities (no UV map needed); the first time, the shaded surface is hidden.
     """
     vol = layers_to_volume(image_layer)
     mesh = surface_to_mesh(surface_layer)
-    return _add(viewer, drain(shade_step(vol, mesh, offset, 0, name or f"{surface_layer.name} shading")))
+    tuples = drain(shade_step(vol, mesh, offset, 0, name or f"{surface_layer.name} shading"))
+    if viewer is not None:
+        add_shading_layer(viewer, tuples, surface_layer)
+    return tuples
 
 
 # -- saving -------------------------------------------------------------------------------
@@ -695,12 +742,11 @@ def save_results(folder, basename: str = "tissue", surface_layer=None, projectio
 
 
 def show_pipeline(viewer, volume: Volume, mesh: Mesh, projection: Projection, channels=None):
-    """Show a whole result: the volume, the surface textured with the projection, and the
-    projection as a flat map beside it, in one 3D view.
+    """Show a whole result: the volume (hidden), the surface textured with the projection, and
+    the projection as a flat map beside it (``"map <channel>"`` layers), in one 3D view.
 
-    The map's copies are scaled and translated (µm) to sit beside the volume along X, with
-    the long side of the map as long as the surface's largest extent; the (L, H, W) layers
-    of :func:`project_to_layers` keep pixel units for measuring. Returns the added layers.
+    The map is placed as by :func:`project_to_layers` (nominal µm per pixel, beside the
+    surface along X). Returns the added layers.
     """
     if not isinstance(volume, Volume) or not isinstance(mesh, Mesh) or not isinstance(projection, Projection):
         raise InputError("show_pipeline: expected (Volume, Mesh, Projection)")
@@ -712,18 +758,7 @@ def show_pipeline(viewer, volume: Volume, mesh: Mesh, projection: Projection, ch
     tex = projection_texture(projection, channels=channels, layer=l0)
     tuples.append(mesh_to_surface_tuple(mesh, mesh.name or "surface", texture=tex, shading="none",
                                         metadata={PROJECTION_KEY: projection}))
-    h, w = projection.shape
-    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    s = float((hi - lo).max() / max(h, w))
-    gap = 0.1 * float((hi - lo).max())
-    flat = projection_to_layer_tuples(projection, name="map")
-    for data, kw, lt in flat:
-        if kw["metadata"].get("ntc_field"):
-            continue
-        # a 2D layer: a flat plane in the 3D view (at Z = 0), beside the surface along X
-        kw["scale"] = (s, s)
-        kw["translate"] = (float(lo[1] + (hi[1] - lo[1]) / 2 - h * s / 2), float(hi[2] + gap))
-        tuples.append((data[l0], kw, lt))
+    tuples += [t for t in projection_to_layer_tuples(projection, name="map") if not t[1]["metadata"].get("ntc_field")]
     layers = add_layer_tuples(viewer, tuples)
     viewer.dims.ndisplay = 3
     viewer.reset_view()

@@ -1,0 +1,195 @@
+"""Make the documentation screenshots: run every widget on the sample and save the window.
+
+Needs a display with OpenGL; on a headless machine use Xvfb::
+
+    xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/make_screenshots.py
+
+(QT_QPA_PLATFORM=offscreen has no OpenGL: the canvas would be black.) Writes one PNG per
+widget result into ``docs/images/`` (or the folder given as the first argument).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "docs" / "images"
+SIZE = (1500, 900)
+
+
+def main() -> None:
+    import napari
+    from qtpy.QtWidgets import QApplication
+
+    from napari_tissue_cartography import datasets
+    from napari_tissue_cartography._napari import _widgets as w
+    from napari_tissue_cartography._napari import scripting
+
+    OUT.mkdir(parents=True, exist_ok=True)
+
+    def settle(n: int = 30):
+        for _ in range(n):
+            app.processEvents()
+            time.sleep(0.01)
+
+    def wait(widget, timeout: float = 120.0):
+        t0 = time.time()
+        while widget.worker is not None:
+            app.processEvents()
+            time.sleep(0.02)
+            if time.time() - t0 > timeout:
+                raise RuntimeError(f"{type(widget).__name__}: step did not finish in {timeout} s")
+        settle()
+
+    viewer = napari.Viewer(show=True, title="napari-tissue-cartography")
+    app = QApplication.instance()
+    viewer.window._qt_window.resize(*SIZE)
+    docks = []
+
+    def dock(widget, name):
+        for d in docks:  # one widget at a time, so each screenshot shows its own
+            d.hide()
+        dw = viewer.window.add_dock_widget(widget, name=name, area="right")
+        docks.append(dw)
+        settle()
+        return widget
+
+    def shot(name: str):
+        settle(40)
+        path = OUT / f"{name}.png"
+        viewer.screenshot(str(path), canvas_only=False, flash=False)
+        print("wrote", path)
+
+    def show_only(*names):
+        for lay in viewer.layers:
+            lay.visible = lay.name in names
+
+    camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
+
+    def view3d(angles=(-30.0, 30.0, 0.0), on=None):
+        """3D view at ``angles``, framed on the layer ``on`` (default: everything)."""
+        viewer.dims.ndisplay = 3
+        viewer.reset_view()
+        camera.angles = angles
+        if on is not None:
+            frame(on)
+
+    def frame(layer):
+        # reset_view fits every layer, hidden ones too; zoom onto this one
+        ext_all = np.ptp(np.asarray(viewer.layers.extent.world), axis=0)
+        ext = np.ptp(np.asarray(layer.extent.world), axis=0)
+        lo = np.asarray(layer.extent.world)[0]
+        center = tuple(lo + ext / 2)
+        camera.center = center[-2:] if viewer.dims.ndisplay == 2 else center
+        camera.zoom = camera.zoom * 0.9 * float(ext_all[-2:].max() / ext[-2:].max())
+
+    # 1. load ----------------------------------------------------------------------------
+    load = dock(w.LoadWidget(viewer), "1 Load volume")
+    load.open_sample()
+    wait(load)
+    viewer.dims.ndisplay = 2
+    viewer.dims.set_point(0, 55.0)  # the embryo's centre plane, µm
+    viewer.reset_view()
+    shot("load_widget")
+
+    # 2. segment and mesh ----------------------------------------------------------------
+    mesh_w = dock(w.MeshWidget(viewer), "2 Segment and mesh")
+    mesh_w.layer.value = viewer.layers["membrane"]
+    mesh_w.otsu.value = False
+    mesh_w.threshold.value = 300.0
+    mesh_w.surface_kind.value = "shell middle"
+    mesh_w.edge_length.value = 3.0
+    mesh_w.preview()
+    wait(mesh_w)
+    shot("segment_preview")
+    mesh_w.make_mesh()
+    wait(mesh_w)
+    surf = viewer.layers["membrane surface"]
+    viewer.layers["membrane segmentation"].visible = False
+    viewer.layers["nuclei"].visible = False
+    viewer.layers["membrane"].opacity = 0.6
+    view3d(on=surf)
+    shot("mesh_widget")
+
+    # 3. UV map: a seam through points picked at the two poles (long axis Y) ---------------
+    uv_w = dock(w.UVWidget(viewer), "3 UV map")
+    uv_w.surface.value = surf
+    uv_w.method.value = "seam from points"
+    pts_layer = uv_w.add_points()
+    c, a = np.asarray(datasets.EMBRYO_CENTER), np.asarray(datasets.EMBRYO_SEMI_AXES)
+    # three points from pole to pole along the side facing the camera
+    pts_layer.data = np.array([c - [0, a[1], 0], c + [0, 0, a[2]], c + [0, a[1], 0]])
+    pts_layer.mode = "pan_zoom"
+    uv_w.compute()
+    wait(uv_w)
+    show_only("membrane surface", "seam points", "membrane surface seam")
+    view3d(on=surf)
+    shot("uv_widget")
+    # the tutorial continues with the cylinder map about the long axis (few distortions)
+    uv_w.method.value = "cylinder"
+    uv_w.axis.value = "Y (1)"
+    uv_w.compute()
+    wait(uv_w)
+    show_only("membrane surface")
+    shot("uv_widget_cylinder")
+
+    # 4. project -------------------------------------------------------------------------
+    proj_w = dock(w.ProjectWidget(viewer), "4 Project")
+    proj_w.channels.value = [viewer.layers["membrane"], viewer.layers["nuclei"]]
+    proj_w.surface.value = surf
+    proj_w.size.value = 512
+    proj_w.offsets.value = "-4:4:2"
+    proj_w.project()
+    wait(proj_w)
+    show_only("membrane surface", "projection membrane", "projection nuclei")
+    view3d(angles=(0.0, 0.0, 0.0))  # looking down Z: the surface and its map side by side
+    shot("project_widget")
+    # the 2D projection: channels as colours, the layer (offset) as a slider
+    show_only("projection membrane", "projection nuclei")
+    viewer.dims.ndisplay = 2
+    viewer.dims.set_point(0, 0.0)  # the layer axis is in µm offsets: 0 µm
+    viewer.reset_view()
+    frame(viewer.layers["projection membrane"])
+    shot("projection_2d")
+
+    # 5. vertex shading --------------------------------------------------------------------
+    shade_w = dock(w.ShadingWidget(viewer), "5 Vertex shading")
+    shade_w.image.value = viewer.layers["nuclei"]
+    shade_w.surface.value = surf
+    shade_w.offset.value = -2.0  # the nuclei sit 2 µm inside the sheet
+    wait(shade_w)
+    show_only("membrane surface shading")
+    view3d(on=surf)
+    shot("shading_widget")
+
+    # 6. save ------------------------------------------------------------------------------
+    import tempfile
+
+    save_w = dock(w.SaveWidget(viewer), "6 Save")
+    save_w.surface.value = surf
+    save_w.projection.value = viewer.layers["projection membrane"]
+    tmp = tempfile.mkdtemp(prefix="ntc_screens_")
+    save_w.folder.value = tmp
+    save_w.basename.value = "embryo"
+    save_w.save()
+    wait(save_w)
+    show_only("membrane surface")
+    shot("save_widget")
+
+    # the demo view: textured surface beside its flat map --------------------------------
+    proj = viewer.layers["projection membrane"].metadata["ntc_projection"]
+    mesh = surf.metadata["ntc_mesh"]
+    for d in docks:
+        d.hide()
+    viewer.layers.clear()
+    scripting.show_pipeline(viewer, datasets.synthetic_embryo(), mesh, proj)
+    camera.angles = (0.0, 0.0, 0.0)  # looking down Z: the long axis (Y) upright, as in the map
+    shot("pipeline")
+    viewer.close()
+
+
+if __name__ == "__main__":
+    main()
