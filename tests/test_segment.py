@@ -8,8 +8,15 @@ from scipy import ndimage as ndi
 
 import napari_tissue_cartography as ntc
 
-# the package's `segment` attribute is the function; the module itself comes from sys.modules
 G = importlib.import_module("napari_tissue_cartography.segment")
+
+
+def test_module_is_callable():
+    # ntc.segment is the module; calling it runs segment.segment
+    a = np.zeros((6, 6, 6), np.float32)
+    a[2:4, 2:4, 2:4] = 1.0
+    assert ntc.segment is G
+    assert np.array_equal(ntc.segment(a), G.segment(a)) and ntc.segment(a).sum() == 8
 
 SPACING = np.array([2.0, 0.7, 0.7])
 
@@ -130,14 +137,14 @@ def test_segment_pipeline_noisy_ball(rng):
     img = (np.where(truth, 900.0, 300.0) + rng.normal(0, 150, truth.shape)).astype(np.float32)
     img[3:6, 5:10, 5:10] = 2000.0  # a bright speck: removed by largest_component
     raw = G.apply_threshold(img, "otsu")
-    m = ntc.segment(img, spacing=SPACING, sigma=1.0)
+    m = G.segment(img, spacing=SPACING, sigma=1.0)
     assert m.dtype == bool and m.shape == truth.shape
     assert dice(m, truth) > 0.97 and dice(m, truth) > dice(raw, truth)
     assert not m[3:6, 5:10, 5:10].any()
     assert np.allclose(centroid_um(m, SPACING), centroid_um(truth, SPACING), atol=0.1)
     vol = ntc.Volume(np.stack([np.zeros_like(img), img]), spacing=SPACING)
-    assert np.array_equal(ntc.segment(vol, channel=1, sigma=1.0), m)
-    dark = ntc.segment(-img, spacing=SPACING, sigma=1.0, inside="dark")
+    assert np.array_equal(G.segment(vol, channel=1, sigma=1.0), m)
+    dark = G.segment(-img, spacing=SPACING, sigma=1.0, inside="dark")
     assert dice(dark, m) > 0.995  # Otsu's histogram bins differ slightly for -img
 
 
@@ -145,7 +152,7 @@ def test_segment_downsampled_maps_back_without_shift(rng):
     sp = np.array([1.0, 0.5, 0.5])
     truth = ball((40, 80, 80), sp, (20.2, 19.7, 20.4), 13.0)
     img = np.where(truth, 1.0, 0.0).astype(np.float32) + rng.normal(0, 0.05, truth.shape).astype(np.float32)
-    m2 = ntc.segment(img, spacing=sp, downsample=2)
+    m2 = G.segment(img, spacing=sp, downsample=2)
     assert m2.shape == truth.shape
     assert dice(m2, truth) > 0.97
     # no half-voxel shift: the centroid stays put to a tenth of a fine voxel
@@ -163,24 +170,24 @@ def test_segment_level_set_methods(rng):
     img = (np.where(truth, 1.0, 0.0) + rng.normal(0, 0.2, truth.shape)).astype(np.float32)
     img = ndi.gaussian_filter(img, 1.0)
     for method in ("chan_vese", "geodesic"):
-        m = ntc.segment(img, spacing=SPACING, method=method, iterations=10, balloon=0.0)
+        m = G.segment(img, spacing=SPACING, method=method, iterations=10, balloon=0.0)
         assert dice(m, truth) > 0.93, method
     with pytest.raises(ntc.InputError, match="method"):
-        ntc.segment(img, spacing=SPACING, method="watershed")
+        G.segment(img, spacing=SPACING, method="watershed")
 
 
 def test_segment_bad_inputs():
     with pytest.raises(ntc.InputError, match="2D"):
-        ntc.segment(np.zeros((10, 10)))
+        G.segment(np.zeros((10, 10)))
     a = np.zeros((8, 8, 8), np.float32)
     a[2:5, 2:5, 2:5] = 1
     a[0, 0, 0] = np.nan
     with pytest.raises(ntc.InputError, match="NaN"):
-        ntc.segment(a)
+        G.segment(a)
     with pytest.raises(ntc.InputError, match="constant"):
-        ntc.segment(np.ones((8, 8, 8)))
+        G.segment(np.ones((8, 8, 8)))
     with pytest.raises(ntc.InputError, match="inside"):
-        ntc.segment(np.arange(512.0).reshape(8, 8, 8), inside="middle")
+        G.segment(np.arange(512.0).reshape(8, 8, 8), inside="middle")
 
 
 def test_segment_real_drosophila_and_organoid(shared_data):
@@ -188,7 +195,7 @@ def test_segment_real_drosophila_and_organoid(shared_data):
 
     a = tifffile.imread(shared_data / "drosophila" / "Drosophila_CAAX-mCherry-tiny.tif")
     sp = np.array([190 / 48, 509 / 128, 188 / 47]) * 1.05  # see tests/test_surface.py
-    m = ntc.segment(a, spacing=sp)
+    m = G.segment(a, spacing=sp)
     lab, n = ndi.label(m)
     assert n == 1 and not ndi.binary_fill_holes(m)[~m].any()
     vol_um3 = m.sum() * np.prod(sp)
@@ -196,6 +203,6 @@ def test_segment_real_drosophila_and_organoid(shared_data):
     assert vol_um3 == pytest.approx(9.45e6, rel=0.10)
     o = tifffile.imread(shared_data / "organoid" / "Neural_tube_organoid_DAPI_betaCat-small.tif")
     vol = ntc.Volume(np.moveaxis(o, 1, 0), spacing=(3.34, 3.41, 3.41))
-    mo = ntc.segment(vol, channel=1, sigma=6.8, downsample=(1, 2, 2))
+    mo = G.segment(vol, channel=1, sigma=6.8, downsample=(1, 2, 2))
     assert mo.shape == (31, 114, 114) and ndi.label(mo)[1] == 1
     assert 0.2 < mo.mean() < 0.8

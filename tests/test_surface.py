@@ -12,7 +12,7 @@ from scipy import special
 import napari_tissue_cartography as ntc
 from napari_tissue_cartography import surface as S
 from napari_tissue_cartography.mesh import signed_volume, surface_area
-from napari_tissue_cartography.segment import downsample
+from napari_tissue_cartography.segment import downsample, segment
 
 SPACING = np.array([2.0, 0.7, 0.7])
 
@@ -398,7 +398,7 @@ def test_drosophila_tiny_stack_one_closed_surface_near_btc(shared_data):
 
     a = _read_tif(shared_data / "drosophila" / "Drosophila_CAAX-mCherry-tiny.tif")
     assert a.shape == (48, 128, 47)
-    mask = ntc.segment(a, spacing=DROS_SPACING)  # Otsu, fill holes, largest component
+    mask = segment(a, spacing=DROS_SPACING)  # Otsu, fill holes, largest component
     m = ntc.marching_cubes(mask, 0.6, spacing=DROS_SPACING, origin=DROS_ORIGIN, smooth_sigma=4.2)
     q = S.mesh_quality(m)
     assert q["n_components"] == 1 and q["closed"] and q["genus"] == 0 and q["outward"]
@@ -416,7 +416,7 @@ def test_organoid_surface_from_one_channel(shared_data):
     vol = ntc.Volume(np.moveaxis(a, 1, 0), spacing=(3.34, 3.41, 3.41))  # ImageJ metadata, µm
     # beta-catenin (channel 1) stains every cell: the organoid is a solid after filling its
     # lumen; DAPI (channel 0) is a shell of nuclei with gaps (genus > 0 at these settings)
-    mask = ntc.segment(vol, channel=1, sigma=6.8)  # Otsu, fill holes, largest component
+    mask = segment(vol, channel=1, sigma=6.8)  # Otsu, fill holes, largest component
     m = ntc.marching_cubes(mask, spacing=vol.spacing, smooth_sigma=3.4)
     q = S.mesh_quality(m)
     assert q["closed"] and q["outward"] and q["n_components"] == 1 and q["genus"] == 0

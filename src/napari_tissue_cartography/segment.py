@@ -21,6 +21,8 @@ origin (``marching_cubes(..., origin=origin)``) overlay the full-resolution volu
 
 from __future__ import annotations
 
+import sys
+import types
 import warnings
 
 import numpy as np
@@ -464,3 +466,13 @@ def segment(
         if not mask.any():
             warnings.warn("segment: the object is smaller than one coarse voxel and vanished when mapped back")
     return mask
+
+
+class _CallableModule(types.ModuleType):
+    """``ntc.segment`` is this module; calling it runs :func:`segment` (``ntc.segment(volume)``)."""
+
+    def __call__(self, *args, **kwargs):
+        return segment(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

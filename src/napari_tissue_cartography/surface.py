@@ -51,6 +51,24 @@ __all__ = [
 # -- marching cubes ------------------------------------------------------------------------------
 
 
+def _inside_bbox(data, level, dark):
+    """Per axis, the first and last index of a voxel inside the object.
+
+    From max (min, for a dark object) projections: two vectorised passes over the data.
+    """
+    nz = data.shape[0]
+    if dark:
+        pz = data.reshape(nz, -1).min(axis=1) < level
+        pyx = data.min(axis=0) < level
+    else:
+        pz = data.reshape(nz, -1).max(axis=1) > level
+        pyx = data.max(axis=0) > level
+    profs = (pz, pyx.any(axis=1), pyx.any(axis=0))
+    b0 = [int(np.argmax(p)) for p in profs]
+    b1 = [int(len(p) - 1 - np.argmax(p[::-1])) for p in profs]
+    return b0, b1
+
+
 def _default_level(data, lo, hi, is_bool):
     if is_bool:
         return 0.5
@@ -140,10 +158,12 @@ def marching_cubes(
         data = data.view(np.uint8)
     elif data.dtype.kind not in "uif":
         raise InputError(f"volume: expected a numeric or bool array, got dtype {data.dtype}")
-    _check_finite(data)
     if smooth_sigma is not None and np.any(np.asarray(smooth_sigma) > 0):
+        _check_finite(data)
         data = smooth(data, smooth_sigma, sp_)
     lo, hi = float(data.min()), float(data.max())
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        _check_finite(data)  # NaN propagates through min/max; this names the first bad voxel
     if lo == hi:
         if is_bool:
             what = "empty (no True voxel)" if lo == 0 else "full (every voxel True)"
@@ -172,24 +192,30 @@ def marching_cubes(
 
     # Crop to the object's bounding box (+1 voxel so every crossing edge stays) and pad only
     # the sides the object touches: one copy of the data, less work for marching cubes.
-    ins = data < level if dark else data > level
+    b0, b1 = _inside_bbox(data, level, dark)
     start, stop, pb, pa = [], [], [], []
     for ax in range(3):
-        prof = np.flatnonzero(ins.any(axis=tuple(a for a in range(3) if a != ax)))
         n = data.shape[ax]
-        i0, i1 = int(prof[0]), int(prof[-1])
+        i0, i1 = int(b0[ax]), int(b1[ax])
         start.append(max(i0 - 1, 0))
         stop.append(min(i1 + 2, n))
         pb.append(1 if (pad and i0 == 0) else 0)
         pa.append(1 if (pad and i1 == n - 1) else 0)
-    del ins
     crop = tuple(slice(a, b) for a, b in zip(start, stop))
     shape = tuple(b - a + p + q for a, b, p, q in zip(start, stop, pb, pa))
     inner = tuple(slice(p, p + b - a) for a, b, p in zip(start, stop, pb))
     padval = hi if dark else lo
     if any(pb) or any(pa):
-        work = np.full(shape, padval, dtype=np.float32)
+        work = np.empty(shape, dtype=np.float32)
         work[inner] = data[crop]
+        for ax in range(3):  # only the padding layers need the outside value
+            idx = [slice(None)] * 3
+            if pb[ax]:
+                idx[ax] = slice(0, 1)
+                work[tuple(idx)] = padval
+            if pa[ax]:
+                idx[ax] = slice(shape[ax] - 1, shape[ax])
+                work[tuple(idx)] = padval
     else:
         work = np.ascontiguousarray(data[crop], dtype=np.float32)
     wmask = None
@@ -201,11 +227,15 @@ def marching_cubes(
 
     from skimage.measure import marching_cubes as _sk_mc
 
+    # Zero-area faces need a voxel exactly at the level (vertices on distinct cube edges
+    # coincide only at a shared corner); scikit-image's removal pass is costly, so skip it
+    # when no voxel equals the level.
+    need_cleanup = not allow_degenerate and bool(np.any(work == np.float32(level)))
     verts, faces, _, _ = _sk_mc(
         work,
         level,
         step_size=step_size,
-        allow_degenerate=allow_degenerate,
+        allow_degenerate=not need_cleanup,
         gradient_direction="descent" if dark else "ascent",  # counter-clockwise seen from outside
         mask=wmask,
     )
