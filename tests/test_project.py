@@ -199,9 +199,9 @@ def test_sphere_positions_match_the_analytic_uv_map(sphere):
     h, w = 64, 128
     pos, nrm = ntc.uv_to_3d(sphere, (h, w))
     U, V = uv_grid(h, w, "center")
-    theta, phi = np.pi * (1 - V), 2 * np.pi * U
+    theta, phi = np.pi * (1 - V), 2 * np.pi * (1 - U)
     c = np.array([30.0, 32.0, 34.0])[:, None, None]
-    # ellipsoid_mesh(polar_axis=1): Y = cos θ, Z = sin θ cos φ, X = sin θ sin φ
+    # ellipsoid_mesh(polar_axis=1): Y = cos θ, Z = sin θ cos φ, X = sin θ sin φ, u = 1 - φ/2π
     unit = np.stack([np.sin(theta) * np.cos(phi), np.cos(theta), np.sin(theta) * np.sin(phi)])
     inside = np.isfinite(pos[0])
     # the whole lat-long square is covered except thin slivers at the poles' triangle fans
@@ -238,7 +238,7 @@ def test_sphere_sine_intensity(sphere):
 
     proj = ntc.project(f(zz, yy, xx), sphere, 80, offsets=[-2.0, 0.0, 2.0], spacing=1.0)
     U, V = uv_grid(80, 80, "center")
-    theta, phi = np.pi * (1 - V), 2 * np.pi * U
+    theta, phi = np.pi * (1 - V), 2 * np.pi * (1 - U)  # ellipsoid_mesh: u = 1 - φ/2π
     unit = np.stack([np.sin(theta) * np.cos(phi), np.cos(theta), np.sin(theta) * np.sin(phi)])
     inside = proj.mask
     for li, o in enumerate([-2.0, 0.0, 2.0]):

@@ -104,9 +104,12 @@ def ellipsoid_mesh(
 ) -> Mesh:
     """A UV-sphere triangulation of an ellipsoid with its latitude-longitude UV map.
 
-    ``u = longitude / 2π`` and ``v = 1 - colatitude / π`` (north pole at v = 1); the seam at
-    longitude 0 has duplicated UVs, the poles are single vertices. Faces are outward
-    (counter-clockwise seen from outside).
+    ``u = 1 - φ / 2π`` with the longitude φ measured from the first to the second of the
+    other two axes in (Z, Y, X) order (for ``polar_axis=1``: Z = sin θ cos φ, X = sin θ sin φ),
+    so that the map is not mirrored: seen from outside, UV triangles are counter-clockwise like
+    the faces and ``v = 1 - colatitude / π`` (north
+    pole at v = 1); the seam at longitude 0 has duplicated UVs, the poles are single vertices.
+    Faces are outward (counter-clockwise seen from outside).
 
     Parameters
     ----------
@@ -165,8 +168,13 @@ def ellipsoid_mesh(
     from .mesh import signed_volume
 
     if signed_volume(m.vertices - center, m.faces) < 0:  # handedness of the axis permutation
-        m = Mesh(verts, faces[:, [0, 2, 1]], uv=uv, uv_faces=uvf[:, [0, 2, 1]], name="ellipsoid")
-    return m
+        faces, uvf = faces[:, [0, 2, 1]], uvf[:, [0, 2, 1]]
+    # Seen from outside the map must not be mirrored: outward faces are counter-clockwise in UV.
+    t = uv[uvf]
+    area = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    if area.sum() < 0:
+        uv = uv * (-1, 1) + (1, 0)  # u -> 1 - u
+    return Mesh(verts, faces, uv=uv, uv_faces=uvf, name="ellipsoid")
 
 
 def embryo_mesh(n_lat: int = 48, n_lon: int = 96) -> Mesh:
