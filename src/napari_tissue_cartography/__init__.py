@@ -29,7 +29,22 @@ from .mesh import (
 from .io import read_ilastik, read_obj, read_volume, write_obj, write_projection, write_projection_btc
 from . import segment  # the module (ntc.segment.segment, ...): stage functions live there
 from .surface import marching_cubes, mesh_quality
-from .uv import uv_quality
+from .uv import (
+    closest_vertices,
+    cut_along_path,
+    face_to_vertex,
+    geodesic_path,
+    normalize_uv,
+    principal_poles,
+    uv_atlas,
+    uv_axis,
+    uv_cylindrical,
+    uv_disk,
+    uv_from_seam,
+    uv_quality,
+    uv_spherical,
+    uv_tube,
+)
 from .project import project, project_vertices, uv_to_3d
 from .transfer import transfer_uv
 from .measure import area_factor, measure_labels
@@ -53,6 +68,19 @@ __all__ = [
     "marching_cubes",
     "mesh_quality",
     "uv_quality",
+    "uv_atlas",
+    "uv_disk",
+    "uv_from_seam",
+    "uv_tube",
+    "uv_axis",
+    "uv_cylindrical",
+    "uv_spherical",
+    "normalize_uv",
+    "face_to_vertex",
+    "closest_vertices",
+    "principal_poles",
+    "geodesic_path",
+    "cut_along_path",
     "uv_to_3d",
     "project",
     "project_vertices",
