@@ -74,9 +74,8 @@ def _check_mesh(mesh, name: str) -> Mesh:
         raise InputError(f"{name}: expected a napari_tissue_cartography.Mesh, got {type(mesh).__name__}")
     if mesh.n_faces == 0 or mesh.n_vertices < 3:
         raise InputError(f"{name}: the mesh is empty ({mesh.n_vertices} vertices, {mesh.n_faces} faces)")
-    area = _face_areas(mesh.vertices, mesh.faces).sum()
-    if not area > 0:
-        raise InputError(f"{name}: the mesh has zero area")
+    if not np.ptp(mesh.vertices, axis=0).max() > 0:
+        raise InputError(f"{name}: the mesh has zero extent (all vertices at one point)")
     return mesh
 
 
@@ -89,10 +88,14 @@ def _vertex_areas(v, f):
     return np.bincount(f.ravel(), weights=np.repeat(a, 3), minlength=len(v))
 
 
-def _moments(v, f):
+def _moments(v, f, raw_normals=None, name="mesh"):
     """Area, centroid and second-moment tensor (about the centroid) of a triangle surface."""
-    a = _face_areas(v, f)
+    if raw_normals is None:
+        raw_normals = face_normals(v, f, normalize=False)
+    a = 0.5 * np.linalg.norm(raw_normals, axis=1)
     A = a.sum()
+    if not A > 0:
+        raise InputError(f"{name}: the mesh has zero area")
     p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     s = p0 + p1 + p2
     c = (a[:, None] * s).sum(0) / (3 * A)
@@ -129,11 +132,21 @@ class _Surface:
         self.tree = igl.AABB()
         self.tree.init(self.V, self.F)
         self._fn = None
+        self._raw = None
+
+    @property
+    def raw_normals(self):
+        """(F, 3) face normals of length twice the face area."""
+        if self._raw is None:
+            self._raw = face_normals(self.V, self.F, normalize=False)
+        return self._raw
 
     @property
     def face_normals(self):
         if self._fn is None:
-            self._fn = face_normals(self.V, self.F)
+            n = self.raw_normals
+            ln = np.linalg.norm(n, axis=1, keepdims=True)
+            self._fn = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
         return self._fn
 
     def closest(self, P):
@@ -216,8 +229,8 @@ def _matrix(R, s, t):
     return M
 
 
-def _vertex_normals(v, f):
-    n = face_normals(v, f, normalize=False)
+def _vertex_normals(v, f, raw_normals=None):
+    n = face_normals(v, f, normalize=False) if raw_normals is None else raw_normals
     vn = np.stack(
         [np.bincount(f.ravel(), weights=np.repeat(n[:, k], 3), minlength=len(v)) for k in range(3)], 1
     )
@@ -322,8 +335,9 @@ def rigid_align(
     rng = np.random.default_rng(seed)
     tgt = _target_surface or _Surface(target.vertices, target.faces)
     Vr, Fr = reference.vertices, reference.faces
-    Ar, cr, Mr = _moments(Vr, Fr)
-    At, ct, Mt = _moments(tgt.V, tgt.F)
+    raw_r = face_normals(Vr, Fr, normalize=False)
+    Ar, cr, Mr = _moments(Vr, Fr, raw_r, "reference")
+    At, ct, Mt = _moments(tgt.V, tgt.F, tgt.raw_normals, "target")
     radius = math.sqrt(max(np.trace(Mt), 1e-300))
     er, Er = np.linalg.eigh(Mr)
     et, Et = np.linalg.eigh(Mt)
@@ -353,8 +367,8 @@ def rigid_align(
     pre = {f"proper {k}": c[1] for k, c in enumerate(proper)}
     pre.update({f"mirror {k}": c[1] for k, c in enumerate(improper)})
     kr = cKDTree(Vr, balanced_tree=False, compact_nodes=False)
-    nt = _vertex_normals(tgt.V, tgt.F) if icp else None
-    nr = _vertex_normals(Vr, Fr) if icp else None
+    nt = _vertex_normals(tgt.V, tgt.F, tgt.raw_normals) if icp else None
+    nr = _vertex_normals(Vr, Fr, raw_r) if icp else None
 
     s_lo, s_hi = s_fit / 1.5, s_fit * 1.5
 
@@ -830,11 +844,10 @@ def transfer_uv(
             x = _conformal(rig.vertices, faces, target, tgt, seed=seed)
             _, I, x = tgt.closest(x)
         # the winding relation between the two meshes: an area-weighted vote over all faces
-        _, orient = _inverted_faces(x, faces, tgt, I)
-        if repair:
+        bad, orient = _inverted_faces(x, faces, tgt, I)
+        if repair and bad.any():
             x, I, n0, n1 = _repair_inversions(x, faces, tgt, I, L, orient)
         else:
-            bad, _ = _inverted_faces(x, faces, tgt, I, orient)
             n0 = n1 = int(bad.sum())
         report["inverted_found"] = n0
         report["inverted_remaining"] = n1
