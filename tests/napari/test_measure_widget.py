@@ -40,7 +40,10 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     viewer = make_napari_viewer(show=True)
     proj = _sphere_projection(256)
     layers = add_layer_tuples(viewer, projection_to_layer_tuples(proj, name="sphere"))
-    lab = viewer.add_labels(_tiles(256), name="cells", opacity=0.35)
+    # the projection layers may be placed in world µm beside the surface: annotations drawn on
+    # them share their scale and translate (pixel coordinates are data coordinates)
+    sc, tr = np.asarray(layers[0].scale), np.asarray(layers[0].translate)
+    lab = viewer.add_labels(_tiles(256), name="cells", opacity=0.35, scale=sc[-2:], translate=tr[-2:])
 
     w = MeasureWidget(viewer)
     viewer.window.add_dock_widget(w, name="Measure", area="right")
@@ -75,12 +78,53 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
     # the positions layer alone (geometry only)
-    pos_layer = viewer.add_image(np.asarray(proj.positions), name="bare positions", visible=False)
+    pos_layer = viewer.add_image(np.asarray(proj.positions), name="bare positions", visible=False,
+                                 scale=sc, translate=tr)
     w.reset_choices()
     w.projection_box.value = pos_layer
     w.run()
     wait_widget(w)
     assert not any(c.startswith("mean_") for c in w.results.columns)
+
+    # points and a path drawn on the projection (data coordinates (layer, row, col)) -> 3D
+    pts = viewer.add_points(np.array([[0, 127.5, 63.5], [0, 10.0, 10.0]]), name="marks", scale=sc, translate=tr)
+    w.reset_choices()
+    w.projection_box.value = layers[0]
+    w.annotation_box.value = pts
+    p3 = w.map_to_3d()
+    assert p3 is not None and p3.name == "marks 3D"
+    # row 127.5 is the equator, column 63.5 is φ = π/2: +X
+    np.testing.assert_allclose(p3.data[0], CENTER + [0, 0, R], atol=1e-3)
+    path = viewer.add_shapes([np.array([[0, 0.0, 100.0], [0, 255.0, 100.0]])], shape_type="path", name="meridian",
+                             scale=sc, translate=tr)
+    w.reset_choices()
+    w.annotation_box.value = path
+    lengths = w.map_to_3d()
+    assert lengths[0] == pytest.approx(np.pi * R * 255 / 256, rel=2e-3)
+    assert path.features["length_um"][0] == pytest.approx(lengths[0])
+    tracks = viewer.add_tracks(np.array([[1, 0, 127.5, 63.5], [1, 1, 127.5, 127.5]]), name="cell track",
+                               scale=(1.0, sc[-2], sc[-1]), translate=(0.0, tr[-2], tr[-1]))
+    w.reset_choices()
+    w.annotation_box.value = tracks
+    t3 = w.map_to_3d()
+    np.testing.assert_allclose(t3.data[:, 2:], [CENTER + [0, 0, R], CENTER + [0, -R, 0]], atol=1e-3)
+
+    # labels painted on a surface with the same lat-long UV map
+    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography.datasets import ellipsoid_mesh
+
+    mesh = ellipsoid_mesh(CENTER, (R, R, R), 32, 64, polar_axis=0)
+    surf = add_layer_tuples(viewer, [mesh_to_surface_tuple(mesh, name="sphere mesh")])[0]
+    w.reset_choices()
+    w.surface_box.value = surf
+    painted = w.labels_to_surface()
+    assert painted is not None
+    vals = painted.metadata["ntc_vertex_labels"]
+    vz = mesh.vertices[:, 0] - CENTER[0]
+    # the northernmost ring (z > R cos 45°) lies in the first row of tiles: labels 1..4
+    assert set(np.unique(vals[vz > R * 0.75])) <= {1, 2, 3, 4}
+    assert set(np.unique(vals[vz < -R * 0.75])) <= {13, 14, 15, 16}
+    painted.visible = False
 
     d = DistortionWidget(viewer)
     viewer.window.add_dock_widget(d, name="Distortion", area="right")
@@ -97,7 +141,14 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     # screenshot of the viewer with both docks and the table
     viewer.layers["sphere angle distortion"].visible = False
     viewer.layers["sphere area factor (µm²/px)"].visible = False
+    # the 3D layers would set the canvas to 4D world coordinates: drop them for the picture
+    for name in ("marks 3D", "cell track 3D", "cells on surface", "sphere mesh", "marks", "meridian", "cell track",
+                 "bare positions"):
+        viewer.layers.remove(name)
+    viewer.dims.ndisplay = 2
+    viewer.reset_view()
     viewer.layers.selection.active = lab
+    w.reset_choices()
     w.projection_box.value = layers[0]
     w.csv_path.value = Path.home() / "cells.csv"
     viewer.window._qt_window.resize(1500, 950)

@@ -22,13 +22,21 @@ import numpy as np
 from magicgui.widgets import CheckBox, ComboBox, FileEdit, Label, PushButton
 from napari.utils.notifications import show_error, show_info
 
-from ..measure import angle_distortion, area_factor, measure_labels
+from ..measure import (
+    angle_distortion,
+    area_factor,
+    labels_to_vertex_values,
+    measure_labels,
+    path_length_3d,
+    points_to_3d,
+    tracks_to_3d,
+)
 from ..types import InputError, Projection
-from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind
+from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind, surface_to_mesh
 from ._widgets import _StepWidget
 from ._worker import error_message
 
-__all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic"]
+__all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic", "layer_to_pixels"]
 
 
 def _is_projection_source(layer) -> bool:
@@ -79,6 +87,20 @@ def _labels_plane(viewer, layer, hw: tuple[int, int]) -> np.ndarray:
                 plane = flat[nz[0]]
         return plane
     return data
+
+
+def layer_to_pixels(coords, layer, image_layer) -> np.ndarray:
+    """(N, 2) (row, col) pixels of the image layer for (N, D) data coordinates of ``layer``.
+
+    Applies both layers' scale and translate on the last two axes (world coordinates in
+    between), so points drawn on a scaled projection land on the right pixels.
+    """
+    c = np.asarray(coords, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] < 2:
+        raise InputError(f"{layer.name}: expected (N, 2+) coordinates, got shape {c.shape}")
+    c = c[:, -2:]
+    world = c * np.asarray(layer.scale, float)[-2:] + np.asarray(layer.translate, float)[-2:]
+    return (world - np.asarray(image_layer.translate, float)[-2:]) / np.asarray(image_layer.scale, float)[-2:]
 
 
 def write_csv_atomic(df, path, overwrite: bool = False) -> Path:
@@ -134,6 +156,13 @@ class MeasureWidget(_StepWidget):
         self.overwrite = CheckBox(value=False, text="overwrite")
         self.export_button = PushButton(text="Export CSV", enabled=False)
         self.export_button.changed.connect(self.export_csv)
+        # map to 3D: points / paths / tracks drawn on the projection, labels onto the surface
+        self.annotation_box = self._layer_box("points / paths / tracks", ("points", "shapes", "tracks"), optional=True)
+        self.to3d_button = PushButton(text="Map to 3D (points, tracks) / 3D lengths (paths)")
+        self.to3d_button.changed.connect(self.map_to_3d)
+        self.surface_box = self._layer_box("surface (with UV)", ("surface",), optional=True)
+        self.paint_button = PushButton(text="Labels → coloured surface")
+        self.paint_button.changed.connect(self.labels_to_surface)
         self._busy_buttons = [self.measure_button]
         self.results = None
         self._measured_layer = None
@@ -148,6 +177,10 @@ class MeasureWidget(_StepWidget):
                 self.csv_path,
                 self.overwrite,
                 self.export_button,
+                self.annotation_box,
+                self.to3d_button,
+                self.surface_box,
+                self.paint_button,
                 self._cancel,
                 self._status,
             ]
@@ -162,6 +195,20 @@ class MeasureWidget(_StepWidget):
             geom = layer_geometry(self.projection_box.value)
             hw = geom.shape if isinstance(geom, Projection) else geom.shape[1:]
             labels = _labels_plane(self.viewer, lab_layer, hw)
+            if labels.shape != tuple(hw):
+                src = self.projection_box.value
+                raise InputError(
+                    f"labels: layer {lab_layer.name!r} has shape {labels.shape}; expected a 2D label image of "
+                    f"shape (H, W) = {tuple(hw)} (the projection's grid). Make it with "
+                    f"viewer.add_labels(np.zeros({tuple(hw)}, int), scale={tuple(np.round(src.scale[-2:], 6))}, "
+                    f"translate={tuple(np.round(src.translate[-2:], 6))})"
+                )
+            src = self.projection_box.value
+            if not (np.allclose(lab_layer.scale[-2:], src.scale[-2:]) and np.allclose(lab_layer.translate[-2:], src.translate[-2:])):
+                show_info(
+                    f"measure labels: {lab_layer.name!r} is not aligned with {src.name!r} in the viewer (scale/translate "
+                    "differ); its pixel (row, col) is measured as the projection's pixel (row, col)"
+                )
         except Exception as exc:
             self._fail(exc)
             return None
@@ -221,6 +268,95 @@ class MeasureWidget(_StepWidget):
         show_info(f"measurements written to {path}")
         self._status.value = f"written: {path}"
         return path
+
+
+    # -- 2D -> 3D ------------------------------------------------------------------------------
+    def map_to_3d(self, _=None):
+        """Points → 3D Points layer, Tracks → 3D Tracks layer, Shapes → ``length_um`` feature.
+
+        Returns the new layer (points, tracks) or the lengths (paths); None on error.
+        """
+        try:
+            src = self.projection_box.value
+            geom = layer_geometry(src)
+            ann = self.annotation_box.value
+            if ann is None:
+                raise InputError("map to 3D: no Points, Shapes or Tracks layer chosen")
+            kind = layer_kind(ann)
+            if kind == "points":
+                rc = layer_to_pixels(ann.data, ann, src)
+                p3 = points_to_3d(geom, rc)
+                ok = np.all(np.isfinite(p3), axis=1)
+                if not ok.any():
+                    raise InputError(f"map to 3D: no point of {ann.name!r} lies on the projection's layout")
+                feats = {"row": rc[ok, 0], "col": rc[ok, 1]}
+                layer = self.viewer.add_points(
+                    p3[ok], name=f"{ann.name} 3D", size=2.0, face_color="yellow", features=feats,
+                    metadata={"units": "µm (Z, Y, X)"},
+                )
+                self._status.value = f"{int(ok.sum())} points in 3D ({int((~ok).sum())} off the layout)"
+                return layer
+            if kind == "tracks":
+                data = np.asarray(ann.data, float)
+                tr = np.column_stack([data[:, 0], data[:, 1], layer_to_pixels(data, ann, src)])
+                t3 = tracks_to_3d(geom if isinstance(geom, Projection) else geom, tr)
+                ok = np.all(np.isfinite(t3), axis=1)
+                if not ok.any():
+                    raise InputError(f"map to 3D: no track point of {ann.name!r} lies on the projection's layout")
+                layer = self.viewer.add_tracks(t3[ok], name=f"{ann.name} 3D", metadata={"units": "µm (Z, Y, X)"})
+                self._status.value = f"{int(ok.sum())} track points in 3D"
+                return layer
+            # shapes: true 3D length of each path / polygon outline
+            lengths = []
+            for data, st in zip(ann.data, ann.shape_type):
+                rc = layer_to_pixels(data, ann, src)
+                closed = st in ("polygon", "rectangle", "ellipse")
+                lengths.append(path_length_3d(geom, rc, closed=closed))
+            feats = ann.features.copy() if len(ann.features.columns) else None
+            import pandas as pd
+
+            feats = pd.DataFrame(index=range(len(lengths))) if feats is None or len(feats) != len(lengths) else feats
+            feats["length_um"] = lengths
+            ann.features = feats
+            self._status.value = "3D lengths (µm): " + ", ".join(f"{x:.4g}" for x in lengths[:8])
+            return np.asarray(lengths)
+        except Exception as exc:
+            show_error(error_message(exc, "map to 3D"))
+            self._status.value = f"map to 3D failed: {exc}"[:200]
+            return None
+
+    def labels_to_surface(self, _=None):
+        """Add a Surface layer coloured by the label under each vertex (its UV pixel)."""
+        try:
+            lab_layer = self.labels_box.value
+            if lab_layer is None:
+                raise InputError("labels: no Labels layer chosen")
+            geom = layer_geometry(self.projection_box.value)
+            hw = geom.shape if isinstance(geom, Projection) else geom.shape[1:]
+            labels = _labels_plane(self.viewer, lab_layer, hw)
+            mesh = surface_to_mesh(self.surface_box.value, require_uv=True)
+            import warnings
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                vals = labels_to_vertex_values(mesh, geom, labels)
+            for w in caught:
+                show_info(str(w.message))
+            # a random permutation of the label values so that neighbours get distinct colours
+            ids = np.unique(vals)
+            perm = 1 + np.random.default_rng(0).permutation(len(ids)).astype(np.float64)
+            col = perm[np.searchsorted(ids, vals)]
+            col[vals == 0] = 0.0  # background: the colormap's low end
+            layer = self.viewer.add_surface(
+                (mesh.vertices, mesh.faces, col), name=f"{lab_layer.name} on surface", colormap="turbo",
+                contrast_limits=(0.0, float(max(len(ids), 1))), metadata={"ntc_vertex_labels": vals},
+            )
+            self._status.value = f"{len(ids) - (0 in ids)} labels painted on {mesh.n_vertices} vertices"
+            return layer
+        except Exception as exc:
+            show_error(error_message(exc, "labels to surface"))
+            self._status.value = f"labels to surface failed: {exc}"[:200]
+            return None
 
 
 class DistortionWidget(_StepWidget):
