@@ -180,6 +180,10 @@ def main() -> None:
     shot("save_widget")
 
     # the demo view: textured surface beside its flat map --------------------------------
+    from napari._qt.dialogs.qt_notification import NapariQtNotification
+
+    for toast in viewer.window._qt_window.findChildren(NapariQtNotification):
+        toast.close()  # the "saved" message of the previous step
     proj = viewer.layers["projection membrane"].metadata["ntc_projection"]
     mesh = surf.metadata["ntc_mesh"]
     for d in docks:

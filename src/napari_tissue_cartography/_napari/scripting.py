@@ -480,11 +480,11 @@ def compute_uv(viewer, surface_layer, method: str = "automatic", obj_path=None, 
 
 
 def add_uv_layers(viewer, tuples) -> None:
-    """Update the surface with its new UV map; drop a seam layer left from an earlier cut."""
+    """Update the surface with its new UV map; hide a seam layer left from an earlier cut."""
     add_layer_tuples(viewer, tuples)
     seam = f"{tuples[0][1]['name']} seam"
     if len(tuples) == 1 and seam in viewer.layers:
-        viewer.layers.remove(seam)
+        viewer.layers[seam].visible = False
 
 
 def _points_world(points_layer) -> np.ndarray:
