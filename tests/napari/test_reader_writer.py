@@ -130,3 +130,48 @@ def test_parse_offsets():
     for bad in ("", "a, b", "2:-2:1", "0:1:0"):
         with pytest.raises(InputError, match="offsets"):
             scripting.parse_offsets(bad)
+
+
+def _write_ilastik(path, probs_zyxc, res=(2.0, 0.5, 0.25)):
+    import h5py
+
+    tags = json.dumps({"axes": [{"key": k, "typeFlags": 2, "resolution": r, "description": ""}
+                                for k, r in zip("zyxc", (*res, 0))]})
+    with h5py.File(path, "w") as f:
+        f.create_dataset("exported_data", data=probs_zyxc).attrs["axistags"] = tags
+
+
+def test_h5_reader_one_layer_per_class(tmp_path):
+    rng = np.random.default_rng(0)
+    probs = rng.random((6, 7, 8, 3)).astype(np.float32)  # (Z, Y, X, class)
+    _write_ilastik(tmp_path / "probs.h5", probs)
+    reader = _reader.get_reader(str(tmp_path / "probs.h5"))
+    tuples = reader(str(tmp_path / "probs.h5"))
+    assert len(tuples) == 3
+    for c, (data, kw, lt) in enumerate(tuples):
+        assert lt == "image" and kw["scale"] == (2.0, 0.5, 0.25)
+        np.testing.assert_array_equal(np.asarray(data), probs[..., c])
+
+
+def test_load_volume_tif_spacing_and_channel_axis(tmp_path):
+    import tifffile
+
+    rng = np.random.default_rng(1)
+    zcyx = rng.integers(0, 1000, (5, 2, 6, 7)).astype(np.uint16)
+    # an ImageJ hyperstack: channels and µm calibration from the file
+    tifffile.imwrite(tmp_path / "hyper.tif", zcyx, imagej=True, resolution=(1 / 0.5, 1 / 0.5),
+                     metadata={"axes": "ZCYX", "spacing": 2.0, "unit": "um"})
+    tuples = scripting.load_volume(None, tmp_path / "hyper.tif")
+    assert len(tuples) == 2
+    for c, (data, kw, _) in enumerate(tuples):
+        assert np.allclose(kw["scale"], (2.0, 0.5, 0.5))
+        np.testing.assert_array_equal(np.asarray(data), zcyx[:, c])
+    # a plain tif: the channel axis and spacing given by the user
+    tifffile.imwrite(tmp_path / "plain.tif", zcyx)
+    tuples = scripting.load_volume(None, tmp_path / "plain.tif", spacing=(3.0, 1.0, 1.0), channel_axis=1)
+    assert len(tuples) == 2 and tuples[0][1]["scale"] == (3.0, 1.0, 1.0)
+    np.testing.assert_array_equal(np.asarray(tuples[1][0]), zcyx[:, 1])
+    with pytest.raises(InputError, match="does not exist"):
+        scripting.load_volume(None, tmp_path / "missing.tif")
+    with pytest.raises(InputError, match="channel_axis"):
+        scripting.load_volume(None, tmp_path / "plain.tif", channel_axis=5)

@@ -265,3 +265,29 @@ def test_cancel_leaves_nothing(make_napari_viewer, wait_widget, errors, qtbot):
     assert viewer.layers["embryo mesh"].texture is None
     assert errors() == []
     assert proj_w.project_button.enabled
+
+
+def test_load_widget_reads_a_file_and_reports_a_bad_one(make_napari_viewer, wait_widget, errors, tmp_path):
+    import tifffile
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    zcyx = np.arange(5 * 2 * 6 * 7, dtype=np.uint16).reshape(5, 2, 6, 7)
+    tifffile.imwrite(tmp_path / "plain.tif", zcyx)
+    load = w.LoadWidget(viewer)
+    load.path.value = tmp_path / "plain.tif"
+    load.channel_axis.value = "1"
+    load.use_spacing.value = True
+    load.spacing_z.value = 3.0
+    load.load()
+    wait_widget(load)
+    assert len(viewer.layers) == 2
+    assert tuple(viewer.layers[0].scale) == (3.0, 1.0, 1.0)
+    np.testing.assert_array_equal(viewer.layers[1].data, zcyx[:, 1])
+    (tmp_path / "broken.tif").write_bytes(b"II*\x00not a tif")
+    load.path.value = tmp_path / "broken.tif"
+    load.channel_axis.value = "from file"
+    load.load()
+    wait_widget(load)
+    assert any("Load volume failed" in e for e in errors())
+    assert len(viewer.layers) == 2 and load.load_button.enabled

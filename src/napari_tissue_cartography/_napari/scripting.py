@@ -159,8 +159,9 @@ def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", 
     spacing : (3,) float, optional
         µm per voxel (Z, Y, X); overrides the file's calibration.
     channel_axis : int, optional
-        Axis of the file's array that holds the channels, when the file does not say
-        (e.g. a (Z, C, Y, X) tif without ImageJ axes: 1). Default: the reader's choice.
+        Axis of the file's 4D array that holds the channels, when the file does not say
+        (e.g. a (Z, C, Y, X) tif without ImageJ axes: 1, read as ``axes="ZCYX"``).
+        Default: the file's metadata.
     kind : {"auto", "volume", "ilastik"}
         "auto" reads h5 files with an ``exported_data`` dataset as ilastik maps.
     """
@@ -173,14 +174,11 @@ def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", 
     if kind not in ("auto", "volume", "ilastik"):
         raise InputError(f"kind: expected 'auto', 'volume' or 'ilastik', got {kind!r}")
     ilastik = kind == "ilastik" or (kind == "auto" and _is_ilastik(path))
+    axes = _axes_for_channel_axis(channel_axis)
     if ilastik:
-        vol = ntc_io.read_ilastik(path)
-        if spacing is not None:
-            vol = Volume(vol.data, spacing, vol.channel_names, path=vol.path)
+        vol = ntc_io.read_ilastik(path, spacing=spacing, axes=axes)
     else:
-        vol = ntc_io.read_volume(path, spacing=spacing)
-    if channel_axis is not None:
-        vol = _move_channel_axis(vol, int(channel_axis), path)
+        vol = ntc_io.read_volume(path, spacing=spacing, axes=axes)
     yield "making layers"
     base = name if name else (None if ilastik or vol.n_channels > 1 else path.stem)
     tuples = volume_to_layer_tuples(vol, name=base)
@@ -190,19 +188,16 @@ def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", 
     return tuples
 
 
-def _move_channel_axis(vol: Volume, channel_axis: int, path) -> Volume:
-    """Reinterpret a volume whose channels are along another axis of the file's array."""
-    raw = vol.data
-    if raw.shape[0] == 1:
-        raw = raw[0]
-    if raw.ndim != 4:
-        raise InputError(
-            f"channel_axis: {path} holds a {raw.ndim}D array {tuple(raw.shape)}; a channel axis needs 4D data"
-        )
-    if not -4 <= channel_axis < 4:
-        raise InputError(f"channel_axis: {channel_axis} out of range for a 4D array")
-    data = np.moveaxis(np.asarray(raw), channel_axis, 0)
-    return Volume(data, vol.spacing, path=vol.path)
+def _axes_for_channel_axis(channel_axis) -> str | None:
+    """Axis letters of a 4D (channel, Z, Y, X in some order) array with channels along ``channel_axis``."""
+    if channel_axis is None:
+        return None
+    ca = int(channel_axis)
+    if not -4 <= ca < 4:
+        raise InputError(f"channel_axis: {channel_axis} out of range for a 4D (C, Z, Y, X) array; expected 0..3")
+    letters = ["Z", "Y", "X"]
+    letters.insert(ca % 4, "C")
+    return "".join(letters)
 
 
 def load_volume(viewer, path, spacing=None, channel_axis=None, kind: str = "auto", name: str | None = None):
