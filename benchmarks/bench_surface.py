@@ -16,7 +16,10 @@
   gpytoolbox (``remesh_botsch``). btc's venv has no pymeshlab; btc's own figure for 81k
   vertices is 6.2 s (shared/data/README.md).
 
-Times are medians of repeats after a warm-up call.
+Times are medians of repeats after a warm-up call; marching cubes alternates ours and
+scikit-image's call by call and reports the median of the per-pair ratios, so that load from
+other processes on a shared machine hits both alike. Remeshing also reports CPU time
+(``time.process_time``; the code is single-threaded, so on an idle machine wall ≈ CPU).
 
 Run::
 
@@ -70,13 +73,19 @@ def machine() -> str:
     return f"nproc {os.cpu_count()}, {cpu}, Python {platform.python_version()}"
 
 
+CPU = {}
+
+
 def med(fn, repeats):
+    """Median wall time of ``repeats`` calls after a warm-up; the median CPU time goes to CPU[fn]."""
     r = fn()
-    ts = []
+    ts, cs = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         r = fn()
         ts.append(time.perf_counter() - t)
+        cs.append(time.process_time() - c)
+    CPU["last"] = float(np.median(cs))
     return float(np.median(ts)), r
 
 
@@ -120,10 +129,18 @@ def main(argv=None) -> int:
         ("raw intensity (190, 509, 188), level Otsu", raw_full, float(threshold_otsu(raw_full))),
         ("probability map (95, 254, 94), level 0.5", prob_half, 0.5),
     ):
-        t_sk, (v, f, _, _) = med(lambda: sk_mc(vol, level), args.repeats)
-        t_ours, m = med(lambda: ntc.marching_cubes(vol, level, spacing=sp), args.repeats)
+        # interleave the two so that load from other processes hits both alike
+        t_sk, t_ours = [], []
+        for _ in range(args.repeats):
+            t, (v, f, _, _) = med(lambda: sk_mc(vol, level), 1)
+            t_sk.append(t)
+            t, m = med(lambda: ntc.marching_cubes(vol, level, spacing=sp), 1)
+            t_ours.append(t)
         q = S.mesh_quality(m)
-        rows.append((name, t_sk, len(v), t_ours, m.n_vertices, q["closed"], q["outward"]))
+        rows.append(
+            (name, float(np.median(t_sk)), len(v), float(np.median(t_ours)), m.n_vertices, q["closed"], q["outward"],
+             float(np.median(np.array(t_ours) / np.array(t_sk))))
+        )
     btc = None
     if Path(BTC_PYTHON).exists():
         with tempfile.TemporaryDirectory() as tmp:
@@ -138,10 +155,10 @@ def main(argv=None) -> int:
                 print("btc failed:", r.stderr[-2000:])
 
     print("### Marching cubes\n")
-    print("| volume | scikit-image alone | vertices | ntc.marching_cubes (+ crop, pad, outward, µm) | vertices | ratio | closed | outward |")
+    print("| volume | scikit-image alone | vertices | ntc.marching_cubes (+ crop, pad, outward, µm) | vertices | ratio (median of pairs) | closed | outward |")
     print("|---|---|---|---|---|---|---|---|")
-    for name, t_sk, nv_sk, t_o, nv_o, closed, out in rows:
-        print(f"| {name} | {t_sk:.3f} s | {nv_sk:,} | {t_o:.3f} s | {nv_o:,} | {t_o / t_sk:.2f}x | {closed} | {out} |")
+    for name, t_sk, nv_sk, t_o, nv_o, closed, out, ratio in rows:
+        print(f"| {name} | {t_sk:.3f} s | {nv_sk:,} | {t_o:.3f} s | {nv_o:,} | {ratio:.2f}x | {closed} | {out} |")
     if btc:
         t_o = rows[2][3]
         print(
@@ -156,10 +173,10 @@ def main(argv=None) -> int:
     L = float(np.sqrt(area / (2 * 10000 * np.sqrt(3) / 4)))  # ~10k vertices ~ 20k faces
     q0 = S.mesh_quality(m)
     print(f"\n### Remeshing {m.n_vertices:,} vertices to about 10,000 (target edge {L:.3f} µm)\n")
-    print("| method | time | vertices | quality min | quality mean | < 0.5 | edge mean ± std (µm) | closed, genus 0 |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| method | wall time | CPU time | vertices | quality min | quality mean | < 0.5 | edge mean ± std (µm) | closed, genus 0 |")
+    print("|---|---|---|---|---|---|---|---|---|")
     print(
-        f"| input (marching cubes) | | {m.n_vertices:,} | {q0['quality_min']:.3f} | {q0['quality_mean']:.3f} | "
+        f"| input (marching cubes) | | | {m.n_vertices:,} | {q0['quality_min']:.3f} | {q0['quality_mean']:.3f} | "
         f"{100 * q0['frac_quality_below_0_5']:.1f} % | {q0['edge_mean']:.2f} ± {q0['edge_std']:.2f} | "
         f"{q0['closed'] and q0['genus'] == 0} |"
     )
@@ -174,7 +191,7 @@ def main(argv=None) -> int:
         t, r = med(lambda: S.remesh_isotropic(m, L, **kw), rep)
         q = S.mesh_quality(r)
         print(
-            f"| {name} | {t:.2f} s | {r.n_vertices:,} | {q['quality_min']:.3f} | {q['quality_mean']:.3f} | "
+            f"| {name} | {t:.2f} s | {CPU['last']:.2f} s | {r.n_vertices:,} | {q['quality_min']:.3f} | {q['quality_mean']:.3f} | "
             f"{100 * q['frac_quality_below_0_5']:.2f} % | {q['edge_mean']:.2f} ± {q['edge_std']:.2f} | "
             f"{q['closed'] and q['genus'] == 0} |"
         )

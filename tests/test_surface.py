@@ -173,6 +173,20 @@ def test_channel_and_largest_component_and_smoothing():
     assert S.mesh_quality(ms)["outward"] and S.mesh_quality(ms)["closed"]
 
 
+def test_voxels_exactly_at_the_level_give_no_degenerate_faces():
+    from skimage.measure import marching_cubes as sk_mc
+
+    a = np.zeros((12, 12, 12), np.uint8)
+    a[3:8, 3:9, 2:7] = 2
+    a[3, 3, 2] = a[7, 8, 6] = 1  # corners of the block exactly at the level
+    m = ntc.marching_cubes(a, 1.0)
+    _, f_sk, _, _ = sk_mc(a.astype(np.float32), 1.0, allow_degenerate=False)
+    q = S.mesh_quality(m)
+    assert m.n_faces == len(f_sk) and q["n_degenerate_faces"] == 0
+    assert q["closed"] and q["edge_manifold"] and q["genus"] == 0 and q["outward"]
+    assert S.mesh_quality(ntc.marching_cubes(a, 1.0, allow_degenerate=True))["n_degenerate_faces"] > 0
+
+
 def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ntc.InputError, match="2D"):
         ntc.marching_cubes(np.zeros((10, 10)), 0.5)

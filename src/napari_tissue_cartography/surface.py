@@ -51,22 +51,40 @@ __all__ = [
 # -- marching cubes ------------------------------------------------------------------------------
 
 
-def _inside_bbox(data, level, dark):
+def _inside_bbox(data, level, dark, zmin, zmax):
     """Per axis, the first and last index of a voxel inside the object.
 
-    From max (min, for a dark object) projections: two vectorised passes over the data.
+    From the per-slice extremes (already known) and one max (min, for a dark object)
+    projection along Z: one more vectorised pass over the data.
     """
-    nz = data.shape[0]
     if dark:
-        pz = data.reshape(nz, -1).min(axis=1) < level
+        pz = zmin < level
         pyx = data.min(axis=0) < level
     else:
-        pz = data.reshape(nz, -1).max(axis=1) > level
+        pz = zmax > level
         pyx = data.max(axis=0) > level
     profs = (pz, pyx.any(axis=1), pyx.any(axis=0))
     b0 = [int(np.argmax(p)) for p in profs]
     b1 = [int(len(p) - 1 - np.argmax(p[::-1])) for p in profs]
     return b0, b1
+
+
+def _merge_corner_vertices(verts: np.ndarray, faces: np.ndarray):
+    """scikit-image's degenerate-face removal, for the only case it arises in.
+
+    Vertices of different cube edges coincide only at a shared grid corner (a voxel exactly
+    at the level), so only vertices with three integral coordinates can be duplicates.
+    """
+    corner = np.all(np.mod(verts, 1.0) == 0.0, axis=1)
+    if not corner.any():
+        return verts, faces
+    ci = np.flatnonzero(corner)
+    _, first, inv = np.unique(verts[ci], axis=0, return_index=True, return_inverse=True)
+    remap = np.arange(len(verts))
+    remap[ci] = ci[first[inv.ravel()]]
+    f = remap[faces]
+    good = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    return verts, f[good]
 
 
 def _default_level(data, lo, hi, is_bool):
@@ -161,7 +179,10 @@ def marching_cubes(
     if smooth_sigma is not None and np.any(np.asarray(smooth_sigma) > 0):
         _check_finite(data)
         data = smooth(data, smooth_sigma, sp_)
-    lo, hi = float(data.min()), float(data.max())
+    # per-slice extremes: the range now, the object's Z extent below (fewer passes)
+    flat = data.reshape(data.shape[0], -1)
+    zmin, zmax = flat.min(axis=1), flat.max(axis=1)
+    lo, hi = float(zmin.min()), float(zmax.max())
     if not (np.isfinite(lo) and np.isfinite(hi)):
         _check_finite(data)  # NaN propagates through min/max; this names the first bad voxel
     if lo == hi:
@@ -192,7 +213,7 @@ def marching_cubes(
 
     # Crop to the object's bounding box (+1 voxel so every crossing edge stays) and pad only
     # the sides the object touches: one copy of the data, less work for marching cubes.
-    b0, b1 = _inside_bbox(data, level, dark)
+    b0, b1 = _inside_bbox(data, level, dark, zmin, zmax)
     start, stop, pb, pa = [], [], [], []
     for ax in range(3):
         n = data.shape[ax]
@@ -227,18 +248,16 @@ def marching_cubes(
 
     from skimage.measure import marching_cubes as _sk_mc
 
-    # Zero-area faces need a voxel exactly at the level (vertices on distinct cube edges
-    # coincide only at a shared corner); scikit-image's removal pass is costly, so skip it
-    # when no voxel equals the level.
-    need_cleanup = not allow_degenerate and bool(np.any(work == np.float32(level)))
     verts, faces, _, _ = _sk_mc(
         work,
         level,
         step_size=step_size,
-        allow_degenerate=not need_cleanup,
+        allow_degenerate=True,  # zero-area faces are removed below, more cheaply
         gradient_direction="descent" if dark else "ascent",  # counter-clockwise seen from outside
         mask=wmask,
     )
+    if not allow_degenerate:
+        verts, faces = _merge_corner_vertices(verts, faces)
     v = verts.astype(np.float64)
     v += np.asarray(start, dtype=np.float64) - np.asarray(pb, dtype=np.float64)
     v *= sp_
