@@ -209,3 +209,16 @@ def test_pixel_field_to_vertices_and_divergence_on_sphere_projection():
     away = ok & (np.abs(nrm[:, 0]) < 0.9)
     np.testing.assert_allclose(curl[away], 2 * w * nrm[away, 0], atol=0.05 * w)
     assert C.pixel_field_to_vertices(m, proj, v3[0]).shape == (m.n_vertices,)
+
+
+def test_curl_follows_the_normals_not_the_winding():
+    m = icosphere(2)
+    x = m.vertices - CENTER
+    rot = np.cross(OMEGA, x)
+    ref = ntc.surface_curl(m, rot)
+    inward = ntc.Mesh(m.vertices, m.faces[:, ::-1])  # inward winding, inward computed normals
+    np.testing.assert_allclose(ntc.surface_curl(inward, rot), -ref, atol=1e-12)
+    # inward winding but outward normals given (e.g. an OBJ's vn): the outward answer
+    np.testing.assert_allclose(ntc.surface_curl(inward, rot, normals=x / R), ref, atol=1e-12)
+    # the divergence does not depend on the winding
+    np.testing.assert_allclose(ntc.surface_divergence(inward, rot), ntc.surface_divergence(m, rot), atol=1e-12)

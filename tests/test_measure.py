@@ -349,3 +349,21 @@ def test_btc_oracle_positions_area(shared_data):
     # per pixel the two agree (btc's boundary-band pixels copy one boundary point: area 0)
     both = np.isfinite(a) & np.isfinite(am) & (am > 0)
     assert np.median(np.abs(a[both] / am[both] - 1)) < 0.01
+
+
+def test_polygon_cell_perimeter_within_two_percent():
+    """A hexagonal 'cell' (corners, like an epithelial cell) on the isometric cylinder."""
+    from skimage.draw import polygon
+
+    n, rc = 256, 8.0
+    proj = cylinder_projection(n, rc)
+    s = 2 * np.pi * rc / n
+    for rad, ang in ((15.0, 0.1), (40.0, 0.5)):
+        t = ang + 2 * np.pi * np.arange(6) / 6
+        rr, cc = polygon(128.2 + rad * np.sin(t), 127.7 + rad * np.cos(t), (n, n))
+        lab = np.zeros((n, n), int)
+        lab[rr, cc] = 1
+        df = ntc.measure_labels(proj, lab)
+        exact = 6 * 2 * rad * np.sin(np.pi / 6) * s
+        assert abs(df["perimeter_um"][0] / exact - 1) < 0.02
+        assert abs(df["area_um2"][0] / (1.5 * np.sqrt(3) * rad**2 * s * s) - 1) < 0.03

@@ -196,12 +196,20 @@ def _boundary_edges_with_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return e[once], fidx[once]
 
 
-def _weak_divergence(mesh: Mesh, f: np.ndarray, rotate: bool) -> np.ndarray:
-    """M⁻¹ (-Σ_f A_f F_f·∇φ_i + ∮ φ_i F·ν); ``rotate``: use F × n_f instead of F."""
+def _weak_divergence(mesh: Mesh, f: np.ndarray, rotate: bool, normals=None) -> np.ndarray:
+    """M⁻¹ (-Σ_f A_f F_f·∇φ_i + ∮ φ_i F·ν); ``rotate``: use F × n_f instead of F.
+
+    ∇φ_i and the conormal ν do not depend on the faces' winding; for the rotation the face
+    normals are oriented like the vertex normals (``normals``, default ``mesh.normals``), so
+    the sign of the curl follows the mesh's normals even where the winding is inward.
+    """
     area, nf, grads = _face_geometry(mesh)
     ff = f[mesh.faces].mean(axis=1)  # (F, 3): the P1 field's mean over the face
     if rotate:
-        ff = np.cross(ff, nf)
+        vn = _normals(mesh, normals)
+        side = np.einsum("fkd,fd->f", vn[mesh.faces], nf)
+        n_rot = np.where((side < 0)[:, None], -nf, nf)
+        ff = np.cross(ff, n_rot)
     contrib = -area[:, None] * np.einsum("fkd,fd->fk", grads, ff)  # (F, 3 corners)
     out = np.bincount(mesh.faces.ravel(), weights=contrib.ravel(), minlength=mesh.n_vertices)
     oriented, bf = _boundary_edges_with_faces(mesh.faces)
@@ -213,8 +221,8 @@ def _weak_divergence(mesh: Mesh, f: np.ndarray, rotate: bool) -> np.ndarray:
         fa = f[oriented[:, 0]]
         fb = f[oriented[:, 1]]
         if rotate:
-            fa = np.cross(fa, nf[bf])
-            fb = np.cross(fb, nf[bf])
+            fa = np.cross(fa, n_rot[bf])
+            fb = np.cross(fb, n_rot[bf])
         # ∫ φ_a F·ν over the edge with F linear: ℓ (2 F_a + F_b)/6 · ν
         ca = np.einsum("ek,ek->e", (2 * fa + fb) / 6.0, nu_l)
         cb = np.einsum("ek,ek->e", (fa + 2 * fb) / 6.0, nu_l)
@@ -259,7 +267,8 @@ def surface_curl(mesh: Mesh, field, *, normals=None, check_tangent: bool = True)
 
     ``curl_n F = n · (∇ × F) = div(F × n)``, computed as the weak divergence of the field
     rotated in each face's plane (see :func:`surface_divergence`); positive for a
-    counter-clockwise circulation seen from the side the normals point to. A rigid rotation
+    counter-clockwise circulation seen from the side the normals point to (``normals``,
+    default ``mesh.normals``: the file's ``vn`` when it has them, else from the winding). A rigid rotation
     ``F = ω × x`` of a sphere with outward normals gives ``2 ω·n̂``.
 
     Parameters and returns as :func:`surface_divergence`.
@@ -268,7 +277,7 @@ def surface_curl(mesh: Mesh, field, *, normals=None, check_tangent: bool = True)
     f = _vertex_field(mesh, field)
     if check_tangent:
         _warn_if_not_tangent(mesh, f, normals, "surface_curl")
-    return _weak_divergence(mesh, f, rotate=True)
+    return _weak_divergence(mesh, f, rotate=True, normals=normals)
 
 
 def uv_field_to_3d(projection, field_uv, *, order: str = "rc", mesh: Mesh | None = None) -> np.ndarray:
