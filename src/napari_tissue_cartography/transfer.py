@@ -538,7 +538,7 @@ def _repair_inversions(x, faces, tgt: _Surface, I, L, orientation, max_rounds=30
 # ----------------------------------------------------------------------------------------
 # shrink-wrap
 # ----------------------------------------------------------------------------------------
-def _shrinkwrap(x0, faces, tgt: _Surface, n_iter=3, n_smooth=5, lamb=0.5, L=None):
+def _shrinkwrap(x0, faces, tgt: _Surface, n_iter=6, n_smooth=5, lamb=0.5, L=None):
     """Closest-point projection alternated with a Laplacian relaxation of the displacement.
 
     Relaxing the displacement ``x - x0`` (not the positions) keeps the reference's own
@@ -549,11 +549,20 @@ def _shrinkwrap(x0, faces, tgt: _Surface, n_iter=3, n_smooth=5, lamb=0.5, L=None
     if L is None:
         L = _uniform_laplacian(len(x0), faces)
     _, I, x = tgt.closest(x0)
-    for _ in range(n_iter):
+    for k in range(n_iter):
         d = x - x0
         for _ in range(n_smooth):
             d = d + lamb * (L @ d)
-        _, I, x = tgt.closest(x0 + d)
+        y = x0 + d
+        if k < n_iter - 1:
+            # intermediate rounds: project onto the tangent plane of the face found last
+            # time (the relaxation moves vertices by a fraction of an edge); the last round
+            # is an exact closest-point query, so the result lies on the target
+            n = tgt.face_normals[I]
+            p = tgt.V[tgt.F[I, 0]]
+            x = y - np.einsum("pi,pi->p", y - p, n)[:, None] * n
+        else:
+            _, I, x = tgt.closest(y)
     return x, I
 
 
@@ -763,7 +772,7 @@ def transfer_uv(
     *,
     scale: bool = True,
     max_rigid_distance: float | None = None,
-    n_iter: int = 3,
+    n_iter: int = 6,
     n_smooth: int = 5,
     lamb: float = 0.5,
     repair: bool = True,
@@ -787,8 +796,9 @@ def transfer_uv(
         µm; after rigid alignment a larger mean surface distance means the frames do not
         overlap and the transfer is refused (default: 15 % of the target's radius of gyration).
     n_iter, n_smooth, lamb : int, int, float
-        Shrink-wrap: projection rounds, Laplacian steps of the displacement per round and
-        their step size.
+        Shrink-wrap: relaxation rounds (each followed by a projection onto the target: the
+        tangent plane of the face found before, and an exact closest-point query in the last
+        round), Laplacian steps of the displacement per round and their step size.
     repair : bool
         Repair inverted triangles (shrink-wrap and conformal) by local relaxation on the target.
     seed : int
