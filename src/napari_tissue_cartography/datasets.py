@@ -171,7 +171,8 @@ def ellipsoid_mesh(
         faces, uvf = faces[:, [0, 2, 1]], uvf[:, [0, 2, 1]]
     # Seen from outside the map must not be mirrored: outward faces are counter-clockwise in UV.
     t = uv[uvf]
-    area = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     if area.sum() < 0:
         uv = uv * (-1, 1) + (1, 0)  # u -> 1 - u
     return Mesh(verts, faces, uv=uv, uv_faces=uvf, name="ellipsoid")

@@ -20,7 +20,6 @@ v = 1 - i / (H - 1).
 
 from __future__ import annotations
 
-import contextlib
 import warnings
 
 import numpy as np
@@ -262,7 +261,7 @@ def _rasterize_faces(mesh: Mesh, shape: tuple[int, int], grid: str, where=None) 
     if not mesh.has_uv:
         raise InputError("mesh: every face needs UV coordinates (uv / uv_faces) for the per-face Jacobian")
     from . import _kernels as K
-    from . import project as _project
+    from .project import _KERNEL_LOCK  # not `from . import project`: ntc.project is the function
 
     h, w = shape
     corner_uv = np.ascontiguousarray(mesh.uv[mesh.uv_faces], dtype=np.float64)
@@ -272,7 +271,7 @@ def _rasterize_faces(mesh: Mesh, shape: tuple[int, int], grid: str, where=None) 
     face_id = np.empty((h, w), dtype=np.int32)
     au, bu, av, bv = K.grid_affine(h, w, grid)
     # the projection stage serialises its parallel kernels (numba's thread pool is shared)
-    with getattr(_project, "_KERNEL_LOCK", contextlib.nullcontext()):
+    with _KERNEL_LOCK:
         K.rasterize_kernel(corner_uv, dummy, ok, au, bu, av, bv, out, face_id, -1)
     fi = face_id.astype(np.int64)
     if where is not None:
