@@ -47,8 +47,29 @@ from .uv import (
 )
 from .project import project, project_vertices, uv_to_3d
 from .transfer import transfer_uv
-from .measure import area_factor, measure_labels
-from .calculus import surface_curl, surface_divergence, surface_gradient
+from .measure import (
+    angle_distortion,
+    area_factor,
+    labels_to_vertex_values,
+    measure_labels,
+    mesh_distortion,
+    metric_tensor,
+    path_length_3d,
+    pixel_jacobian,
+    pixel_to_uv,
+    points_3d_to_uv,
+    points_to_3d,
+    tracks_to_3d,
+    uv_to_pixel,
+)
+from .calculus import (
+    pixel_field_to_vertices,
+    surface_curl,
+    surface_divergence,
+    surface_gradient,
+    tangent_normal_split,
+    uv_field_to_3d,
+)
 from . import datasets
 
 __all__ = [
@@ -90,6 +111,20 @@ __all__ = [
     "surface_gradient",
     "surface_divergence",
     "surface_curl",
+    "tangent_normal_split",
+    "uv_field_to_3d",
+    "pixel_field_to_vertices",
+    "metric_tensor",
+    "angle_distortion",
+    "mesh_distortion",
+    "pixel_jacobian",
+    "path_length_3d",
+    "points_to_3d",
+    "tracks_to_3d",
+    "points_3d_to_uv",
+    "labels_to_vertex_values",
+    "uv_to_pixel",
+    "pixel_to_uv",
     "boundary_loops",
     "connected_components",
     "face_areas",
