@@ -291,3 +291,41 @@ def test_load_widget_reads_a_file_and_reports_a_bad_one(make_napari_viewer, wait
     wait_widget(load)
     assert any("Load volume failed" in e for e in errors())
     assert len(viewer.layers) == 2 and load.load_button.enabled
+
+
+def test_pick_on_surface_and_seam_from_points(make_napari_viewer, wait_widget, errors):
+    """Clicking in 3D: the viewing ray meets the surface where the analytic ellipsoid says."""
+    from napari_tissue_cartography._napari import scripting
+    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    data, kw, _ = mesh_to_surface_tuple(datasets.embryo_mesh(), "embryo mesh")
+    surf = viewer.add_surface(data, **kw)
+    c, a = np.asarray(datasets.EMBRYO_CENTER), np.asarray(datasets.EMBRYO_SEMI_AXES)
+    # looking down -X through the centre: the first hit is the +X side, x = c + a (mesh chords: ~0.1 %)
+    p = scripting.pick_on_surface(surf, position=c, view_direction=(0.0, 0.0, -1.0))
+    assert np.allclose(p[:2], c[:2]) and abs(p[2] - (c[2] + a[2])) < 0.1
+    p = scripting.pick_on_surface(surf, position=c + [0, 0, 500], view_direction=(0.0, 0.0, 1.0))
+    assert abs(p[2] - (c[2] - a[2])) < 0.1  # from the other side
+    assert scripting.pick_on_surface(surf, position=c + [0, 500, 0], view_direction=(0.0, 0.0, 1.0)) is None
+
+    uv_w = w.UVWidget(viewer)
+    uv_w.surface.value = surf
+    uv_w.method.value = "seam from points"
+    pts = uv_w.add_points()
+    assert viewer.dims.ndisplay == 3 and uv_w.points.value is pts
+    pts.data = np.array([c - [0, a[1], 0], c + [0, 0, a[2]]])[:1]  # one point: too few
+    assert uv_w.compute() is not None
+    wait_widget(uv_w)
+    assert any("at least 2 points" in e for e in errors())
+    assert "ntc_uv_method" not in surf.metadata  # the failed attempt left the surface as it was
+    assert "embryo mesh seam" not in viewer.layers
+    pts.data = np.array([c - [0, a[1], 0], c + [0, 0, a[2]], c + [0, a[1], 0]])
+    uv_w.compute()
+    wait_widget(uv_w)
+    seam = viewer.layers["embryo mesh seam"]
+    # the seam runs pole to pole over the +X side: on the surface, through the middle point
+    assert len(seam.data) > 10 and np.abs(seam.data[:, 0] - c[0]).max() < 2.0
+    assert surf.metadata["ntc_uv_method"] == "seam from points" and surf.metadata["ntc_mesh"].has_uv
+    assert surf.metadata["ntc_uv_quality"]["n_flipped"] == 0

@@ -267,7 +267,7 @@ class UVWidget(_StepWidget):
         self.add_points_button.visible = m == "seam from points"
 
     def add_points(self, _=None):
-        lay = s.add_seam_points_layer(self.viewer)
+        lay = s.add_seam_points_layer(self.viewer, self.surface.value)
         self.reset_choices()
         self.points.value = lay
         return lay

@@ -64,6 +64,7 @@ __all__ = [
     "uv_step",
     "uv_distortion",
     "add_seam_points_layer",
+    "pick_on_surface",
     "project_to_layers",
     "project_step",
     "shade_vertices",
@@ -491,16 +492,72 @@ def _points_world(points_layer) -> np.ndarray:
     return pts * np.asarray(points_layer.scale)[-3:] + np.asarray(points_layer.translate)[-3:]
 
 
-def add_seam_points_layer(viewer, surface_layer=None, name: str = "seam points"):
-    """Add an empty 3D Points layer to pick seam points on (switches the viewer to 3D).
+def pick_on_surface(surface_layer, position, view_direction) -> np.ndarray | None:
+    """The first point where the viewing ray through ``position`` meets the surface, or None.
 
-    In 3D, napari places a clicked point on the surface under the cursor when the Points
-    layer is in "add" mode and the Surface layer is below it.
+    ``position`` and ``view_direction`` are world coordinates (µm, Z, Y, X), as napari's mouse
+    events give them in 3D; the ray is followed from the camera (the smallest ray parameter
+    wins). Möller-Trumbore ray-triangle intersection over all faces.
+    """
+    v = _surface_world(surface_layer)
+    f = np.asarray(surface_layer.data[1], dtype=np.int64)
+    o = np.asarray(position, dtype=float)[-3:]
+    d = np.asarray(view_direction, dtype=float)[-3:]
+    if not np.any(d):
+        return None
+    d = d / np.linalg.norm(d)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    e1, e2 = b - a, c - a
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tv = o - a
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    w = (qv @ d) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1)
+    if not hit.any():
+        return None
+    t_hit = t[hit].min()
+    return o + t_hit * d
+
+
+def _surface_world(surface_layer) -> np.ndarray:
+    verts = np.asarray(surface_layer.data[0], dtype=float)
+    return verts * np.asarray(surface_layer.scale)[-3:] + np.asarray(surface_layer.translate)[-3:]
+
+
+def add_seam_points_layer(viewer, surface_layer=None, name: str = "seam points"):
+    """Add a 3D Points layer for the seam; clicking on ``surface_layer`` in 3D adds a point on it.
+
+    The viewer switches to 3D. A click (press and release without dragging; dragging still
+    rotates the view) casts the viewing ray onto the surface (:func:`pick_on_surface`) and adds
+    the first point it meets to the layer; clicks beside the surface add nothing. Points can
+    also be typed in (``layer.data``), in world µm (Z, Y, X).
     """
     layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=4, face_color="yellow")
     viewer.dims.ndisplay = 3
-    layer.mode = "add"
-    layer.projection_mode = "none" if hasattr(layer, "projection_mode") else None
+    layer.mode = "pan_zoom"
+    if surface_layer is not None:
+
+        def on_click(lay, event):
+            if viewer.dims.ndisplay != 3 or getattr(event, "button", 1) != 1:
+                return
+            start = np.asarray(event.pos)
+            yield
+            moved = False
+            while event.type == "mouse_move":
+                moved = moved or np.linalg.norm(np.asarray(event.pos) - start) > 4
+                yield
+            if moved or surface_layer not in viewer.layers:
+                return
+            p = pick_on_surface(surface_layer, event.position, event.view_direction)
+            if p is not None:
+                lay.add(lay.world_to_data(p))
+
+        layer.mouse_drag_callbacks.append(on_click)
     return layer
 
 
