@@ -116,3 +116,23 @@ def test_btc_layout_matches_btc_files(shared_data, tmp_path):
             assert ours.series[0].dtype == b.series[0].dtype
     ref_pos = tifffile.imread(shared_data / "basics" / "basics_example_3d_coordinates.tif")
     np.testing.assert_allclose(tifffile.imread(paths["positions"]), ref_pos, atol=1e-3, equal_nan=True)
+
+
+def test_single_layer_and_empty_layout(tmp_path):
+    """One layer (no slice spacing) and an all-NaN projection (no nominal pixel size) still write."""
+    nan = np.full((3, 4, 5), np.nan, np.float32)
+    p = ntc.Projection(np.full((1, 1, 4, 5), np.nan, np.float32), nan, nan, [0.0], grid="btc")
+    paths = ntc.write_projection(p, tmp_path / "empty.tif")
+    side = json.loads(paths["sidecar"].read_text())
+    assert side["calibration"]["nominal_pixel_size_um"] is None
+    assert side["calibration"]["slice_spacing_um"] is None and side["spacing_um_zyx"] is None
+    back = IOP.read_projection(paths["sidecar"])
+    assert back.data.shape == (1, 1, 4, 5) and np.isnan(back.data).all() and back.grid == "btc"
+
+
+def test_uneven_offsets_keep_true_offsets(proj, tmp_path):
+    p = ntc.Projection(proj.data, proj.positions, proj.normals, [-2.0, 0.0, 3.0], spacing=proj.spacing)
+    paths = ntc.write_projection(p, tmp_path / "uneven.tif")
+    with tifffile.TiffFile(paths["data"]) as tf:
+        assert "spacing" not in tf.imagej_metadata or tf.imagej_metadata["spacing"] == 1.0
+    assert IOP.read_projection(paths["data"]).offsets.tolist() == [-2.0, 0.0, 3.0]

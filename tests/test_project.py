@@ -75,6 +75,22 @@ def btc_closest_point_bake(mesh, n, values):
     return vals.T.reshape(-1, n, n)
 
 
+def sphere_unit(U, V, mesh):
+    """Unit vectors of the analytic lat-long map of ``ellipsoid_mesh(polar_axis=1)`` at (U, V).
+
+    θ = π(1 - v); φ = 2πu, or 2π(1 - u) where the sample mirrors u to keep the map
+    counter-clockwise seen from outside (decided from the mesh: vertex 2 sits at φ = 2π/n_lon).
+    """
+    n_lon = int(np.sum(np.isclose(mesh.uv[:, 1], 1.0)))  # one north-pole UV per segment
+    f = np.flatnonzero((mesh.faces == 2).any(1))[0]
+    u2 = mesh.uv[mesh.uv_faces[f][mesh.faces[f] == 2][0], 0]
+    assert np.isclose(u2, 1 / n_lon) or np.isclose(u2, 1 - 1 / n_lon)
+    mirrored = bool(np.isclose(u2, 1 - 1 / n_lon))
+    theta, phi = np.pi * (1 - V), 2 * np.pi * ((1 - U) if mirrored else U)
+    # Y = cos θ, Z = sin θ cos φ, X = sin θ sin φ
+    return np.stack([np.sin(theta) * np.cos(phi), np.cos(theta), np.sin(theta) * np.sin(phi)])
+
+
 @pytest.fixture(scope="module")
 def sphere():
     return ellipsoid_mesh(center=(30.0, 32.0, 34.0), semi_axes=(20.0, 20.0, 20.0), n_lat=48, n_lon=96)
