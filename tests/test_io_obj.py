@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import random
 import stat
 import warnings
 from pathlib import Path
@@ -301,29 +300,26 @@ def test_dangling_normal_dropped_with_warning(tmp_path):
 # -- exact number parsing --------------------------------------------------------------------
 
 
-def test_fast_float_path_is_exact():
-    rng = random.Random(7)
-    xs = [rng.uniform(-1000, 1000) for _ in range(20000)]
-    xs += [rng.uniform(0, 1) * 10 ** rng.randint(-6, 6) for _ in range(20000)]
-    toks = [repr(x) for x in xs if "e" not in repr(x)]
-    toks += [f"{x:.6f}" for x in xs[:5000]] + [f"{x:.18f}"[:19] for x in xs[:5000]]
-    # decimal strings within ~1e-17 relative of a midpoint between two doubles (hard cases)
-    for x in xs[:3000]:
-        y = np.nextafter(x, np.inf)
-        from decimal import Decimal
+def test_long_double_float_parsing_is_exact():
+    """The long-double fast path gives float()'s result bit for bit, ties and subnormals included."""
+    from decimal import Decimal, getcontext
 
-        mid = (Decimal(x) + Decimal(y)) / 2
-        toks.append(f"{mid:.{max(1, 17 - len(str(int(abs(mid)))))}f}")
-    toks += ["0.0", "-0.0", "1.0", "-1.5", "123456789012345678.0", "0.000000000000000001"]
-    blob = "\n".join(" ".join(toks[i : i + 3]) for i in range(0, len(toks), 3)).encode()
-    b = np.frombuffer(blob, np.uint8)
-    sep = np.flatnonzero(b <= 32)
-    got = objmod._fast_floats(blob, b, sep)
-    if not objmod._LD_OK:
-        pytest.skip("no 64-bit-mantissa long double on this platform (the plain parser is used)")
-    want = np.array([float(t) for t in blob.split()])
-    assert got is not None
-    assert np.array_equal(got.view(np.int64), want.view(np.int64))  # bitwise, incl. -0.0
+    if not objmod._LD80:
+        pytest.skip("no x87 long double here: the reader parses with strtod directly")
+    getcontext().prec = 60
+    rng = np.random.default_rng(7)
+    xs = np.r_[rng.uniform(-1000, 1000, 4000), rng.uniform(0, 1, 4000) * 10.0 ** rng.integers(-300, 300, 4000)]
+    toks = [repr(float(x)) for x in xs]
+    for x in xs[:1500].tolist():
+        mid = (Decimal(x) + Decimal(float(np.nextafter(x, np.inf)))) / 2
+        toks += [str(mid), f"{mid:.25e}", str(mid + Decimal(x) * Decimal("1e-25"))]  # ties, near-ties
+    toks += ["0.0", "-0.0", "1e-320", "5e-324", "2.4703282292062327e-324", "1.7976931348623157e308",
+             "2.2250738585072011e-308", "123456789.123456789012345"]  # fmt: skip
+    blob = " ".join(toks).encode()
+    sep = np.flatnonzero(np.frombuffer(blob, np.uint8) <= 32)
+    got = objmod._ld_to_f64(np.fromstring(blob, dtype=np.longdouble, sep=" "), blob, sep)
+    want = np.array([float(t) for t in toks])
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))
 
 
 def test_numbers_with_exponents_and_plain_integers(tmp_path):

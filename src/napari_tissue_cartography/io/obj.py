@@ -198,6 +198,8 @@ def _kind_blob(data: bytes, starts, ends, kinds, kind: int, kw: bytes, simple):
         blob = blob[n + 1 :].replace(b"\n" + kw + b" ", b"\n")
     else:
         blob = b"\n".join(ln.lstrip()[n:] for ln in blob.split(b"\n"))
+    if b"#" in blob:  # a comment after the numbers runs to the end of its line
+        blob = re.sub(rb"#[^\n]*", b"", blob)
     return blob, idx
 
 
@@ -232,53 +234,30 @@ def _structure(st: _ObjParse, blob: bytes, line_idx, starts, what: str):
     raise st.error(int(starts[line_idx[i]]), f"{what}: no numbers on this line")
 
 
-# Fast exact decimal -> float64 for plain "[-]ddd.ddd" tokens (the usual OBJ number): the
-# digits are parsed as integers, then M / 10**k is computed in 64-bit-mantissa long double;
-# a result is kept only when it is provably the correctly rounded float64 (far from a
-# rounding midpoint), every other token goes through Python's float(). Needs x87 long double.
-_LD_OK = np.finfo(np.longdouble).nmant >= 63
-_P10_LD = np.array([10**k for k in range(28)], dtype=np.longdouble) if _LD_OK else None
-_P10_I = np.array([10**k for k in range(19)], dtype=np.int64)
-_FLOAT_CHARS = b"0123456789.- \n"
+# glibc's strtold (x87 long double, 64-bit mantissa) parses long decimals about twice as fast
+# as strtod; rounding its exact result once more to float64 is then correct except where the
+# long double lies exactly on a float64 rounding midpoint, which is detected and re-parsed.
+_LD80 = np.finfo(np.longdouble).nmant == 63 and np.finfo(np.longdouble).maxexp == 16384
+_TINY = np.finfo(np.float64).tiny
 
 
-def _fast_floats(blob: bytes, b: np.ndarray, sep: np.ndarray):
-    """Numbers of a normalised blob, exactly as ``float()`` reads them, or None (not plain)."""
-    if not _LD_OK or blob.translate(None, _FLOAT_CHARS):
-        return None
-    lo = np.r_[-1, sep]
-    hi = np.r_[sep, len(b)]
-    dots = np.flatnonzero(b == 46)
-    if len(dots) != len(lo):
-        return None
-    neg = b[lo + 1] == 45
-    ilen = dots - lo - 1 - neg
-    flen = hi - dots - 1
-    if not (np.all(ilen >= 1) and np.all(flen >= 1)) or np.count_nonzero(b == 45) != np.count_nonzero(neg):
-        return None  # ".5", "5.", "1-2", or a token with no / two dots (then ilen or flen < 1)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            ints = np.fromstring(blob.replace(b".", b" "), dtype=np.int64, sep=" ")
-    except (ValueError, DeprecationWarning):
-        return None
-    if len(ints) != 2 * len(lo):
-        return None
-    ok = (ilen + flen <= 18) & (flen <= 27)
-    fl = np.minimum(flen, 18)
-    m = np.abs(ints[0::2]) * _P10_I[fl] + ints[1::2]
-    q = m.astype(np.longdouble) / _P10_LD[fl]  # one rounding to 64 bits
-    x = q.astype(np.float64)
-    mant, e = np.frexp(x)
-    half_ulp = np.ldexp(np.longdouble(1.0), e - 54)
-    r = np.abs(q - x.astype(np.longdouble))
-    # Rounding 64 -> 53 bits is wrong only within a long-double ulp of a midpoint; powers of
-    # two (asymmetric ulp) and long tokens go the slow way too.
-    slow = ~ok | (np.abs(r - half_ulp) <= half_ulp * np.longdouble(2.0**-9)) | (mant == 0.5)
-    x = np.where(neg, -x, x)
-    if slow.any():
-        k = np.flatnonzero(slow)
-        x[k] = [float(blob[a + 1 : z]) for a, z in zip(lo[k].tolist(), hi[k].tolist())]
+def _ld_to_f64(q: np.ndarray, blob: bytes, sep: np.ndarray) -> np.ndarray:
+    """float64 of the decimals whose long-double values are ``q``, exactly as ``float()``."""
+    ld = np.longdouble
+    with np.errstate(invalid="ignore", over="ignore"):  # inf / nan are reported by the caller
+        x = q.astype(np.float64)
+        d = q - x.astype(ld)  # exact (Sterbenz)
+        k = np.flatnonzero(d != 0)
+        if not k.size:
+            return x
+        xk = x[k]
+        nxt = np.nextafter(xk, np.where(d[k] > 0, np.inf, -np.inf))
+        mid = (xk.astype(ld) + nxt.astype(ld)) / 2  # exact: 55 bits at most
+        amb = (q[k] == mid) | (np.abs(xk) < _TINY)  # ties, and subnormal / underflow results
+    if amb.any():
+        kk = k[amb]
+        bnd = np.r_[-1, sep, len(blob)]
+        x[kk] = [float(blob[a + 1 : b]) for a, b in zip(bnd[kk].tolist(), bnd[kk + 1].tolist())]
     return x
 
 
@@ -286,14 +265,13 @@ def _parse_floats(st: _ObjParse, blob: bytes, line_idx, starts, what: str) -> tu
     """All numbers of the lines of one kind and the count on each line."""
     if len(line_idx) == 0:
         return np.zeros(0), np.zeros(0, np.int64)
-    blob, b, sep, counts = _structure(st, blob, line_idx, starts, what)
-    vals = _fast_floats(blob, b, sep)
-    if vals is not None:
-        return vals, counts
+    blob, _, sep, counts = _structure(st, blob, line_idx, starts, what)
+    # Long tokens (full-precision output such as repr) are where strtod is slow.
+    use_ld = _LD80 and len(blob) > 12 * (len(sep) + 1)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            vals = np.fromstring(blob, dtype=np.float64, sep=" ")
+            vals = np.fromstring(blob, dtype=np.longdouble if use_ld else np.float64, sep=" ")
     except (ValueError, DeprecationWarning):
         vals = None
     if vals is None or len(vals) != counts.sum():
@@ -306,6 +284,8 @@ def _parse_floats(st: _ObjParse, blob: bytes, line_idx, starts, what: str) -> tu
                     txt = tok[:40].decode("utf-8", "replace")
                     raise st.error(int(starts[line_idx[i]]), f"{what}: {txt!r} is not a number") from None
         raise st.error(int(starts[line_idx[0]]), f"{what}: could not parse the numbers")
+    if use_ld:
+        vals = _ld_to_f64(vals, blob, sep)
     return vals, counts
 
 
@@ -365,9 +345,9 @@ def _face_error(st, blob, line_idx, starts):
 def _parse_faces(st: _ObjParse, blob: bytes, line_idx, starts):
     """Corner index fields of every face line.
 
-    Returns ``corners_per_line`` (P,), per corner the raw 1-based (or negative) ``v``, ``vt``,
-    ``vn`` values (0 where a field is absent) and their presence, and each corner's line
-    (index into ``line_idx``).
+    Returns ``corners_per_line`` (P,) and, for each of ``v``, ``vt``, ``vn``, the raw 1-based
+    (or negative) values per corner (None when no corner has that field; 0 where absent) and
+    their presence (None when every corner has the field).
     """
     blob, b, sep, cpl = _structure(st, blob, line_idx, starts, "face")
     few = np.flatnonzero(cpl < 3)
@@ -375,39 +355,35 @@ def _parse_faces(st: _ObjParse, blob: bytes, line_idx, starts):
         i = int(few[0])
         raise st.error(int(starts[line_idx[i]]), f"face: {int(cpl[i])} corner(s), expected at least 3")
     n_corners = int(cpl.sum())
-    corner_line = np.repeat(np.arange(len(cpl)), cpl)
     slash = np.flatnonzero(b == 47)
-    fields = np.zeros((n_corners, 3), dtype=np.int64)
-    present = np.zeros((n_corners, 3), dtype=bool)
+    cols: list = [None, None, None]
+    pres: list = [None, None, None]
 
     # Fast paths: every corner has the same form. Corner k spans (bnd[k], bnd[k + 1]).
-    bnd = np.r_[-1, sep, len(b)]
     nums = None
     if slash.size == 0:  # "v"
         nums = _int_parse(blob, n_corners)
         if nums is not None:
-            fields[:, 0] = nums
-            present[:, 0] = True
-    elif slash.size == n_corners:  # "v/vt"
-        if np.all((slash > bnd[:-1] + 1) & (slash < bnd[1:] - 1)):
-            nums = _int_parse(blob.replace(b"/", b" "), 2 * n_corners)
-            if nums is not None:
-                fields[:, :2] = nums.reshape(-1, 2)
-                present[:, :2] = True
-    elif slash.size == 2 * n_corners:  # "v/vt/vn" or "v//vn"
-        s0, s1 = slash[0::2], slash[1::2]
-        if np.all((s0 > bnd[:-1] + 1) & (s1 < bnd[1:] - 1)):
-            empty_vt = s1 == s0 + 1
-            if not empty_vt.any():
-                nums = _int_parse(blob.replace(b"/", b" "), 3 * n_corners)
+            cols[0] = nums
+    elif slash.size in (n_corners, 2 * n_corners):
+        bnd = np.r_[-1, sep, len(b)]
+        if slash.size == n_corners:  # "v/vt"
+            if np.all((slash > bnd[:-1] + 1) & (slash < bnd[1:] - 1)):
+                nums = _int_parse(blob.replace(b"/", b" "), 2 * n_corners)
                 if nums is not None:
-                    fields[:] = nums.reshape(-1, 3)
-                    present[:] = True
-            elif empty_vt.all():
-                nums = _int_parse(blob.replace(b"//", b" "), 2 * n_corners)
-                if nums is not None:
-                    fields[:, [0, 2]] = nums.reshape(-1, 2)
-                    present[:, [0, 2]] = True
+                    cols[0], cols[1] = nums[0::2], nums[1::2]
+        else:  # "v/vt/vn" or "v//vn"
+            s0, s1 = slash[0::2], slash[1::2]
+            if np.all((s0 > bnd[:-1] + 1) & (s1 < bnd[1:] - 1)):
+                empty_vt = s1 == s0 + 1
+                if not empty_vt.any():
+                    nums = _int_parse(blob.replace(b"/", b" "), 3 * n_corners)
+                    if nums is not None:
+                        cols = [nums[0::3], nums[1::3], nums[2::3]]
+                elif empty_vt.all():
+                    nums = _int_parse(blob.replace(b"//", b" "), 2 * n_corners)
+                    if nums is not None:
+                        cols[0], cols[2] = nums[0::2], nums[1::2]
 
     if nums is None:
         # General path (mixed forms, or an error to locate). Fields are the stretches
@@ -426,70 +402,75 @@ def _parse_faces(st: _ObjParse, blob: bytes, line_idx, starts):
         vals = _int_parse(blob.replace(b"/", b" "), len(full))
         if vals is None:
             _face_error(st, blob, line_idx, starts)
+        fields = np.zeros((n_corners, 3), dtype=np.int64)
+        present = np.zeros((n_corners, 3), dtype=bool)
         fields[corner_of_field[full], field_idx[full]] = vals
         present[corner_of_field[full], field_idx[full]] = True
         if not present[:, 0].all():
             c = int(np.argmin(present[:, 0]))
-            raise st.error(int(starts[line_idx[corner_line[c]]]), "face: a corner has no vertex index")
+            line = np.searchsorted(np.cumsum(cpl), c, side="right")
+            raise st.error(int(starts[line_idx[line]]), "face: a corner has no vertex index")
+        for k in range(3):
+            if present[:, k].any():
+                cols[k] = fields[:, k]
+                pres[k] = None if present[:, k].all() else present[:, k]
 
-    # Explicit zero: OBJ indices start at 1.
-    zero = present & (fields == 0)
-    if zero.any():
-        c, k = np.argwhere(zero)[0]
-        name = ("vertex", "texture (vt)", "normal (vn)")[k]
-        raise st.error(int(starts[line_idx[corner_line[c]]]), f"face: {name} index 0 (OBJ indices start at 1)")
-    return cpl, fields, present, corner_line
+    # Explicit zero: OBJ indices start at 1 (absent fields are 0 but not present).
+    for k, name in enumerate(("vertex", "texture (vt)", "normal (vn)")):
+        if cols[k] is None:
+            continue
+        zero = cols[k] == 0 if pres[k] is None else (cols[k] == 0) & pres[k]
+        if zero.any():
+            c = int(np.argmax(zero))
+            line = np.searchsorted(np.cumsum(cpl), c, side="right")
+            raise st.error(int(starts[line_idx[line]]), f"face: {name} index 0 (OBJ indices start at 1)")
+    return cpl, cols, pres
 
 
-def _resolve(raw, present, corner_global_line, n_before_line, n_total, starts, what):
+def _resolve(raw, present, corner_gline, n_before_line, n_total, starts, what):
     """0-based indices from 1-based / negative OBJ references.
 
-    Returns the indices (-1 where absent), a mask of the invalid ones (or None), and the
-    message and byte offset of the first invalid one.
+    ``present`` is None (every corner has the field) or a bool mask; ``corner_gline()`` gives
+    each corner's line. Returns the indices (-1 where absent), a mask of the invalid ones (or
+    None), and the message and byte offset of the first invalid one.
     """
+    if n_before_line is None and present is None and raw.min() > 0 and raw.max() <= n_total:
+        return raw - 1, None, None, None  # every reference present, positive and in range
+    pr = np.ones(len(raw), dtype=bool) if present is None else present
     idx = np.where(raw > 0, raw - 1, -1)
-    neg = present & (raw < 0)
+    neg = pr & (raw < 0)
     if neg.any():
         # Relative index -k: the k-th element defined before this line.
-        idx[neg] = n_before_line[corner_global_line[neg]] + raw[neg]
-    bad = present & ((idx < 0) | (idx >= n_total))
+        idx[neg] = n_before_line[corner_gline()[neg]] + raw[neg]
+    bad = pr & ((idx < 0) | (idx >= n_total))
     if bad.any():
         c = int(np.argmax(bad))
         r = int(raw[c])
+        line = int(corner_gline()[c])
         if r > 0:
             msg = f"face: {what} index {r} out of range (the file has {n_total})"
         else:
-            have = int(n_before_line[corner_global_line[c]])
+            have = int(n_before_line[line])
             msg = f"face: relative {what} index {r} out of range ({have} defined before this line)"
-        return idx, bad, msg, int(starts[corner_global_line[c]])
+        return idx, bad, msg, int(starts[line])
     return idx, None, None, None
 
 
 def _polygon_vertex_normals(n_vertices, cv, cn, corner_poly, n_poly, vn) -> np.ndarray:
-    """Per polygon the mean of its corner normals, per vertex the mean over its polygons."""
-    has_poly = np.bincount(corner_poly, weights=cn >= 0, minlength=n_poly) == np.bincount(corner_poly, minlength=n_poly)
+    """btc's rule on polygons: per polygon the mean of its corner normals, per vertex the mean
+    over the polygons around it (polygons lacking a normal on some corner are ignored)."""
+    cnt_poly = np.bincount(corner_poly, minlength=n_poly)
+    has_poly = np.bincount(corner_poly, weights=cn >= 0, minlength=n_poly) == cnt_poly
     use = has_poly[corner_poly]
-    cnt_poly = np.bincount(corner_poly, minlength=n_poly).astype(np.float64)
+    cp, cvu, cnu = corner_poly[use], cv[use], cn[use]
+    count = np.bincount(cvu, minlength=n_vertices).astype(np.float64)
     out = np.zeros((n_vertices, 3))
-    count = np.bincount(cv[use], minlength=n_vertices).astype(np.float64)
     for d in range(3):
-        per_poly = np.bincount(corner_poly[use], weights=vn[cn[use], d], minlength=n_poly) / np.maximum(cnt_poly, 1)
-        out[:, d] = np.bincount(cv[use], weights=per_poly[corner_poly[use]], minlength=n_vertices)
+        per_poly = np.bincount(cp, weights=vn[cnu, d], minlength=n_poly) / np.maximum(cnt_poly, 1)
+        out[:, d] = np.bincount(cvu, weights=per_poly[cp], minlength=n_vertices)
     out = np.divide(out, count[:, None], out=np.zeros_like(out), where=count[:, None] > 0)
     ln = np.linalg.norm(out, axis=1, keepdims=True)
     return np.divide(out, ln, out=np.zeros_like(out), where=ln > 0)
-
-
-def _blank_comments(data: bytes) -> bytes:
-    """Comments (``#`` to the end of the line) replaced by spaces of the same length."""
-    out = bytearray(data)
-    i = data.find(b"#")
-    while i >= 0:
-        e = data.find(b"\n", i)
-        e = len(data) if e < 0 else e
-        out[i:e] = b" " * (e - i)
-        i = data.find(b"#", e)
-    return bytes(out)
 
 
 def read_obj(path, *, strict: bool = False) -> Mesh:
@@ -552,24 +533,32 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
         st.orig = data
     if data.find(b"\\") >= 0 and b"\\\n" in data:  # line continuation
         data = data.replace(b"\\\n", b"  ")
-    if b"#" in data:  # comments run to the end of the line
-        data = _blank_comments(data)
 
-    buf = np.frombuffer(data + b"\n\n\n", np.uint8)
+    buf = np.frombuffer(data, np.uint8)
     n = len(data)
-    nl = np.flatnonzero(buf[:n] == 10)
+    nl = np.flatnonzero(buf == 10)
     starts = np.r_[0, nl + 1]
     ends = np.r_[nl, n]
     if starts[-1] >= n:  # file ends with a newline: no last empty line
         starts, ends = starts[:-1], ends[:-1]
     line_start = starts
     # Lines with leading whitespace: move their start to the first token.
-    if (_WS[buf[starts]] & (starts < ends)).any():
-        nonws = np.flatnonzero(~_WS[buf[:n]])
-        pos = np.searchsorted(nonws, starts)
-        first = np.where(pos < len(nonws), nonws[np.minimum(pos, len(nonws) - 1)], n)
-        starts = np.where(first < ends, first, ends)
-    c0, c1, c2 = buf[starts], buf[starts + 1], buf[starts + 2]
+    lead = np.flatnonzero(_WS[buf[starts]] & (starts < ends))
+    if lead.size:
+        starts = starts.copy()
+        if lead.size < 10000:  # the usual case: a few (blanked comment) lines
+            for i in lead.tolist():
+                seg = data[starts[i] : ends[i]]
+                starts[i] += len(seg) - len(seg.lstrip())
+        else:
+            nonws = np.flatnonzero(~_WS[buf])
+            pos = np.searchsorted(nonws, starts)
+            first = np.where(pos < len(nonws), nonws[np.minimum(pos, len(nonws) - 1)], n)
+            starts = np.where(first < ends, first, ends)
+    # First three bytes of each line (a newline past the end of the file).
+    c0 = buf[np.minimum(starts, n - 1)]
+    c1 = np.where(starts + 1 < n, buf[np.minimum(starts + 1, n - 1)], 10)
+    c2 = np.where(starts + 2 < n, buf[np.minimum(starts + 2, n - 1)], 10)
     ws1, ws2 = _WS[c1], _WS[c2]
     kinds = np.full(len(starts), K_OTHER, dtype=np.int8)
     kinds[starts >= ends] = K_BLANK
@@ -577,6 +566,7 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
     kinds[(c0 == 118) & (c1 == 116) & ws2] = K_VT
     kinds[(c0 == 118) & (c1 == 110) & ws2] = K_VN
     kinds[(c0 == 102) & ws1] = K_F
+    kinds[c0 == 35] = K_BLANK  # comment lines; comments after a statement go in _kind_blob
     # Lines whose keyword sits at the line start followed by one space: the fast path.
     simple = (starts == line_start) & np.where((kinds == K_VT) | (kinds == K_VN), c2 == 32, c1 == 32)
 
@@ -587,8 +577,10 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
     if other.size:
         face_lines_before = np.cumsum(kinds == K_F) - (kinds == K_F)
         for i in other.tolist():
-            line = data[starts[i] : ends[i]]
+            line = data[starts[i] : ends[i]].split(b"#", 1)[0]
             parts = line.split(None, 1)
+            if not parts:
+                continue
             kw = parts[0]
             if kw in (b"o", b"g"):
                 nm = parts[1].strip().decode("utf-8", "replace") if len(parts) > 1 else ""
@@ -615,25 +607,35 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
             f"{p}: no faces (no 'f' lines; {len(vertices)} vertices); expected a surface mesh, "
             "not a point cloud or polyline"
         )
-    cpl, raw, present, corner_line = _parse_faces(st, fblob, flines, starts)
-    corner_gline = flines[corner_line]
+    cpl, cols, pres = _parse_faces(st, fblob, flines, starts)
+    n_poly = len(cpl)
+    cache: dict = {}
+
+    def corner_poly():  # polygon (= face line) of each corner
+        if "cp" not in cache:
+            cache["cp"] = np.repeat(np.arange(n_poly), cpl)
+        return cache["cp"]
+
+    def corner_gline():  # global line of each corner
+        return flines[corner_poly()]
 
     def before(kind):  # number of elements of a kind defined before each line
         k = kinds == kind
         return np.cumsum(k) - k
 
-    nb = before(K_V) if (raw[:, 0] < 0).any() else None
-    vidx, badv, msg, off = _resolve(raw[:, 0], present[:, 0], corner_gline, nb, len(vertices), starts, "vertex")
+    nb = before(K_V) if (cols[0] < 0).any() else None
+    vidx, badv, msg, off = _resolve(cols[0], pres[0], corner_gline, nb, len(vertices), starts, "vertex")
     if badv is not None:
         raise st.error(off, msg)
 
     poly_first = np.r_[0, np.cumsum(cpl)[:-1]]
-    n_poly = len(cpl)
-    corner_poly = corner_line  # one face line per polygon
 
-    def per_poly_all_or_none(idx_arr, has_arr, what):
+    def per_poly_all_or_none(idx_arr, what):
         """-1 for a whole polygon unless every corner has a valid reference."""
-        n_has = np.bincount(corner_poly, weights=has_arr, minlength=n_poly)
+        has_arr = idx_arr >= 0
+        if has_arr.all():
+            return idx_arr
+        n_has = np.bincount(corner_poly(), weights=has_arr, minlength=n_poly)
         partial = (n_has > 0) & (n_has < cpl)
         if partial.any():
             i = int(np.argmax(partial))
@@ -641,14 +643,15 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
             if strict:
                 raise st.error(int(starts[flines[i]]), m)
             st.warn(int(starts[flines[i]]), m + f"; {what} of this face dropped")
-        keep = (n_has == cpl)[corner_poly]
+        keep = (n_has == cpl)[corner_poly()]
         return np.where(keep, idx_arr, -1)
 
     def optional_refs(k, total, kind, what):
-        r, pr = raw[:, k], present[:, k]
-        if not pr.any():
+        r, pr = cols[k], pres[k]
+        if r is None:
             return None
-        nb = before(kind) if (r[pr] < 0).any() else None
+        neg = (r < 0) if pr is None else (r < 0) & pr
+        nb = before(kind) if neg.any() else None
         idx, bad, msg, off = _resolve(r, pr, corner_gline, nb, total, starts, what)
         if bad is not None:
             if strict:
@@ -657,24 +660,35 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
             more = f" ({nb_bad} such references in the file)" if nb_bad > 1 else ""
             st.warn(off, msg + f"; dropped{more}")
             idx = np.where(bad, -1, idx)
-        idx = np.where(pr, idx, -1)
-        return per_poly_all_or_none(idx, idx >= 0, what)
+        if pr is not None:
+            idx = np.where(pr, idx, -1)
+        return per_poly_all_or_none(idx, what)
 
     tidx = optional_refs(1, len(uv), K_VT, "texture coordinate (vt)")
     nidx = optional_refs(2, len(vn), K_VN, "normal (vn)")
 
     # Fan triangulation: polygon (c0, c1, ..., ck) -> (c0, ci, ci+1).
     ntri = cpl - 2
-    tri_poly = np.repeat(np.arange(n_poly), ntri)
-    j = np.arange(len(tri_poly)) - np.repeat(np.r_[0, np.cumsum(ntri)[:-1]], ntri)
-    c_a = poly_first[tri_poly]
-    c_b = c_a + 1 + j
-    c_c = c_b + 1
-    corners = np.stack([c_a, c_b, c_c], axis=1)
-    faces = vidx[corners]
-    uv_faces = None if tidx is None else tidx[corners]
-    normal_faces = None if nidx is None else nidx[corners]
-    face_polygon = None if np.all(cpl == 3) else tri_poly
+    if np.all(cpl == 3):  # triangles only: the corners are the faces already
+        tri_poly = np.arange(n_poly)
+        corners = None
+        face_polygon = None
+    else:
+        tri_poly = np.repeat(np.arange(n_poly), ntri)
+        j = np.arange(len(tri_poly)) - np.repeat(np.r_[0, np.cumsum(ntri)[:-1]], ntri)
+        c_a = poly_first[tri_poly]
+        c_b = c_a + 1 + j
+        corners = np.stack([c_a, c_b, c_b + 1], axis=1)
+        face_polygon = tri_poly
+
+    def tri(a):
+        if a is None:
+            return None
+        return a.reshape(-1, 3) if corners is None else a[corners]
+
+    faces = tri(vidx)
+    uv_faces = tri(tidx)
+    normal_faces = tri(nidx)
     tri_first = np.r_[0, np.cumsum(ntri)]  # first triangle of each polygon (+ total)
 
     objects = [(nm, int(tri_first[k])) for nm, k in (objects_o or objects_g)]
@@ -691,7 +705,7 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
             normals = corner_normals_to_vertex_normals(len(vertices), faces, cn_arg, normal_faces)
         else:
             # btc's rule with the file's polygons as the faces (each polygon counts once).
-            normals = _polygon_vertex_normals(len(vertices), vidx, nidx, corner_poly, n_poly, cn_arg)
+            normals = _polygon_vertex_normals(len(vertices), vidx, nidx, corner_poly(), n_poly, cn_arg)
         missing = ~np.any(normals != 0, axis=1)
         if missing.any():
             normals[missing] = vertex_normals(vertices, faces)[missing]

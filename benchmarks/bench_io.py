@@ -1,0 +1,135 @@
+"""OBJ reading / writing: napari-tissue-cartography vs blender-tissue-cartography 0.0.5.
+
+Run from the repository root::
+
+    python benchmarks/bench_io.py [--repeats 7] [--rounds 3] [--btc-python /work/btcvenv/bin/python]
+
+btc runs in its own virtual environment (it pins an older libigl), in a subprocess; each round
+times ours in this process and btc in a fresh subprocess, one after the other, so that both see
+the same machine load. Reported: the median over all repeats of all rounds (wall time of the
+call alone; btc's import and first warm-up call excluded, as ours). Prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "src"))
+
+from napari_tissue_cartography.io.obj import read_obj, write_obj  # noqa: E402
+
+DATA = Path(os.environ.get("NTC_SHARED_DATA", REPO.parent / "shared" / "data")) / "btc"
+CASES = [
+    ("midgut mesh_01.obj (20k v, 40k f, no UV)", "midgut/meshes/mesh_01.obj"),
+    ("midgut initial_uv.obj (20k v, UV + vn)", "midgut/initial_uv.obj"),
+    ("Drosophila _mesh_uv.obj (8k v, UV + vn)", "drosophila/Drosophila_CAAX-mCherry_mesh_uv.obj"),
+]
+
+BTC_SCRIPT = r"""
+import json, sys, time, tempfile, os, warnings
+warnings.simplefilter("ignore")
+from blender_tissue_cartography import mesh
+path, repeats = sys.argv[1], int(sys.argv[2])
+m = mesh.ObjMesh.read_obj(path)  # warm-up (imports, caches)
+read = []
+for _ in range(repeats):
+    t = time.perf_counter(); m = mesh.ObjMesh.read_obj(path); read.append(time.perf_counter() - t)
+write = []
+d = tempfile.mkdtemp()
+for i in range(repeats):
+    out = os.path.join(d, f"w{i}.obj")
+    t = time.perf_counter(); m.write_obj(out); write.append(time.perf_counter() - t)
+print(json.dumps({"read": read, "write": write}))
+"""
+
+
+def _machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores (nproc), {cpu}; Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def _ours(path: Path, repeats: int) -> dict:
+    m = read_obj(path)  # warm-up
+    read = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        m = read_obj(path)
+        read.append(time.perf_counter() - t)
+    write = []
+    with tempfile.TemporaryDirectory() as d:
+        for i in range(repeats):
+            out = Path(d) / f"w{i}.obj"
+            t = time.perf_counter()
+            write_obj(m, out)
+            write.append(time.perf_counter() - t)
+    return {"read": read, "write": write}
+
+
+def _btc(python: str, path: Path, repeats: int) -> dict | None:
+    r = subprocess.run([python, "-c", BTC_SCRIPT, str(path), str(repeats)], capture_output=True, text=True)
+    if r.returncode != 0:
+        print(f"btc failed on {path.name}: {r.stderr.strip()[-500:]}", file=sys.stderr)
+        return None
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--btc-python", default=os.environ.get("BTC_PYTHON", "/work/btcvenv/bin/python"))
+    args = ap.parse_args(argv)
+    if not DATA.is_dir():
+        print(f"reference data not found at {DATA} (set NTC_SHARED_DATA)", file=sys.stderr)
+        return 1
+    have_btc = Path(args.btc_python).exists()
+    rows = []
+    for label, rel in CASES:
+        path = DATA / rel
+        ours = {"read": [], "write": []}
+        btc = {"read": [], "write": []}
+        for _ in range(args.rounds):
+            o = _ours(path, args.repeats)
+            for k in o:
+                ours[k] += o[k]
+            if have_btc:
+                b = _btc(args.btc_python, path, args.repeats)
+                if b:
+                    for k in b:
+                        btc[k] += b[k]
+        for op in ("read", "write"):
+            mo = float(np.median(ours[op]))
+            mb = float(np.median(btc[op])) if btc[op] else float("nan")
+            rows.append((label, op, mo, mb))
+
+    print(f"Machine: {_machine()}")
+    print(f"Median of {args.rounds} rounds x {args.repeats} repeats; btc 0.0.5 via {args.btc_python}\n")
+    print("| file | operation | ntc (s) | btc 0.0.5 (s) | speed-up |")
+    print("|---|---|---|---|---|")
+    for label, op, mo, mb in rows:
+        sp = f"{mb / mo:.2f}x" if np.isfinite(mb) else "n/a"
+        bt = f"{mb:.4f}" if np.isfinite(mb) else "n/a"
+        print(f"| {label} | {'read_obj' if op == 'read' else 'write_obj'} | {mo:.4f} | {bt} | {sp} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
