@@ -444,3 +444,12 @@ def test_bad_arguments(sphere):
     with pytest.warns(UserWarning, match="covers no pixel"):
         ntc.uv_to_3d(ntc.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]], [[0, 1, 2]],
                               uv=[[0.01, 0.01], [0.02, 0.01], [0.01, 0.02]]), 4)
+
+
+def test_request_larger_than_memory_is_refused(sphere, monkeypatch):
+    monkeypatch.setattr(P, "_physical_memory", lambda: 2**30)  # pretend a 1 GiB machine
+    with pytest.raises(InputError, match="GiB"):
+        ntc.uv_to_3d(sphere, 8192)
+    with pytest.raises(InputError, match="GiB"):
+        ntc.project(np.ones((4, 4, 4)), sphere, 4096, offsets=np.arange(20.0))
+    assert ntc.uv_to_3d(sphere, 64)[0].shape == (3, 64, 64)

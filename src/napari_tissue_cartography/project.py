@@ -34,6 +34,7 @@ Rules shared by both grids:
 from __future__ import annotations
 
 import numbers
+import os
 import threading
 import warnings
 
@@ -149,6 +150,24 @@ def _as_sampling_array(a) -> np.ndarray:
 # -- the bake ------------------------------------------------------------------------------
 
 
+def _physical_memory() -> int | None:
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_memory(nbytes: int, what: str) -> None:
+    """Refuse a request larger than the machine's RAM: with memory overcommit the allocation
+    would succeed and the process be killed later, instead of a clear error now."""
+    total = _physical_memory()
+    if total is not None and nbytes > total:
+        raise InputError(
+            f"size: {what} needs about {nbytes / 2**30:.1f} GiB, more than this machine's "
+            f"{total / 2**30:.1f} GiB of memory; use a smaller size"
+        )
+
+
 def _uv_corners(mesh: Mesh):
     """(F, 3, 2) corner UVs and the (F,) mask of faces that have UVs."""
     if mesh.uv is None or mesh.uv_faces is None:
@@ -195,6 +214,7 @@ def _boundary_edges(mesh: Mesh, ok: np.ndarray, corner_uv: np.ndarray, corner_va
 
 def _bake(mesh: Mesh, h: int, w: int, grid: str, dtype, dilate: int = 0):
     """(6, H, W) positions (0:3) and normals (3:6) of ``dtype``, NaN outside, plus bake info."""
+    _check_memory(h * w * (6 * np.dtype(dtype).itemsize + 4 + (8 if grid == "btc" else 0)), f"a {h}×{w} bake")
     corner_uv, ok = _uv_corners(mesh)
     faces = mesh.faces
     corner_values = np.concatenate([mesh.vertices[faces], mesh.normals[faces]], axis=2)  # (F, 3, 6)
@@ -367,6 +387,7 @@ def project(
     chans = _channel_indices(vol, channels)
     dil = _check_dilate(dilate)
 
+    _check_memory(h * w * (4 * len(chans) * len(offs) + 36), f"a {len(chans)}×{len(offs)}×{h}×{w} projection")
     # float32 bake: half the memory of float64, and float32 is what a Projection stores
     baked, info = _bake(mesh, h, w, grid, np.float32, dil)
     positions, normals = baked[:3], baked[3:]
