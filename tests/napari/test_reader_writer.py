@@ -175,3 +175,41 @@ def test_load_volume_tif_spacing_and_channel_axis(tmp_path):
         scripting.load_volume(None, tmp_path / "missing.tif")
     with pytest.raises(InputError, match="channel_axis"):
         scripting.load_volume(None, tmp_path / "plain.tif", channel_axis=5)
+
+
+def test_open_and_save_through_napari(make_napari_viewer, tmp_path, embryo, projection):
+    """The documented calls: viewer.open(..., plugin=...), layers.save / napari.save_layers."""
+    import napari
+
+    _, mesh = embryo
+    viewer = make_napari_viewer()
+    write_obj(mesh, tmp_path / "embryo.obj")
+    drain(scripting.save_step(tmp_path, "embryo", None, projection))
+    layers = viewer.open(str(tmp_path / "embryo.obj"), plugin="napari-tissue-cartography")
+    surf = layers[0]
+    assert type(surf).__name__ == "Surface" and surf.texture is not None
+    assert surf.metadata["ntc_mesh"].has_uv
+    viewer.layers.selection = {surf}
+    viewer.layers.save(str(tmp_path / "again.obj"), selected=True, plugin="napari-tissue-cartography")
+    back = read_obj(tmp_path / "again.obj")
+    assert back.n_vertices == mesh.n_vertices and np.array_equal(back.uv_faces, mesh.uv_faces)
+    data, kw, _ = projection_to_layer_tuples(projection)[0]
+    lay = viewer.add_image(data, **kw)
+    napari.save_layers(str(tmp_path / "proj.tif"), [lay], plugin="napari-tissue-cartography")
+    assert (tmp_path / "proj.json").exists() and (tmp_path / "proj_positions.tif").exists()
+
+
+def test_show_pipeline(make_napari_viewer, embryo, projection):
+    _, mesh = embryo
+    vol = datasets.synthetic_embryo()
+    viewer = make_napari_viewer()
+    scripting.show_pipeline(viewer, vol, mesh, projection)
+    names = [lay.name for lay in viewer.layers]
+    assert names == ["membrane", "nuclei", "synthetic embryo", "map membrane", "map nuclei"]
+    surf = viewer.layers["synthetic embryo"]
+    assert surf.texture.shape == (64, 64, 3) and len(surf.texcoords) == len(surf.data[0])
+    m = viewer.layers["map membrane"]
+    assert m.data.shape == (3, 64, 64) and m.translate[2] > mesh.vertices[:, 2].max()
+    assert viewer.dims.ndisplay == 3
+    with pytest.raises(InputError, match="show_pipeline"):
+        scripting.show_pipeline(viewer, vol, projection, mesh)
