@@ -57,6 +57,7 @@ v, f = remesh.marching_cubes(a, 0.5)
 ts = []
 for _ in range(n):
     t = time.perf_counter(); v, f = remesh.marching_cubes(a, 0.5); ts.append(time.perf_counter() - t)
+np.save(sys.argv[3], np.asarray(v, dtype=float)); np.save(sys.argv[4], np.asarray(f, dtype=np.int64))
 print(json.dumps({"t": float(np.median(ts)), "nv": int(len(v))}))
 """
 
@@ -146,11 +147,15 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             p = Path(tmp) / "prob_half.npy"
             np.save(p, prob_half)
+            pv, pf = Path(tmp) / "v.npy", Path(tmp) / "f.npy"
             r = subprocess.run(
-                [BTC_PYTHON, "-c", BTC_SCRIPT, str(p), str(args.repeats)], capture_output=True, text=True
+                [BTC_PYTHON, "-c", BTC_SCRIPT, str(p), str(args.repeats), str(pv), str(pf)],
+                capture_output=True,
+                text=True,
             )
             if r.returncode == 0:
                 btc = json.loads(r.stdout.strip().splitlines()[-1])
+                btc["q"] = S.mesh_quality(ntc.Mesh(np.load(pv), np.load(pf)))
             else:
                 print("btc failed:", r.stderr[-2000:])
 
@@ -161,10 +166,12 @@ def main(argv=None) -> int:
         print(f"| {name} | {t_sk:.3f} s | {nv_sk:,} | {t_o:.3f} s | {nv_o:,} | {ratio:.2f}x | {closed} | {out} |")
     if btc:
         t_o = rows[2][3]
+        q = btc["q"]
         print(
             f"\nbtc `remesh.marching_cubes` (libigl) of the (95, 254, 94) map: {btc['t']:.3f} s "
-            f"({btc['nv']:,} vertices, open where the object touches the border, inward for this "
-            f"data's convention); ours {t_o:.3f} s: {btc['t'] / t_o:.1f}x faster."
+            f"({btc['nv']:,} vertices; closed: {q['closed']}, {q['n_boundary_loops']} boundary loops, "
+            f"components: {q['n_components']}, outward: {q['outward']}, degenerate faces: "
+            f"{q['n_degenerate_faces']}); ours {t_o:.3f} s (closed, outward): {btc['t'] / t_o:.1f}x faster."
         )
 
     # remeshing: an ~80k-vertex marching-cubes mesh of the (95, 254, 94) map at 2.1 µm voxels

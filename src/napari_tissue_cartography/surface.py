@@ -75,9 +75,11 @@ def _merge_corner_vertices(verts: np.ndarray, faces: np.ndarray):
     Vertices of different cube edges coincide only at a shared grid corner (a voxel exactly
     at the level), so only vertices with three integral coordinates can be duplicates.
     """
-    corner = np.all(np.mod(verts, 1.0) == 0.0, axis=1)
-    if not corner.any():
+    integral = verts == np.rint(verts)
+    # every vertex lies on a grid edge (two integral coordinates): a quick count first
+    if np.count_nonzero(integral) <= 2 * len(verts):
         return verts, faces
+    corner = integral.all(axis=1)
     ci = np.flatnonzero(corner)
     _, first, inv = np.unique(verts[ci], axis=0, return_index=True, return_inverse=True)
     remap = np.arange(len(verts))
