@@ -7,7 +7,8 @@ Run from the repository root::
 btc runs in its own virtual environment (it pins an older libigl), in a subprocess; each round
 times ours in this process and btc in a fresh subprocess, one after the other, so that both see
 the same machine load. Reported: the median over all repeats of all rounds (wall time of the
-call alone; btc's import and first warm-up call excluded, as ours). Prints a markdown table.
+call alone, and process CPU time, which a loaded machine disturbs less; btc's import and a
+first warm-up call excluded, as ours). Prints a markdown table.
 """
 
 from __future__ import annotations
@@ -42,15 +43,19 @@ warnings.simplefilter("ignore")
 from blender_tissue_cartography import mesh
 path, repeats = sys.argv[1], int(sys.argv[2])
 m = mesh.ObjMesh.read_obj(path)  # warm-up (imports, caches)
-read = []
+read, read_cpu = [], []
 for _ in range(repeats):
-    t = time.perf_counter(); m = mesh.ObjMesh.read_obj(path); read.append(time.perf_counter() - t)
-write = []
+    t, c = time.perf_counter(), time.process_time()
+    m = mesh.ObjMesh.read_obj(path)
+    read.append(time.perf_counter() - t); read_cpu.append(time.process_time() - c)
+write, write_cpu = [], []
 d = tempfile.mkdtemp()
 for i in range(repeats):
     out = os.path.join(d, f"w{i}.obj")
-    t = time.perf_counter(); m.write_obj(out); write.append(time.perf_counter() - t)
-print(json.dumps({"read": read, "write": write}))
+    t, c = time.perf_counter(), time.process_time()
+    m.write_obj(out)
+    write.append(time.perf_counter() - t); write_cpu.append(time.process_time() - c)
+print(json.dumps({"read": read, "write": write, "read_cpu": read_cpu, "write_cpu": write_cpu}))
 """
 
 
@@ -68,19 +73,21 @@ def _machine() -> str:
 
 def _ours(path: Path, repeats: int) -> dict:
     m = read_obj(path)  # warm-up
-    read = []
+    read, read_cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         m = read_obj(path)
         read.append(time.perf_counter() - t)
-    write = []
+        read_cpu.append(time.process_time() - c)
+    write, write_cpu = [], []
     with tempfile.TemporaryDirectory() as d:
         for i in range(repeats):
             out = Path(d) / f"w{i}.obj"
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             write_obj(m, out)
             write.append(time.perf_counter() - t)
-    return {"read": read, "write": write}
+            write_cpu.append(time.process_time() - c)
+    return {"read": read, "write": write, "read_cpu": read_cpu, "write_cpu": write_cpu}
 
 
 def _btc(python: str, path: Path, repeats: int) -> dict | None:
@@ -104,8 +111,9 @@ def main(argv=None) -> int:
     rows = []
     for label, rel in CASES:
         path = DATA / rel
-        ours = {"read": [], "write": []}
-        btc = {"read": [], "write": []}
+        keys = ("read", "write", "read_cpu", "write_cpu")
+        ours = {k: [] for k in keys}
+        btc = {k: [] for k in keys}
         for _ in range(args.rounds):
             o = _ours(path, args.repeats)
             for k in o:
@@ -116,18 +124,25 @@ def main(argv=None) -> int:
                     for k in b:
                         btc[k] += b[k]
         for op in ("read", "write"):
-            mo = float(np.median(ours[op]))
+            med = {k: float(np.median(v)) if v else float("nan") for k, v in ours.items()}
+            mo, mo_c = med[op], med[op + "_cpu"]
             mb = float(np.median(btc[op])) if btc[op] else float("nan")
-            rows.append((label, op, mo, mb))
+            mb_c = float(np.median(btc[op + "_cpu"])) if btc[op + "_cpu"] else float("nan")
+            rows.append((label, op, mo, mb, mo_c, mb_c))
 
     print(f"Machine: {_machine()}")
     print(f"Median of {args.rounds} rounds x {args.repeats} repeats; btc 0.0.5 via {args.btc_python}\n")
-    print("| file | operation | ntc (s) | btc 0.0.5 (s) | speed-up |")
-    print("|---|---|---|---|---|")
-    for label, op, mo, mb in rows:
+    print("| file | operation | ntc wall (s) | btc 0.0.5 wall (s) | speed-up (wall) | speed-up (CPU time) |")
+    print("|---|---|---|---|---|---|")
+
+    def f(x):
+        return f"{x:.4f}" if np.isfinite(x) else "n/a"
+
+    for label, op, mo, mb, mo_c, mb_c in rows:
         sp = f"{mb / mo:.2f}x" if np.isfinite(mb) else "n/a"
-        bt = f"{mb:.4f}" if np.isfinite(mb) else "n/a"
-        print(f"| {label} | {'read_obj' if op == 'read' else 'write_obj'} | {mo:.4f} | {bt} | {sp} |")
+        sp_c = f"{mb_c / mo_c:.2f}x" if np.isfinite(mb_c) and mo_c > 0 else "n/a"
+        name = "read_obj" if op == "read" else "write_obj"
+        print(f"| {label} | {name} | {f(mo)} | {f(mb)} | {sp} | {sp_c} |")
     return 0
 
 
