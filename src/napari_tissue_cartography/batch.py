@@ -20,7 +20,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -514,7 +514,11 @@ def transfer_meshes(
     ref = _load_mesh(reference, "reference")
     items = _frame_list(targets, "targets", Mesh)
     tg = [_load_mesh(it, f"targets[{i}]") for i, it in enumerate(items)]
-    names = [Path(it).stem if isinstance(it, (str, Path)) else (it.name or f"frame_{i:04d}") for i, it in enumerate(items)]
+    names = [
+        Path(it).stem if isinstance(it, (str, Path)) else (it.name or f"frame_{i:04d}") for i, it in enumerate(items)
+    ]
+    if len(set(names)) < len(names):  # same file names in different folders: keep them apart
+        names = [f"{i:04d}_{nm}" for i, nm in enumerate(names)]
     out = None
     if out_dir is not None:
         out = Path(out_dir)
@@ -667,8 +671,10 @@ def register_cli(subparsers) -> None:
     )
     b.add_argument("--volumes", nargs="+", required=True, help="volume files or a quoted glob, one per frame")
     b.add_argument("--meshes", nargs="+", default=None, help="mesh files (OBJ, µm) or a quoted glob, one per frame")
-    b.add_argument("--recipe", default=None, help="JSON file {'segment': {...}, 'marching_cubes': {...}} to mesh each volume")
-    b.add_argument("--reference", default=None, help="OBJ with the UV map on the key frame (default: each frame's own UV)")
+    b.add_argument("--recipe", default=None,
+                   help="JSON file {'segment': {...}, 'marching_cubes': {...}} to mesh each volume")
+    b.add_argument("--reference", default=None,
+                   help="OBJ with the UV map on the key frame (default: each frame's own UV)")
     b.add_argument("--key-frame", type=int, default=0, help="frame index of the reference (default: %(default)s)")
     b.add_argument("--size", type=_size_arg, default=1024, help="N or HxW pixels (default: %(default)s)")
     b.add_argument("--offsets", type=float, nargs="+", default=[0.0], help="µm along the normals")

@@ -750,11 +750,8 @@ def _conformal(x0, ref_faces, target: Mesh, tgt: _Surface, n_corr=4000, seed=0):
     dom = _Surface(dom_t, dom_f)
     _, J, Cd = dom.closest(q)
     Bd = dom.barycentric(Cd, J)
-    Vt_all = np.concatenate([tgt.V, np.zeros((len(dom_t) - len(tgt.V), 3))]) if len(dom_t) > len(tgt.V) else tgt.V
-    if len(dom_t) > len(tgt.V):
-        # cap vertices: their 3D position is the loop centroid
-        vt_caps, _ = _cap_holes(tgt.V, tgt.F, loops_t)
-        Vt_all = vt_caps
+    # 3D positions of the domain's vertices: the target's, plus the cap centres (loop centroids)
+    Vt_all = _cap_holes(tgt.V, tgt.F, loops_t)[0] if len(dom_t) > len(tgt.V) else tgt.V
     x = np.einsum("pk,pki->pi", Bd, Vt_all[dom_f[J]])
     in_cap = J >= n_real
     if in_cap.any():  # landed on an artificial cap: snap to the real surface
@@ -829,7 +826,8 @@ def transfer_uv(
     _check_mesh(reference, "reference")
     _check_mesh(target, "target")
     tgt = _Surface(target.vertices, target.faces)
-    rig = rigid_align(reference, target, scale=scale, seed=seed, n_samples=icp_samples, _target_surface=tgt, _checked=True
+    rig = rigid_align(
+        reference, target, scale=scale, seed=seed, n_samples=icp_samples, _target_surface=tgt, _checked=True
     )
     _check_overlap(rig, target, tgt, max_rigid_distance)
     report = {
