@@ -9,19 +9,22 @@ Methods
 -------
 ``"rigid"``
     Centroid + inertia frame pre-alignment (the four proper sign choices of the principal
-    axes are tried; a mirror image is detected and refused, never returned), then ICP
-    against closest points on the target *surface* (symmetric, with outlier rejection),
-    optionally with a uniform scale.
+    axes and the identity are tried; a mirror image is detected and refused, never
+    returned), then symmetric ICP (point-to-plane with a point-to-point term, outlier
+    rejection, the close candidates each refined), optionally with a uniform scale.
 ``"shrinkwrap"``
     Rigid, then closest-point projection onto the target surface alternated with a Laplacian
-    relaxation of the displacement field; inverted triangles are detected against the target
-    normals, repaired by local relaxation and reported.
+    relaxation of the displacement field (tangent-plane projections in between, one exact
+    closest-point query at the end, so the vertices lie on the target); inverted triangles
+    are detected against the target normals, repaired by local relaxation and reported.
 ``"conformal"``
     Both surfaces are mapped conformally to a common domain according to their topology
     (one boundary loop: the unit disk; closed or several loops: the sphere, the holes being
-    capped first), aligned by the best Möbius transformation (correspondences from the rigid
-    pre-alignment), and each reference vertex is carried to the target triangle that covers
-    its image.
+    capped first, conformalized mean-curvature flow), aligned by the best Möbius
+    transformation (correspondences from the rigid pre-alignment), and each reference vertex
+    is carried to the target triangle that covers its image.
+
+Quality control: :func:`transfer_qc` (one frame), :func:`qc_table`, :func:`plot_qc`.
 
 All coordinates are µm in (Z, Y, X) order, as everywhere in the package.
 """
@@ -300,12 +303,16 @@ def rigid_align(
 
     Pre-alignment matches the area-weighted centroids and principal axes of inertia of the
     two surfaces (triangulation independent). The principal axes have a sign ambiguity: the
-    four sign choices that make a proper rotation are tried and the one with the smallest
-    mean closest-point distance wins. The four improper choices (mirror images) are scored
-    too, only to detect a target that is the mirror image of the reference; a reflection is
-    never returned. ICP (point-to-plane, symmetric: reference samples → target vertices and
-    target samples → reference vertices, pairs farther than 3 × the median rejected) then
-    refines the transform; the reported distance is to the closest points on the surfaces.
+    four sign choices that make a proper rotation are tried, with the identity (frames of a
+    movie usually share coordinates), scored by the mean nearest-vertex distance. The four
+    improper choices (mirror images) are scored too, only to detect a target that is the
+    mirror image of the reference: when one beats every rotation, the mirrored reference is
+    fitted as well and ``mirror_suspected`` is set if it fits the target twice as well as
+    the best rotation (exact surface distances, both directions); a reflection is never
+    returned. ICP (point-to-plane with a point-to-point term, symmetric: reference samples →
+    target vertices and target samples → reference vertices, pairs farther than 3 × the
+    median rejected, scale kept within 1.5× of the area-based estimate) refines every
+    candidate within 25 % of the best score and keeps the best fit.
 
     Parameters
     ----------
