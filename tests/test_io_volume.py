@@ -181,15 +181,27 @@ def test_rgb_samples_become_channels(tmp_path):
 def test_uncompressed_tif_is_memory_mapped(tmp_path, zcyx):
     p = tmp_path / "m.tif"
     tifffile.imwrite(p, zcyx, imagej=True, metadata={"axes": "ZCYX"})
-    vol = read_volume(p, spacing=1)
+    vol = read_volume(p, spacing=1, lazy=True)
     base = vol.data
     while not isinstance(base, np.memmap) and getattr(base, "base", None) is not None:
         base = base.base
     assert isinstance(base, np.memmap)
     assert not vol.data.flags.writeable  # read-only: a pipeline bug cannot change the file
-    eager = read_volume(p, spacing=1, lazy=False)
-    assert not isinstance(eager.data, np.memmap)
+    eager = read_volume(p, spacing=1)  # small: read into memory by default
+    assert not isinstance(eager.data, np.memmap) and eager.data.flags.writeable
     np.testing.assert_array_equal(eager.data, vol.data)
+
+
+def test_large_uncompressed_tif_is_mapped_by_default(tmp_path, zcyx, monkeypatch):
+    import napari_tissue_cartography.io.volume as vm
+
+    p = tmp_path / "m.tif"
+    tifffile.imwrite(p, zcyx, imagej=True, metadata={"axes": "ZCYX"})
+    monkeypatch.setattr(vm, "MEMMAP_BYTES", 100)
+    vol = read_volume(p, spacing=1)
+    assert not vol.data.flags.writeable  # a read-only map of the file
+    np.testing.assert_array_equal(vol.data, zcyx.transpose(1, 0, 2, 3))
+    assert not isinstance(read_volume(p, spacing=1, lazy=False).data, np.memmap)
 
 
 def test_compressed_tif_lazy_with_dask(tmp_path, zcyx):

@@ -12,9 +12,9 @@ attribute ``element_size_um``; units are converted to µm. A file without a spac
 per voxel and an :class:`~napari_tissue_cartography.io.obj.InputWarning`; an explicit
 ``spacing=`` always wins (and silences the warning).
 
-Large files are not copied into memory: uncompressed tifs are memory-mapped (read-only numpy
-memmap), compressed tifs above ``lazy_bytes`` and HDF5 datasets above it become dask arrays
-that read on access. Truncated or corrupted files raise
+Large files are not copied into memory: uncompressed tifs above :data:`MEMMAP_BYTES` are
+memory-mapped (read-only numpy memmap), compressed tifs and HDF5 datasets above
+:data:`LAZY_BYTES` become dask arrays that read on access (``lazy=True`` forces either). Truncated or corrupted files raise
 :class:`~napari_tissue_cartography.types.InputError` instead of returning a partial image.
 """
 
@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import re
 import warnings
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
@@ -34,9 +32,12 @@ import numpy as np
 from ..types import InputError, Volume
 from .obj import InputFileNotFoundError, InputWarning, _check_input_path
 
-__all__ = ["read_volume", "read_ilastik", "unit_to_um"]
+# The error / warning types of the readers live in .obj (shared with the OBJ reader).
+__all__ = ["read_volume", "read_ilastik", "unit_to_um", "InputFileNotFoundError", "InputWarning", "LAZY_BYTES", "MEMMAP_BYTES"]
 
-#: Files (compressed tif, HDF5) above this many bytes are loaded lazily with dask.
+#: Uncompressed tifs above this many bytes are memory-mapped (read-only) instead of read.
+MEMMAP_BYTES = 1 << 28
+#: Compressed tifs and HDF5 datasets above this many bytes are loaded lazily with dask.
 LAZY_BYTES = 1 << 30
 
 # Length units -> µm. Keys are lower case; the micro sign (U+00B5), Greek mu (U+03BC) and
@@ -238,7 +239,10 @@ def _resolution(page):
             out.append(None)
             continue
         v = t.value
-        r = v[0] / v[1] if isinstance(v, tuple) and len(v) == 2 and v[1] else float(v) if not isinstance(v, tuple) else 0
+        if isinstance(v, tuple):
+            r = v[0] / v[1] if len(v) == 2 and v[1] else 0.0
+        else:
+            r = float(v)
         out.append(r if r and np.isfinite(r) and r > 0 else None)
     return tuple(out)
 
@@ -291,7 +295,8 @@ def _read_tif(path: Path, axes, t, lazy, lazy_bytes):
             _check_tif_extent(tf, series, path, size)
             spacing, names = _tif_spacing(tf, series, path)
             data = None
-            if lazy is not False and _is_memmappable(series):
+            want_map = lazy or (lazy is None and series.nbytes > MEMMAP_BYTES)
+            if want_map and _is_memmappable(series):
                 try:
                     data = tifffile.memmap(path, series=0, mode="r")
                 except (ValueError, OSError):
@@ -314,7 +319,9 @@ def _read_tif(path: Path, axes, t, lazy, lazy_bytes):
                     try:
                         data = series.asarray()
                     except Exception as exc:
-                        raise InputError(f"{path}: could not read the image data ({type(exc).__name__}: {exc})") from None
+                        raise InputError(
+                            f"{path}: could not read the image data ({type(exc).__name__}: {exc})"
+                        ) from None
             if logged2:
                 msg = "; ".join(r.getMessage() for r in logged2)[:300]
                 raise InputError(f"{path}: truncated or corrupted tif ({msg})")
@@ -605,8 +612,10 @@ def read_volume(
     dataset : str, optional
         HDF5 dataset name (default: ``exported_data`` if present, else the only 3D+ dataset).
     lazy : bool, optional
-        None (default): memory-map uncompressed tifs and load other files lazily (dask) above
-        :data:`LAZY_BYTES`; True: always memory-map / dask; False: always read into memory.
+        None (default): read small files into memory, memory-map uncompressed tifs above
+        :data:`MEMMAP_BYTES` (256 MiB) and load compressed tifs and HDF5 datasets above
+        :data:`LAZY_BYTES` (1 GiB) lazily with dask; True: always memory-map (read-only) or
+        dask; False: always read into memory.
 
     Returns
     -------
