@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("napari")
-pytest.importorskip("pytestqt")
-
 
 @pytest.fixture
 def errors(monkeypatch):
