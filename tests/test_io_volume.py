@@ -288,6 +288,23 @@ def test_ilastik_time_axis_requires_t(tmp_path):
     assert read_ilastik(p, t=3, spacing=1).shape == (2, 3, 5, 6)
 
 
+def test_ilastik_simple_segmentation_splits_into_classes(tmp_path):
+    lab = np.zeros((4, 5, 6, 1), np.uint8)
+    lab[..., 0] = 1
+    lab[1:3, 2:4, 1:5, 0] = 2
+    lab[0, 0, 0, 0] = 3
+    p = tmp_path / "seg.h5"
+    with h5py.File(p, "w") as f:
+        f.create_dataset("exported_data", data=lab).attrs["axistags"] = _axistags("zyxc")
+    vol = read_ilastik(p, spacing=1)
+    assert vol.shape == (3, 4, 5, 6) and vol.channel_names == ["class 0", "class 1", "class 2"]
+    np.testing.assert_array_equal(vol.data.sum(axis=0), 1)  # exactly one class per voxel
+    np.testing.assert_array_equal(vol.data[1], (lab[..., 0] == 2).astype(np.uint8))
+    assert vol.data[1].sum() == 2 * 2 * 4 and vol.data[2].sum() == 1
+    raw = read_ilastik(p, spacing=1, split_labels=False)
+    np.testing.assert_array_equal(raw.data[0], lab[..., 0])
+
+
 def test_generic_h5_dataset_choice_and_element_size(tmp_path):
     rng = np.random.default_rng(2)
     a = rng.random((4, 5, 6))

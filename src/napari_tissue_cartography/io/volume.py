@@ -450,6 +450,7 @@ def read_ilastik(
     dataset: str = "exported_data",
     axes: str | None = None,
     lazy: bool | None = None,
+    split_labels: bool = True,
 ) -> Volume:
     """Read an ilastik export (HDF5 ``exported_data``): one channel per class.
 
@@ -469,6 +470,10 @@ def read_ilastik(
     lazy : bool, optional
         True: a dask array reading on access; False: load into memory; None (default):
         lazy above :data:`LAZY_BYTES`.
+    split_labels : bool, default True
+        A "simple segmentation" export (one integer channel, label ``k + 1`` = class ``k``)
+        becomes one uint8 0/1 channel per class, like a probability export (in-memory data
+        only; a lazily loaded label image stays one channel).
 
     Returns
     -------
@@ -518,6 +523,18 @@ def read_ilastik(
         if close:
             f.close()
     names = [f"class {i}" for i in range(arr.shape[0])]
+    is_labels = arr.shape[0] == 1 and np.issubdtype(arr.dtype, np.integer) and isinstance(arr, np.ndarray)
+    if split_labels and is_labels:
+        # "Simple segmentation" export: one label image (1 = class 0, 2 = class 1, ...);
+        # split it into one 0/1 channel per class like a probability export.
+        n_cls = int(arr.max(initial=0))
+        if n_cls > 64:
+            raise InputError(
+                f"{p}: dataset {dataset!r} holds {n_cls} label values; not an ilastik class "
+                "segmentation (pass split_labels=False to read it as one channel)"
+            )
+        arr = np.stack([(arr[0] == k + 1).astype(np.uint8) for k in range(max(n_cls, 1))])
+        names = [f"class {i}" for i in range(arr.shape[0])]
     sp = _final_spacing(p, spacing, (res.get("z"), res.get("y"), res.get("x")), arr.shape)
     return Volume(arr, sp, names, path=str(p))
 
