@@ -453,3 +453,15 @@ def test_midgut_movie(shared_data):
 
     d2, _, _ = igl.point_mesh_squared_distance(meshes[-1].vertices, frames[-1].vertices, frames[-1].faces)
     assert np.sqrt(d2).max() <= 1.5 and np.sqrt(d2).mean() <= 0.2
+
+
+def test_midgut_mirror_refused(shared_data):
+    d = shared_data / "midgut"
+    ref = _read(d / "initial_uv.obj")
+    f = _read(d / "meshes" / "mesh_05.obj")
+    flipped = Mesh(f.vertices * [1, -1, 1], f.faces)  # Y axis reversed: a mirror image
+    with pytest.raises(InputError, match="mirror image"):
+        T.transfer_uv(ref, flipped)
+    res = T.rigid_align(ref, f)  # the true frame: no suspicion, a proper rotation near identity
+    assert not res.mirror_suspected and res.mirror_distance is None
+    assert np.linalg.det(res.rotation) > 0 and np.abs(res.rotation - np.eye(3)).max() < 0.1
