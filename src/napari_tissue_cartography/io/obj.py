@@ -196,8 +196,8 @@ def _kind_blob(data: bytes, starts, ends, kinds, kind: int, kw: bytes, simple):
     # where that is one space at the line start (``simple``), one replace drops them all.
     if simple[idx].all():
         blob = blob[n + 1 :].replace(b"\n" + kw + b" ", b"\n")
-    else:
-        blob = b"\n".join(ln.lstrip()[n:] for ln in blob.split(b"\n"))
+    else:  # leading whitespace or a tab after the keyword somewhere: one regex pass
+        blob = re.sub(rb"(?m)^[ \t\v\f]*" + re.escape(kw), b"", blob)
     if b"#" in blob:  # a comment after the numbers runs to the end of its line
         blob = re.sub(rb"#[^\n]*", b"", blob)
     return blob, idx
