@@ -46,7 +46,7 @@ from .uv import (
     uv_tube,
 )
 from .project import project, project_vertices, uv_to_3d
-from .transfer import transfer_uv
+from .transfer import plot_qc, propagate_uv, qc_table, rigid_align, transfer_qc, transfer_uv
 from .measure import (
     angle_distortion,
     area_factor,
@@ -70,6 +70,7 @@ from .calculus import (
     tangent_normal_split,
     uv_field_to_3d,
 )
+from .batch import batch_project, iter_batch_projection, transfer_meshes
 from . import datasets
 
 __all__ = [
@@ -106,6 +107,14 @@ __all__ = [
     "project",
     "project_vertices",
     "transfer_uv",
+    "propagate_uv",
+    "rigid_align",
+    "transfer_qc",
+    "qc_table",
+    "plot_qc",
+    "batch_project",
+    "iter_batch_projection",
+    "transfer_meshes",
     "area_factor",
     "measure_labels",
     "surface_gradient",
