@@ -453,3 +453,24 @@ def test_request_larger_than_memory_is_refused(sphere, monkeypatch):
     with pytest.raises(InputError, match="GiB"):
         ntc.project(np.ones((4, 4, 4)), sphere, 4096, offsets=np.arange(20.0))
     assert ntc.uv_to_3d(sphere, 64)[0].shape == (3, 64, 64)
+
+
+@pytest.mark.parametrize("grid", ["center", "btc"])
+def test_threaded_and_serial_kernels_agree(sphere, rng, grid):
+    """Bands on all threads give bit-identical results to one thread (deterministic rule)."""
+    corner_uv, ok = P._uv_corners(sphere)
+    cv = np.concatenate([sphere.vertices[sphere.faces], sphere.normals[sphere.faces]], 2)
+    au, bu, av, bv = K.grid_affine(70, 90, grid)
+    res = []
+    for par in (False, True):
+        out, fid = np.empty((6, 70, 90)), np.empty((70, 90), np.int32)
+        n = K.rasterize_kernel(corner_uv, cv, ok, au, bu, av, bv, out, fid, 3, parallel=par)
+        data = np.empty((2, 70, 90), np.float32)
+        vol = rng.random((60, 64, 70)) if not res else res[0][3]
+        K.sample_kernel(vol, out[:3], out[3:], np.array([-1.0, 2.0]), np.ones(3), 1, data, parallel=par)
+        res.append((out, fid, n, vol, data))
+    (o1, f1, n1, _, d1), (o2, f2, n2, _, d2) = res
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(f1, f2)
+    np.testing.assert_array_equal(d1, d2)
+    assert n1 == n2 and np.isfinite(d1).sum() > 1000

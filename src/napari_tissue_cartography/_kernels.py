@@ -94,14 +94,29 @@ def _scan_range(c, s, ja, jb):
     return ja, jb
 
 
-@njit(cache=True, parallel=True)
-def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, face_id, renorm_from):
+# Work (pixels, or samples) from which the kernels run on all threads. Below it one thread is
+# faster: waking a thread pool costs milliseconds on a loaded machine, and live vertex shading
+# calls these kernels many times a second.
+PARALLEL_MIN_PIXELS = 1 << 20
+PARALLEL_MIN_SAMPLES = 1 << 22
+
+
+def _use_threads(work: int, threshold: int, parallel) -> bool:
+    if parallel is None:
+        from numba import get_num_threads
+
+        return work >= threshold and get_num_threads() > 1
+    return bool(parallel)
+
+
+def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, face_id, renorm_from, parallel=None):
     """Rasterise UV triangles; each covered pixel gets the barycentric mix of corner values.
 
     Faces are drawn in index order and a pixel keeps the first face that covers it, so on
-    overlaps the lowest face index wins (deterministic). Parallel over bands of rows: each
-    band draws, in face order, the faces that reach into it, so the result does not depend
-    on the number of threads.
+    overlaps the lowest face index wins (deterministic). The grid is cut into bands of rows;
+    each band draws, in face order, the faces that reach into it, so the result does not
+    depend on the number of threads. A scanline per row limits the work to the columns inside
+    each triangle.
 
     Parameters
     ----------
@@ -118,18 +133,33 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
     renorm_from : int
         Components ``renorm_from:renorm_from+3`` are rescaled to unit length (normals);
         -1 for none.
+    parallel : bool, optional
+        Bands on all threads; default: when the grid has at least ``PARALLEL_MIN_PIXELS``.
 
     Returns
     -------
     n_overlap : int
         Pixels that lie strictly inside two or more triangles.
     """
+    h, w = out.shape[1], out.shape[2]
+    n_bands = min(h, 64)
+    box, band_start, band_faces = _raster_prepare(corner_uv, face_ok, au, bu, av, bv, h, w, n_bands)
+    args = (corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out, face_id, renorm_from)
+    if _use_threads(h * w, PARALLEL_MIN_PIXELS, parallel):
+        return int(_raster_parallel(n_bands, *args))
+    return int(_raster_serial(n_bands, *args))
+
+
+@njit(cache=True)
+def _raster_prepare(corner_uv, face_ok, au, bu, av, bv, h, w, n_bands):
+    """Pixel box of each face and, per band of rows, the faces reaching into it (in order)."""
     nf = corner_uv.shape[0]
-    k_dim = corner_values.shape[2]
-    h = out.shape[1]
-    w = out.shape[2]
-    # pixel bounding box of every face (row range empty for faces not drawn)
     box = np.empty((nf, 4), np.int64)
+    row_band = np.empty(h, np.int64)
+    for band in range(n_bands):
+        for i in range(band * h // n_bands, (band + 1) * h // n_bands):
+            row_band[i] = band
+    count = np.zeros(n_bands + 1, np.int64)
     for f in range(nf):
         u0 = corner_uv[f, 0, 0]
         v0 = corner_uv[f, 0, 1]
@@ -138,85 +168,123 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
         u2 = corner_uv[f, 2, 0]
         v2 = corner_uv[f, 2, 1]
         d = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
-        if not face_ok[f] or d == 0.0:
+        i0, i1 = _index_range(min(v0, v1, v2), max(v0, v1, v2), av, bv, h, 1)
+        j0, j1 = _index_range(min(u0, u1, u2), max(u0, u1, u2), au, bu, w, 1)
+        if not face_ok[f] or d == 0.0 or i0 > i1 or j0 > j1:
             box[f, 0] = 0
             box[f, 1] = -1
             continue
-        i0, i1 = _index_range(min(v0, v1, v2), max(v0, v1, v2), av, bv, h, 1)
-        j0, j1 = _index_range(min(u0, u1, u2), max(u0, u1, u2), au, bu, w, 1)
         box[f, 0] = i0
         box[f, 1] = i1
         box[f, 2] = j0
         box[f, 3] = j1
-    n_bands = min(h, 64)
-    counts = np.zeros(n_bands, np.int64)  # overlaps per band (no parfor scalar reduction)
+        for band in range(row_band[i0], row_band[i1] + 1):
+            count[band + 1] += 1
+    band_start = np.cumsum(count)
+    band_faces = np.empty(band_start[-1], np.int64)
+    fill = band_start[:-1].copy()
+    for f in range(nf):
+        if box[f, 1] < box[f, 0]:
+            continue
+        for band in range(row_band[box[f, 0]], row_band[box[f, 1]] + 1):
+            band_faces[fill[band]] = f
+            fill[band] += 1
+    return box, band_start, band_faces
+
+
+@njit(cache=True)
+def _raster_band(band, n_bands, corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out,
+                 face_id, renorm_from):
+    """Draw one band of rows; returns its count of overlapping pixels."""
+    k_dim = corner_values.shape[2]
+    h = out.shape[1]
+    w = out.shape[2]
+    r0 = band * h // n_bands
+    r1 = (band + 1) * h // n_bands  # exclusive
+    for i in range(r0, r1):
+        for j in range(w):
+            face_id[i, j] = -1
+    n_overlap = 0
+    for q in range(band_start[band], band_start[band + 1]):
+        f = band_faces[q]
+        ia = max(box[f, 0], r0)
+        ib = min(box[f, 1], r1 - 1)
+        u0 = corner_uv[f, 0, 0]
+        v0 = corner_uv[f, 0, 1]
+        u1 = corner_uv[f, 1, 0]
+        v1 = corner_uv[f, 1, 1]
+        u2 = corner_uv[f, 2, 0]
+        v2 = corner_uv[f, 2, 1]
+        inv_d = 1.0 / ((u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0))
+        for i in range(ia, ib + 1):
+            v = av * i + bv
+            # scanline: the barycentrics are affine in j, l_k = c_k + s_k * j; keep the
+            # columns where all three are >= -INSIDE_TOL (then test each pixel anyway)
+            c0_, c1_, c2_ = _bary(bu, v, u0, v0, u1, v1, u2, v2, inv_d)
+            e0_, e1_, e2_ = _bary(bu + au, v, u0, v0, u1, v1, u2, v2, inv_d)
+            ja, jb = _scan_range(c0_, e0_ - c0_, box[f, 2], box[f, 3])
+            ja2, jb2 = _scan_range(c1_, e1_ - c1_, ja, jb)
+            ja, jb = _scan_range(c2_, e2_ - c2_, ja2, jb2)
+            for j in range(ja, jb + 1):
+                u = au * j + bu
+                l0, l1, l2 = _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d)
+                if l0 < -INSIDE_TOL or l1 < -INSIDE_TOL or l2 < -INSIDE_TOL:
+                    continue
+                g = face_id[i, j]
+                if g >= 0:
+                    if min(l0, l1, l2) > OVERLAP_TOL:
+                        gu0 = corner_uv[g, 0, 0]
+                        gv0 = corner_uv[g, 0, 1]
+                        gu1 = corner_uv[g, 1, 0]
+                        gv1 = corner_uv[g, 1, 1]
+                        gu2 = corner_uv[g, 2, 0]
+                        gv2 = corner_uv[g, 2, 1]
+                        gd = (gu1 - gu0) * (gv2 - gv0) - (gu2 - gu0) * (gv1 - gv0)
+                        m0, m1, m2 = _bary(u, v, gu0, gv0, gu1, gv1, gu2, gv2, 1.0 / gd)
+                        if min(m0, m1, m2) > OVERLAP_TOL:
+                            n_overlap += 1
+                    continue
+                face_id[i, j] = f
+                for k in range(k_dim):
+                    out[k, i, j] = (
+                        l0 * corner_values[f, 0, k] + l1 * corner_values[f, 1, k] + l2 * corner_values[f, 2, k]
+                    )
+                if renorm_from >= 0:
+                    r = renorm_from
+                    a = np.float64(out[r, i, j])
+                    b = np.float64(out[r + 1, i, j])
+                    c = np.float64(out[r + 2, i, j])
+                    nrm = np.sqrt(a * a + b * b + c * c)
+                    if nrm > 0:
+                        out[r, i, j] = a / nrm
+                        out[r + 1, i, j] = b / nrm
+                        out[r + 2, i, j] = c / nrm
+    for i in range(r0, r1):  # NaN where nothing was drawn
+        for j in range(w):
+            if face_id[i, j] < 0:
+                for k in range(k_dim):
+                    out[k, i, j] = np.nan
+    return n_overlap
+
+
+@njit(cache=True, parallel=True)
+def _raster_parallel(n_bands, corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out,
+                     face_id, renorm_from):
+    counts = np.zeros(n_bands, np.int64)
     for band in prange(n_bands):
-        r0 = band * h // n_bands
-        r1 = (band + 1) * h // n_bands  # exclusive
-        for i in range(r0, r1):
-            for j in range(w):
-                face_id[i, j] = -1
-        for f in range(nf):
-            ia = max(box[f, 0], r0)
-            ib = min(box[f, 1], r1 - 1)
-            if ia > ib:
-                continue
-            u0 = corner_uv[f, 0, 0]
-            v0 = corner_uv[f, 0, 1]
-            u1 = corner_uv[f, 1, 0]
-            v1 = corner_uv[f, 1, 1]
-            u2 = corner_uv[f, 2, 0]
-            v2 = corner_uv[f, 2, 1]
-            inv_d = 1.0 / ((u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0))
-            for i in range(ia, ib + 1):
-                v = av * i + bv
-                # scanline: the barycentrics are affine in j, l_k = c_k + s_k * j; keep the
-                # columns where all three are >= -INSIDE_TOL (then test each pixel anyway)
-                c0_, c1_, c2_ = _bary(bu, v, u0, v0, u1, v1, u2, v2, inv_d)
-                e0_, e1_, e2_ = _bary(bu + au, v, u0, v0, u1, v1, u2, v2, inv_d)
-                ja, jb = _scan_range(c0_, e0_ - c0_, box[f, 2], box[f, 3])
-                ja2, jb2 = _scan_range(c1_, e1_ - c1_, ja, jb)
-                ja, jb = _scan_range(c2_, e2_ - c2_, ja2, jb2)
-                for j in range(ja, jb + 1):
-                    u = au * j + bu
-                    l0, l1, l2 = _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d)
-                    if l0 < -INSIDE_TOL or l1 < -INSIDE_TOL or l2 < -INSIDE_TOL:
-                        continue
-                    g = face_id[i, j]
-                    if g >= 0:
-                        if min(l0, l1, l2) > OVERLAP_TOL:
-                            gu0 = corner_uv[g, 0, 0]
-                            gv0 = corner_uv[g, 0, 1]
-                            gu1 = corner_uv[g, 1, 0]
-                            gv1 = corner_uv[g, 1, 1]
-                            gu2 = corner_uv[g, 2, 0]
-                            gv2 = corner_uv[g, 2, 1]
-                            gd = (gu1 - gu0) * (gv2 - gv0) - (gu2 - gu0) * (gv1 - gv0)
-                            m0, m1, m2 = _bary(u, v, gu0, gv0, gu1, gv1, gu2, gv2, 1.0 / gd)
-                            if min(m0, m1, m2) > OVERLAP_TOL:
-                                counts[band] += 1
-                        continue
-                    face_id[i, j] = f
-                    for k in range(k_dim):
-                        out[k, i, j] = (
-                            l0 * corner_values[f, 0, k] + l1 * corner_values[f, 1, k] + l2 * corner_values[f, 2, k]
-                        )
-                    if renorm_from >= 0:
-                        r = renorm_from
-                        a = np.float64(out[r, i, j])
-                        b = np.float64(out[r + 1, i, j])
-                        c = np.float64(out[r + 2, i, j])
-                        nrm = np.sqrt(a * a + b * b + c * c)
-                        if nrm > 0:
-                            out[r, i, j] = a / nrm
-                            out[r + 1, i, j] = b / nrm
-                            out[r + 2, i, j] = c / nrm
-        for i in range(r0, r1):  # NaN where nothing was drawn
-            for j in range(w):
-                if face_id[i, j] < 0:
-                    for k in range(k_dim):
-                        out[k, i, j] = np.nan
+        counts[band] = _raster_band(band, n_bands, corner_uv, corner_values, box, band_start, band_faces,
+                                    au, bu, av, bv, out, face_id, renorm_from)
     return counts.sum()
+
+
+@njit(cache=True)
+def _raster_serial(n_bands, corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out,
+                   face_id, renorm_from):
+    n = 0
+    for band in range(n_bands):
+        n += _raster_band(band, n_bands, corner_uv, corner_values, box, band_start, band_faces,
+                          au, bu, av, bv, out, face_id, renorm_from)
+    return n
 
 
 @njit(cache=True)
@@ -300,7 +368,7 @@ def _axis(q, n, order):
     return i0, f
 
 
-def sample_kernel(vol, positions, normals, offsets, spacing, order, out):
+def sample_kernel(vol, positions, normals, offsets, spacing, order, out, parallel=None):
     """Sample a 3D volume at ``(position + offset * n̂) / spacing`` for every pixel and layer.
 
     Trilinear (``order=1``) or nearest (``order=0``) interpolation; NaN where the point is
@@ -315,115 +383,146 @@ def sample_kernel(vol, positions, normals, offsets, spacing, order, out):
     spacing : (3,) float64, µm per voxel
     order : int, 0 or 1
     out : (L, H, W) float32, written in place
+    parallel : bool, optional
+        Rows on all threads; default: from ``PARALLEL_MIN_SAMPLES`` samples on.
     """
+    h = positions.shape[1]
+    inv = 1.0 / np.asarray(spacing, dtype=np.float64)
+    threads = _use_threads(h * positions.shape[2] * len(offsets), PARALLEL_MIN_SAMPLES, parallel)
+    n_bands = min(h, 64)
     if order == 1 and min(vol.shape) >= 2:
-        _sample_trilinear_kernel(vol, positions, normals, offsets, spacing, out)
+        if threads:
+            _trilinear_parallel(n_bands, vol, positions, normals, offsets, inv, out)
+        else:
+            _trilinear_serial(vol, positions, normals, offsets, inv, out)
+    elif threads:
+        _generic_parallel(n_bands, vol, positions, normals, offsets, spacing, order, out)
     else:
-        _sample_generic_kernel(vol, positions, normals, offsets, spacing, order, out)
+        _generic_serial(vol, positions, normals, offsets, spacing, order, out)
 
 
 # no "nnan"/"ninf" fast-math flags: NaN positions must stay NaN
-@njit(cache=True, parallel=True, fastmath={"contract", "arcp", "nsz"})
-def _sample_trilinear_kernel(vol, positions, normals, offsets, spacing, out):
-    """Trilinear fast path of :func:`sample_kernel` (every axis at least 2 voxels long)."""
+@njit(cache=True, fastmath={"contract", "arcp", "nsz"})
+def _trilinear_row(i, vol, positions, normals, offsets, inv, out):
+    """One row of the trilinear fast path (every axis at least 2 voxels long)."""
     nz, ny, nx = vol.shape
-    h = positions.shape[1]
     w = positions.shape[2]
     nl = offsets.shape[0]
-    isz = 1.0 / spacing[0]
-    isy = 1.0 / spacing[1]
-    isx = 1.0 / spacing[2]
-    n_bands = min(h, 64)
-    for band in prange(n_bands):
-        for i in range(band, h, n_bands):  # interleaved rows: layouts are uneven top to bottom
-            for j in range(w):
-                pz = np.float64(positions[0, i, j])
-                if pz != pz:  # outside the layout
-                    for li in range(nl):
-                        out[li, i, j] = np.nan
-                    continue
-                py = np.float64(positions[1, i, j])
-                px = np.float64(positions[2, i, j])
-                a = np.float64(normals[0, i, j])
-                b = np.float64(normals[1, i, j])
-                c = np.float64(normals[2, i, j])
-                nn = np.sqrt(a * a + b * b + c * c)
-                if nn > 0:
-                    a /= nn
-                    b /= nn
-                    c /= nn
-                for li in range(nl):
-                    o = offsets[li]
-                    qz = (pz + o * a) * isz
-                    qy = (py + o * b) * isy
-                    qx = (px + o * c) * isx
-                    if not (qz >= 0 and qz <= nz - 1 and qy >= 0 and qy <= ny - 1 and qx >= 0 and qx <= nx - 1):
-                        out[li, i, j] = np.nan
-                        continue
-                    iz = min(int(qz), nz - 2)  # int() is floor for q >= 0; q = n-1 uses the last cell
-                    iy = min(int(qy), ny - 2)
-                    ix = min(int(qx), nx - 2)
-                    fz = qz - iz
-                    fy = qy - iy
-                    fx = qx - ix
-                    v000 = np.float64(vol[iz, iy, ix])
-                    v010 = np.float64(vol[iz, iy + 1, ix])
-                    v100 = np.float64(vol[iz + 1, iy, ix])
-                    v110 = np.float64(vol[iz + 1, iy + 1, ix])
-                    c00 = v000 + fx * (vol[iz, iy, ix + 1] - v000)
-                    c01 = v010 + fx * (vol[iz, iy + 1, ix + 1] - v010)
-                    c10 = v100 + fx * (vol[iz + 1, iy, ix + 1] - v100)
-                    c11 = v110 + fx * (vol[iz + 1, iy + 1, ix + 1] - v110)
-                    c0 = c00 + fy * (c01 - c00)
-                    c1 = c10 + fy * (c11 - c10)
-                    out[li, i, j] = c0 + fz * (c1 - c0)
+    isz, isy, isx = inv[0], inv[1], inv[2]
+    for j in range(w):
+        pz = np.float64(positions[0, i, j])
+        if pz != pz:  # outside the layout
+            for li in range(nl):
+                out[li, i, j] = np.nan
+            continue
+        py = np.float64(positions[1, i, j])
+        px = np.float64(positions[2, i, j])
+        a = np.float64(normals[0, i, j])
+        b = np.float64(normals[1, i, j])
+        c = np.float64(normals[2, i, j])
+        nn = np.sqrt(a * a + b * b + c * c)
+        if nn > 0:
+            a /= nn
+            b /= nn
+            c /= nn
+        for li in range(nl):
+            o = offsets[li]
+            qz = (pz + o * a) * isz
+            qy = (py + o * b) * isy
+            qx = (px + o * c) * isx
+            if not (qz >= 0 and qz <= nz - 1 and qy >= 0 and qy <= ny - 1 and qx >= 0 and qx <= nx - 1):
+                out[li, i, j] = np.nan
+                continue
+            iz = min(int(qz), nz - 2)  # int() is floor for q >= 0; q = n-1 uses the last cell
+            iy = min(int(qy), ny - 2)
+            ix = min(int(qx), nx - 2)
+            fz = qz - iz
+            fy = qy - iy
+            fx = qx - ix
+            v000 = np.float64(vol[iz, iy, ix])
+            v010 = np.float64(vol[iz, iy + 1, ix])
+            v100 = np.float64(vol[iz + 1, iy, ix])
+            v110 = np.float64(vol[iz + 1, iy + 1, ix])
+            c00 = v000 + fx * (vol[iz, iy, ix + 1] - v000)
+            c01 = v010 + fx * (vol[iz, iy + 1, ix + 1] - v010)
+            c10 = v100 + fx * (vol[iz + 1, iy, ix + 1] - v100)
+            c11 = v110 + fx * (vol[iz + 1, iy + 1, ix + 1] - v110)
+            c0 = c00 + fy * (c01 - c00)
+            c1 = c10 + fy * (c11 - c10)
+            out[li, i, j] = c0 + fz * (c1 - c0)
 
 
 @njit(cache=True, parallel=True)
-def _sample_generic_kernel(vol, positions, normals, offsets, spacing, order, out):
-    """:func:`sample_kernel` for any order and any axis length (also 1)."""
-    nz, ny, nx = vol.shape
+def _trilinear_parallel(n_bands, vol, positions, normals, offsets, inv, out):
     h = positions.shape[1]
+    for band in prange(n_bands):
+        for i in range(band, h, n_bands):  # interleaved rows: layouts are uneven top to bottom
+            _trilinear_row(i, vol, positions, normals, offsets, inv, out)
+
+
+@njit(cache=True)
+def _trilinear_serial(vol, positions, normals, offsets, inv, out):
+    for i in range(positions.shape[1]):
+        _trilinear_row(i, vol, positions, normals, offsets, inv, out)
+
+
+@njit(cache=True)
+def _generic_row(i, vol, positions, normals, offsets, spacing, order, out):
+    """One row of :func:`sample_kernel` for any order and any axis length (also 1)."""
+    nz, ny, nx = vol.shape
     w = positions.shape[2]
     nl = offsets.shape[0]
     sz, sy, sx = spacing[0], spacing[1], spacing[2]
-    for i in prange(h):
-        for j in range(w):
-            pz = np.float64(positions[0, i, j])
-            py = np.float64(positions[1, i, j])
-            px = np.float64(positions[2, i, j])
-            nz_ = np.float64(normals[0, i, j])
-            ny_ = np.float64(normals[1, i, j])
-            nx_ = np.float64(normals[2, i, j])
-            nn = np.sqrt(nz_ * nz_ + ny_ * ny_ + nx_ * nx_)
-            if nn > 0:
-                nz_ /= nn
-                ny_ /= nn
-                nx_ /= nn
-            for li in range(nl):
-                o = offsets[li]
-                qz = (pz + o * nz_) / sz
-                qy = (py + o * ny_) / sy
-                qx = (px + o * nx_) / sx
-                iz, fz = _axis(qz, nz, order)
-                iy, fy = _axis(qy, ny, order)
-                ix, fx = _axis(qx, nx, order)
-                if iz < 0 or iy < 0 or ix < 0:
-                    out[li, i, j] = np.nan
-                    continue
-                if order == 0:
-                    out[li, i, j] = vol[iz, iy, ix]
-                    continue
-                jz = iz + 1 if nz > 1 else iz
-                jy = iy + 1 if ny > 1 else iy
-                jx = ix + 1 if nx > 1 else ix
-                c00 = (1.0 - fx) * vol[iz, iy, ix] + fx * vol[iz, iy, jx]
-                c01 = (1.0 - fx) * vol[iz, jy, ix] + fx * vol[iz, jy, jx]
-                c10 = (1.0 - fx) * vol[jz, iy, ix] + fx * vol[jz, iy, jx]
-                c11 = (1.0 - fx) * vol[jz, jy, ix] + fx * vol[jz, jy, jx]
-                c0 = (1.0 - fy) * c00 + fy * c01
-                c1 = (1.0 - fy) * c10 + fy * c11
-                out[li, i, j] = (1.0 - fz) * c0 + fz * c1
+    for j in range(w):
+        pz = np.float64(positions[0, i, j])
+        py = np.float64(positions[1, i, j])
+        px = np.float64(positions[2, i, j])
+        nz_ = np.float64(normals[0, i, j])
+        ny_ = np.float64(normals[1, i, j])
+        nx_ = np.float64(normals[2, i, j])
+        nn = np.sqrt(nz_ * nz_ + ny_ * ny_ + nx_ * nx_)
+        if nn > 0:
+            nz_ /= nn
+            ny_ /= nn
+            nx_ /= nn
+        for li in range(nl):
+            o = offsets[li]
+            qz = (pz + o * nz_) / sz
+            qy = (py + o * ny_) / sy
+            qx = (px + o * nx_) / sx
+            iz, fz = _axis(qz, nz, order)
+            iy, fy = _axis(qy, ny, order)
+            ix, fx = _axis(qx, nx, order)
+            if iz < 0 or iy < 0 or ix < 0:
+                out[li, i, j] = np.nan
+                continue
+            if order == 0:
+                out[li, i, j] = vol[iz, iy, ix]
+                continue
+            jz = iz + 1 if nz > 1 else iz
+            jy = iy + 1 if ny > 1 else iy
+            jx = ix + 1 if nx > 1 else ix
+            c00 = (1.0 - fx) * vol[iz, iy, ix] + fx * vol[iz, iy, jx]
+            c01 = (1.0 - fx) * vol[iz, jy, ix] + fx * vol[iz, jy, jx]
+            c10 = (1.0 - fx) * vol[jz, iy, ix] + fx * vol[jz, iy, jx]
+            c11 = (1.0 - fx) * vol[jz, jy, ix] + fx * vol[jz, jy, jx]
+            c0 = (1.0 - fy) * c00 + fy * c01
+            c1 = (1.0 - fy) * c10 + fy * c11
+            out[li, i, j] = (1.0 - fz) * c0 + fz * c1
+
+
+@njit(cache=True, parallel=True)
+def _generic_parallel(n_bands, vol, positions, normals, offsets, spacing, order, out):
+    h = positions.shape[1]
+    for band in prange(n_bands):
+        for i in range(band, h, n_bands):
+            _generic_row(i, vol, positions, normals, offsets, spacing, order, out)
+
+
+@njit(cache=True)
+def _generic_serial(vol, positions, normals, offsets, spacing, order, out):
+    for i in range(positions.shape[1]):
+        _generic_row(i, vol, positions, normals, offsets, spacing, order, out)
 
 
 # -- numpy references ----------------------------------------------------------------------
