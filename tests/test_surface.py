@@ -157,6 +157,20 @@ def test_downsampled_mesh_overlays_full_resolution_without_shift():
     assert np.abs(db).mean() > 2 * np.abs(d).mean()
 
 
+def test_step_size_and_mask():
+    c, r = np.array([19.3, 15.1, 14.8]), 11.0
+    sdf = sphere_sdf()
+    m2 = ntc.marching_cubes(sdf, 0.0, spacing=SPACING, step_size=2)
+    full = ntc.marching_cubes(sdf, 0.0, spacing=SPACING)
+    assert m2.n_vertices < 0.4 * full.n_vertices
+    assert np.abs(np.linalg.norm(m2.vertices - c, axis=1) - r).max() < 0.5 * SPACING.max()
+    assert S.mesh_quality(m2)["closed"] and S.mesh_quality(m2)["outward"]
+    keep = np.zeros(sdf.shape, bool)
+    keep[:, :, :21] = True  # only x < 14 µm
+    half = ntc.marching_cubes(sdf, 0.0, spacing=SPACING, mask=keep)
+    assert half.vertices[:, 2].max() < 14.0 + 0.7 and half.n_vertices < 0.7 * full.n_vertices
+
+
 def test_channel_and_largest_component_and_smoothing():
     c1 = sphere_sdf(center=(19.3, 15.1, 14.8), r=8.0)
     c2 = sphere_sdf(center=(19.3, 15.1, 14.8), r=3.0)
@@ -394,8 +408,8 @@ def test_mesh_quality_topology_cases():
 # The tiny Drosophila stack is btc's (190, 509, 188) recording at 1.05 µm resized to
 # (48, 128, 47): its voxel is (190/48, 509/128, 188/47) * 1.05 µm and voxel 0 sits at
 # (f - 1) / 2 * 1.05 µm (pixel-edge aligned resize). Fitting the mesh of the tiny stack to
-# btc's `_mesh_remeshed.obj` supports this over a plain factor 4 (4.2 µm voxels): mean
-# distance 1.1 µm versus 2.1 µm.
+# btc's `_mesh_remeshed.obj` supports this over a plain factor 4 (4.2 µm voxels, origin
+# 1.575 µm): mean distance 1.15 µm versus 1.68 µm (docs/benchmarks/surface.md).
 DROS_FACTOR = np.array([190 / 48, 509 / 128, 188 / 47])
 DROS_SPACING = DROS_FACTOR * 1.05
 DROS_ORIGIN = (DROS_FACTOR - 1) / 2 * 1.05
@@ -419,7 +433,7 @@ def test_drosophila_tiny_stack_one_closed_surface_near_btc(shared_data):
     vb, _, _, fb, _, _ = igl.readOBJ(str(shared_data / "drosophila" / "Drosophila_CAAX-mCherry_mesh_remeshed.obj"))
     d2, _, _ = igl.point_mesh_squared_distance(m.vertices, vb, fb.astype(np.int64))
     d = np.sqrt(d2)
-    # measured 1.13 µm (one full-resolution voxel, a quarter of a tiny-stack voxel)
+    # measured 1.15 µm (about one full-resolution voxel, a quarter of a tiny-stack voxel)
     assert d.mean() < 1.5
     assert np.quantile(d, 0.95) < 3.5
 

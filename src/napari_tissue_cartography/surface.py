@@ -216,37 +216,41 @@ def marching_cubes(
     # Crop to the object's bounding box (+1 voxel so every crossing edge stays) and pad only
     # the sides the object touches: one copy of the data, less work for marching cubes.
     b0, b1 = _inside_bbox(data, level, dark, zmin, zmax)
-    start, stop, pb, pa = [], [], [], []
+    # Work range per axis: the object's box plus one step on each side (so every crossing edge
+    # is sampled), lengthened to whole steps; outside the data it is padding (pad=True) or
+    # clipped (pad=False, scikit-image's behaviour: open where the object meets the border).
+    first, last = [], []
     for ax in range(3):
         n = data.shape[ax]
-        i0, i1 = int(b0[ax]), int(b1[ax])
-        start.append(max(i0 - 1, 0))
-        stop.append(min(i1 + 2, n))
-        pb.append(1 if (pad and i0 == 0) else 0)
-        pa.append(1 if (pad and i1 == n - 1) else 0)
-    crop = tuple(slice(a, b) for a, b in zip(start, stop))
-    shape = tuple(b - a + p + q for a, b, p, q in zip(start, stop, pb, pa))
-    inner = tuple(slice(p, p + b - a) for a, b, p in zip(start, stop, pb))
+        lo_i = int(b0[ax]) - step_size
+        hi_i = lo_i + -(-(int(b1[ax]) + step_size - lo_i) // step_size) * step_size
+        if not pad:
+            lo_i, hi_i = max(lo_i, 0), min(hi_i, n - 1)
+        first.append(lo_i)
+        last.append(hi_i)
+    shape = tuple(h - l + 1 for l, h in zip(first, last))
+    src = tuple(slice(max(l, 0), min(h, n - 1) + 1) for l, h, n in zip(first, last, data.shape))
+    inner = tuple(slice(sl.start - l, sl.stop - l) for sl, l in zip(src, first))
     padval = hi if dark else lo
-    if any(pb) or any(pa):
+    if any(sh != sl.stop - sl.start for sh, sl in zip(shape, src)):
         work = np.empty(shape, dtype=np.float32)
-        work[inner] = data[crop]
+        work[inner] = data[src]
         for ax in range(3):  # only the padding layers need the outside value
             idx = [slice(None)] * 3
-            if pb[ax]:
-                idx[ax] = slice(0, 1)
+            if inner[ax].start > 0:
+                idx[ax] = slice(0, inner[ax].start)
                 work[tuple(idx)] = padval
-            if pa[ax]:
-                idx[ax] = slice(shape[ax] - 1, shape[ax])
+            if inner[ax].stop < shape[ax]:
+                idx[ax] = slice(inner[ax].stop, shape[ax])
                 work[tuple(idx)] = padval
     else:
-        work = np.ascontiguousarray(data[crop], dtype=np.float32)
+        work = np.ascontiguousarray(data[src], dtype=np.float32)
     wmask = None
     if mask is not None:
         wmask = np.ones(shape, dtype=bool)
-        wmask[inner] = mask[crop]
+        wmask[inner] = mask[src]
     if min(shape) < 2:
-        raise InputError(f"volume: the object spans a single slice {tuple(data.shape)}; pad=True closes it")
+        raise InputError(f"volume: shape {tuple(data.shape)} is one voxel thick where the object is; use pad=True")
 
     from skimage.measure import marching_cubes as _sk_mc
 
@@ -261,7 +265,7 @@ def marching_cubes(
     if not allow_degenerate:
         verts, faces = _merge_corner_vertices(verts, faces)
     v = verts.astype(np.float64)
-    v += np.asarray(start, dtype=np.float64) - np.asarray(pb, dtype=np.float64)
+    v += np.asarray(first, dtype=np.float64)
     v *= sp_
     v += org
     f = faces.astype(np.int64)
