@@ -546,7 +546,7 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
     lead = np.flatnonzero(_WS[buf[starts]] & (starts < ends))
     if lead.size:
         starts = starts.copy()
-        if lead.size < 10000:  # the usual case: a few (blanked comment) lines
+        if lead.size < 10000:  # the usual case: a few indented lines
             for i in lead.tolist():
                 seg = data[starts[i] : ends[i]]
                 starts[i] += len(seg) - len(seg.lstrip())
