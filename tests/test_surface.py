@@ -305,6 +305,8 @@ def test_remesh_isotropic_good_triangles_on_sphere():
     assert q["edge_mean"] == pytest.approx(L, rel=0.15)
     assert q["closed"] and q["genus"] == 0 and q["outward"] and q["edge_manifold"] and q["vertex_manifold"]
     assert np.abs(np.linalg.norm(out.vertices - c, axis=1) - r).max() < 0.25 * SPACING.min()
+    with pytest.raises(ntc.InputError, match="longer edge"):
+        S.remesh_isotropic(m, 1e-4)
     # refining (target below the input's edge length) also works
     fine = S.remesh_isotropic(out, 0.6, iterations=4)
     qf = S.mesh_quality(fine)
@@ -332,6 +334,10 @@ def test_remesh_open_surface_keeps_boundary():
     assert q["n_boundary_loops"] == 1 and q["genus"] == 0 and q["n_components"] == 1
     assert q["quality_mean"] > 0.85
     assert np.abs(np.linalg.norm(out.vertices - c, axis=1) - r).max() < 0.25 * SPACING.min()
+    # the open cap keeps its outward orientation (no closed-volume test applies)
+    assert np.einsum("ij,ij->i", out.normals, out.vertices - c).min() > 0
+    dec = S.decimate(cap, 300)
+    assert np.einsum("ij,ij->i", dec.normals, dec.vertices - c).min() > 0
 
 
 def test_decimate_methods():

@@ -524,8 +524,9 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
         out = Mesh(np.asarray(v2, dtype=np.float64), np.asarray(f2, dtype=np.int64), name=mesh.name)
     else:
         raise InputError(f"method: expected 'auto', 'igl', 'qslim' or 'fast_simplification', got {method!r}")
-    # collapses keep the orientation; guard against a flipped result all the same
-    if signed_volume(v, f) * signed_volume(out.vertices, out.faces) < 0:
+    # collapses keep the orientation; guard a closed mesh against a flipped result all the same
+    closed = not _boundary_vertex_mask(len(v), f).any()
+    if closed and signed_volume(v, f) * signed_volume(out.vertices, out.faces) < 0:
         out = Mesh(out.vertices, out.faces[:, ::-1], name=mesh.name)
     return out
 
@@ -814,6 +815,14 @@ def remesh_isotropic(
         raise InputError("mesh: no faces to remesh")
     if mesh.uv is not None:
         warnings.warn("remesh_isotropic: the UV map is dropped (remeshing changes the triangulation)")
+    area = float(face_areas(mesh.vertices, mesh.faces).sum())
+    n_target = area / (np.sqrt(3) / 4 * L * L)
+    if n_target > 2e7:
+        raise InputError(
+            f"target_edge_length: {L} µm would give about {n_target:.3g} faces for {area:.4g} µm²; "
+            "pick a longer edge"
+        )
+    closed = not _boundary_vertex_mask(mesh.n_vertices, mesh.faces).any()
     sv_in = signed_volume(mesh.vertices, mesh.faces)
     if method == "pymeshlab":
         out = _remesh_pymeshlab(mesh, L, iterations)
@@ -823,7 +832,7 @@ def remesh_isotropic(
         out = _remesh_builtin(mesh, L, iterations, project, seed, decimator)
     else:
         raise InputError(f"method: expected 'builtin', 'pymeshlab' or 'gpytoolbox', got {method!r}")
-    if sv_in * signed_volume(out.vertices, out.faces) < 0:
+    if closed and sv_in * signed_volume(out.vertices, out.faces) < 0:
         out = Mesh(out.vertices, out.faces[:, ::-1], name=mesh.name)
     return out
 
