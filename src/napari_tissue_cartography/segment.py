@@ -394,7 +394,7 @@ def segment(
     method="threshold",
     iterations: int = 20,
     smoothing: int = 1,
-    balloon: float = 1.0,
+    balloon: float = 0.0,
     downsample=1,
 ) -> np.ndarray:
     """Segment the object of interest of one channel into a full-resolution (Z, Y, X) mask.
@@ -424,7 +424,8 @@ def segment(
     method : {"threshold", "chan_vese", "geodesic"}
         ``"threshold"`` alone, or refined by a morphological level set started from the
         thresholded mask (see :func:`refine_level_set`; ``iterations``, ``smoothing`` and, for
-        ``"geodesic"``, ``balloon`` apply).
+        ``"geodesic"``, ``balloon`` apply: 0 refines the thresholded contour in place, > 0
+        inflates it, < 0 shrinks it).
     downsample : int or (3,) int
         Work on a block-mean copy reduced by these factors, then map back exactly
         (:func:`upsample_mask`). Radii and sigma stay in µm.

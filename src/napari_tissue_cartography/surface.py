@@ -33,7 +33,7 @@ from .mesh import (
     vertex_normals,
 )
 from .segment import _channel_array, _check_finite, binary_close, fill_holes, smooth
-from .types import InputError, Mesh, _as_spacing
+from .types import InputError, Mesh
 
 __all__ = [
     "marching_cubes",
