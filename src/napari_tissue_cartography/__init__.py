@@ -13,7 +13,16 @@ are µm in (Z, Y, X) order with voxel ``i`` at ``i * spacing``; UVs live in the 
 """
 
 from ._version import __version__
-from .types import InputError, Mesh, Projection, TissueCartographyError, Volume
+from .types import (
+    InputError,
+    InputFileNotFoundError,
+    InputWarning,
+    Mesh,
+    OutputExistsError,
+    Projection,
+    TissueCartographyError,
+    Volume,
+)
 from .mesh import (
     boundary_loops,
     connected_components,
@@ -77,6 +86,9 @@ __all__ = [
     "__version__",
     "InputError",
     "TissueCartographyError",
+    "InputFileNotFoundError",
+    "OutputExistsError",
+    "InputWarning",
     "Mesh",
     "Volume",
     "Projection",

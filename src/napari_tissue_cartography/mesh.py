@@ -84,7 +84,8 @@ def corner_normals_to_vertex_normals(n_vertices: int, faces, corner_normals, nor
     cn = np.asarray(corner_normals, dtype=np.float64)
     has = np.all(nf >= 0, axis=1)
     f = f[has]
-    per_face = cn[nf[has]].mean(axis=1)  # (F, 3)
+    nfh = nf[has]
+    per_face = (cn[nfh[:, 0]] + cn[nfh[:, 1]] + cn[nfh[:, 2]]) / 3.0  # (F, 3); cheaper than a gather + mean
     count = np.bincount(f.ravel(), minlength=n_vertices).astype(np.float64)
     n = np.stack(
         [np.bincount(f.ravel(), weights=np.repeat(per_face[:, d], 3), minlength=n_vertices) for d in range(3)],

@@ -17,7 +17,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Mesh", "Volume", "Projection", "TissueCartographyError", "InputError"]
+__all__ = [
+    "Mesh",
+    "Volume",
+    "Projection",
+    "TissueCartographyError",
+    "InputError",
+    "InputFileNotFoundError",
+    "OutputExistsError",
+    "InputWarning",
+]
 
 
 class TissueCartographyError(Exception):
@@ -30,6 +39,29 @@ class InputError(TissueCartographyError, ValueError):
     The message names the file (or argument), the field and what was expected. Subclasses
     ``ValueError`` so that generic ``except ValueError`` handlers keep working.
     """
+
+
+class _PathError:
+    """Mixin: an :class:`InputError` that is also an ``OSError``, printed as its message."""
+
+    def __init__(self, message: str, path=None):
+        super().__init__(message)
+        self.filename = None if path is None else str(path)
+
+    def __str__(self) -> str:  # OSError's "[Errno None] ..." form is not wanted here
+        return str(self.args[0]) if self.args else ""
+
+
+class InputFileNotFoundError(_PathError, InputError, FileNotFoundError):
+    """The input path does not exist (an :class:`InputError` and a ``FileNotFoundError``)."""
+
+
+class OutputExistsError(_PathError, InputError, FileExistsError):
+    """A writer refused to replace an existing file (pass ``overwrite=True``)."""
+
+
+class InputWarning(UserWarning):
+    """A recoverable problem in an input file (the message names file and line)."""
 
 
 def _as_float_array(a, name: str, shape_tail: tuple[int, ...], dtype=np.float64) -> np.ndarray:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..mesh import corner_normals_to_vertex_normals, vertex_normals
-from ..types import InputError, Mesh
+from ..types import InputError, InputFileNotFoundError, InputWarning, Mesh, OutputExistsError
 
 __all__ = [
     "read_obj",
@@ -45,29 +45,6 @@ __all__ = [
     "OutputExistsError",
     "InputWarning",
 ]
-
-
-class _PathError:
-    """Mixin: an :class:`InputError` that is also an ``OSError``, printed as its message."""
-
-    def __init__(self, message: str, path=None):
-        super().__init__(message)
-        self.filename = None if path is None else str(path)
-
-    def __str__(self) -> str:  # OSError's "[Errno None] ..." form is not wanted here
-        return str(self.args[0]) if self.args else ""
-
-
-class InputFileNotFoundError(_PathError, InputError, FileNotFoundError):
-    """The input path does not exist (an :class:`InputError` and a ``FileNotFoundError``)."""
-
-
-class OutputExistsError(_PathError, InputError, FileExistsError):
-    """A writer refused to replace an existing file (pass ``overwrite=True``)."""
-
-
-class InputWarning(UserWarning):
-    """A recoverable problem in an input file (the message names file and line)."""
 
 
 # -- shared file helpers (also used by the volume readers) ------------------------------------
