@@ -2,7 +2,7 @@
 
 Needs a display with OpenGL; on a headless machine use Xvfb::
 
-    xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/make_screenshots.py
+    xvfb-run -a python scripts/make_screenshots.py
 
 (QT_QPA_PLATFORM=offscreen has no OpenGL: the canvas would be black.) Writes one PNG per
 widget result into ``docs/images/`` (or the folder given as the first argument).
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "docs" / "images"
-SIZE = (1500, 900)
+SIZE = (1260, 860)  # fits the default xvfb-run screen (1280x1024)
 
 
 def main() -> None:
@@ -69,19 +69,20 @@ def main() -> None:
 
     camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
 
-    def view3d(angles=(-30.0, 30.0, 0.0), on=None):
-        """3D view at ``angles``, framed on the layer ``on`` (default: everything)."""
+    def view3d(angles=(-30.0, 30.0, 0.0), on=()):
+        """3D view at ``angles``, framed on the layers ``on`` (default: everything)."""
         viewer.dims.ndisplay = 3
         viewer.reset_view()
         camera.angles = angles
-        if on is not None:
-            frame(on)
+        if on:
+            frame(*on)
 
-    def frame(layer):
-        # reset_view fits every layer, hidden ones too; zoom onto this one
+    def frame(*layers):
+        # reset_view fits every layer, hidden ones too; zoom onto these
         ext_all = np.ptp(np.asarray(viewer.layers.extent.world), axis=0)
-        ext = np.ptp(np.asarray(layer.extent.world), axis=0)
-        lo = np.asarray(layer.extent.world)[0]
+        lo = np.min([np.asarray(lay.extent.world)[0] for lay in layers], axis=0)
+        hi = np.max([np.asarray(lay.extent.world)[1] for lay in layers], axis=0)
+        ext = hi - lo
         center = tuple(lo + ext / 2)
         camera.center = center[-2:] if viewer.dims.ndisplay == 2 else center
         camera.zoom = camera.zoom * 0.9 * float(ext_all[-2:].max() / ext[-2:].max())
@@ -111,7 +112,7 @@ def main() -> None:
     viewer.layers["membrane segmentation"].visible = False
     viewer.layers["nuclei"].visible = False
     viewer.layers["membrane"].opacity = 0.6
-    view3d(on=surf)
+    view3d(on=(surf,))
     shot("mesh_widget")
 
     # 3. UV map: a seam through points picked at the two poles (long axis Y) ---------------
@@ -126,7 +127,7 @@ def main() -> None:
     uv_w.compute()
     wait(uv_w)
     show_only("membrane surface", "seam points", "membrane surface seam")
-    view3d(on=surf)
+    view3d(on=(surf,))
     shot("uv_widget")
     # the tutorial continues with the cylinder map about the long axis (few distortions)
     uv_w.method.value = "cylinder"
@@ -145,7 +146,8 @@ def main() -> None:
     proj_w.project()
     wait(proj_w)
     show_only("membrane surface", "projection membrane", "projection nuclei")
-    view3d(angles=(0.0, 0.0, 0.0))  # looking down Z: the surface and its map side by side
+    # looking down Z: the surface and its map side by side
+    view3d(angles=(0.0, 0.0, 0.0), on=(surf, viewer.layers["projection membrane"]))
     shot("project_widget")
     # the 2D projection: channels as colours, the layer (offset) as a slider
     show_only("projection membrane", "projection nuclei")
@@ -162,7 +164,7 @@ def main() -> None:
     shade_w.offset.value = -2.0  # the nuclei sit 2 µm inside the sheet
     wait(shade_w)
     show_only("membrane surface shading")
-    view3d(on=surf)
+    view3d(on=(surf,))
     shot("shading_widget")
 
     # 6. save ------------------------------------------------------------------------------

@@ -332,6 +332,7 @@ class ProjectWidget(_StepWidget):
                     if layer_kind(lay) == "image" and PROJECTION_KEY not in (lay.metadata or {})]
 
         self.channels = Select(label="channels", choices=image_choices)
+        self.channels.native.setMaximumHeight(110)  # a few rows; it scrolls
         self.surface = self._layer_box("surface", ("surface",))
         self.size = SpinBox(label="size (px)", value=256, min=8, max=8192, step=64)
         self.offsets = LineEdit(label="offsets µm", value="0")
