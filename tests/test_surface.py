@@ -341,8 +341,13 @@ def test_remesh_open_surface_keeps_boundary():
 
 
 def test_decimate_methods():
+    import importlib.util
+
     m, c, r = mc_sphere()
-    for method in ("igl", "qslim", "auto"):
+    methods = ["igl", "qslim", "auto"]
+    if importlib.util.find_spec("fast_simplification"):  # optional extra
+        methods.append("fast_simplification")
+    for method in methods:
         d = S.decimate(m, 1000, method=method)
         assert abs(d.n_faces - 1000) <= 20
         q = S.mesh_quality(d)
