@@ -188,7 +188,7 @@ def _uv_corners(mesh: Mesh):
             f"[{used[..., 1].min():.3g}, {used[..., 1].max():.3g}]); the parts of the layout outside "
             "[0, 1]² are cut off (not wrapped modulo 1 as btc does)",
             UserWarning,
-            stacklevel=3,
+            stacklevel=4,  # the caller of uv_to_3d / project
         )
     return np.ascontiguousarray(corner_uv, dtype=np.float64), ok
 
