@@ -110,7 +110,8 @@ def test_btc_layout_matches_btc_files(shared_data, tmp_path):
     proj = ntc.project(vol, mesh, 256, offsets=np.linspace(-2, 2, 5), grid="btc")
     paths = ntc.write_projection_btc(proj, tmp_path / "basics_example")
     for key, ref in (("data", "_projected.tif"), ("positions", "_3d_coordinates.tif"), ("normals", "_normals.tif")):
-        with tifffile.TiffFile(paths[key]) as ours, tifffile.TiffFile(shared_data / "basics" / f"basics_example{ref}") as b:
+        theirs = shared_data / "basics" / f"basics_example{ref}"
+        with tifffile.TiffFile(paths[key]) as ours, tifffile.TiffFile(theirs) as b:
             assert ours.series[0].axes == b.series[0].axes
             assert ours.series[0].shape == b.series[0].shape
             assert ours.series[0].dtype == b.series[0].dtype

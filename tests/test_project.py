@@ -424,7 +424,7 @@ def test_bad_arguments(sphere):
     with pytest.raises(InputError, match="size"):
         ntc.uv_to_3d(sphere, 1, grid="btc")  # btc's grid includes both ends: needs 2 pixels
     assert ntc.uv_to_3d(sphere, (1, 3))[0].shape == (3, 1, 3)
-    for offs in ([np.nan], [0.0, np.inf], [], "abc"):
+    for offs in ([np.nan], [0.0, np.inf], [], "abc", [[1.0, 2.0], [3.0, 4.0]]):
         with pytest.raises(InputError, match="offsets"):
             ntc.project(vol, sphere, 8, offsets=offs)
     with pytest.raises(InputError, match="grid"):

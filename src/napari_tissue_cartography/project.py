@@ -89,9 +89,12 @@ def _check_size(size, grid: str) -> tuple[int, int]:
 
 def _check_offsets(offsets) -> np.ndarray:
     try:
-        o = np.asarray(offsets, dtype=np.float64).reshape(-1)
+        o = np.asarray(offsets, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"offsets: expected a sequence of numbers (µm along the normal), got {offsets!r}") from None
+    if o.ndim > 1:
+        raise InputError(f"offsets: expected a flat sequence of numbers (µm), got an array of shape {o.shape}")
+    o = o.reshape(-1)
     if o.size == 0:
         raise InputError("offsets: expected at least one offset (µm along the normal), got none")
     if not np.all(np.isfinite(o)):

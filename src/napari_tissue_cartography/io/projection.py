@@ -125,7 +125,9 @@ def _atomic_set(writers: dict[Path, object], overwrite: bool) -> None:
 
 def _check_projection(projection) -> Projection:
     if not isinstance(projection, Projection):
-        raise InputError(f"projection: expected a napari_tissue_cartography.Projection, got {type(projection).__name__}")
+        raise InputError(
+            f"projection: expected a napari_tissue_cartography.Projection, got {type(projection).__name__}"
+        )
     return projection
 
 
