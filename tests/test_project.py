@@ -117,9 +117,9 @@ def test_btc_bake_reproduced(shared_data, folder, stem, n):
     assert inside.sum() > 0.5 * n * n
     assert np.abs(pos[:, inside] - ref_pos[:, inside]).max() < 1e-3
     assert np.abs(nrm[:, inside] - ref_nrm[:, inside]).max() < 1e-4
-    # the btc bake has a band outside the triangles, and the normals are not renormalised there
-    centre_mask = ~np.isnan(ntc.uv_to_3d(mesh, n, grid="btc")[0][0])
-    assert centre_mask.sum() == inside.sum()
+    # the oracle needs btc's band of grid points outside the triangles, and un-normalised normals
+    _, info = P._bake(mesh, n, n, "btc", np.float64)
+    assert info["n_band_pixels"] > 0 and info["n_layout_pixels"] == inside.sum()
     assert np.abs(np.linalg.norm(nrm[:, inside], axis=0) - 1).max() > 1e-4
 
 
