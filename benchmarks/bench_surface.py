@@ -17,8 +17,8 @@
   vertices is 6.2 s (shared/data/README.md).
 
 Times are medians of repeats after a warm-up call; marching cubes alternates ours and
-scikit-image's call by call and reports the median of the per-pair ratios, so that load from
-other processes on a shared machine hits both alike. Remeshing also reports CPU time
+scikit-image's call by call and reports the median of the per-pair ratios of wall time and of
+CPU time (``time.process_time``, less sensitive to other processes on a shared machine). Remeshing also reports CPU time
 (``time.process_time``; the code is single-threaded, so on an idle machine wall ≈ CPU).
 
 Run::
@@ -131,16 +131,19 @@ def main(argv=None) -> int:
         ("probability map (95, 254, 94), level 0.5", prob_half, 0.5),
     ):
         # interleave the two so that load from other processes hits both alike
-        t_sk, t_ours = [], []
+        t_sk, t_ours, c_sk, c_ours = [], [], [], []
         for _ in range(args.repeats):
             t, (v, f, _, _) = med(lambda: sk_mc(vol, level), 1)
             t_sk.append(t)
+            c_sk.append(CPU["last"])
             t, m = med(lambda: ntc.marching_cubes(vol, level, spacing=sp), 1)
             t_ours.append(t)
+            c_ours.append(CPU["last"])
         q = S.mesh_quality(m)
         rows.append(
             (name, float(np.median(t_sk)), len(v), float(np.median(t_ours)), m.n_vertices, q["closed"], q["outward"],
-             float(np.median(np.array(t_ours) / np.array(t_sk))))
+             float(np.median(np.array(t_ours) / np.array(t_sk))),
+             float(np.median(np.array(c_ours) / np.array(c_sk))))
         )
     btc = None
     if Path(BTC_PYTHON).exists():
@@ -160,10 +163,16 @@ def main(argv=None) -> int:
                 print("btc failed:", r.stderr[-2000:])
 
     print("### Marching cubes\n")
-    print("| volume | scikit-image alone | vertices | ntc.marching_cubes (+ crop, pad, outward, µm) | vertices | ratio (median of pairs) | closed | outward |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name, t_sk, nv_sk, t_o, nv_o, closed, out, ratio in rows:
-        print(f"| {name} | {t_sk:.3f} s | {nv_sk:,} | {t_o:.3f} s | {nv_o:,} | {ratio:.2f}x | {closed} | {out} |")
+    print(
+        "| volume | scikit-image alone | vertices | ntc.marching_cubes (+ crop, pad, outward, µm) | vertices "
+        "| ratio, wall | ratio, CPU | closed | outward |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, t_sk, nv_sk, t_o, nv_o, closed, out, ratio, cratio in rows:
+        print(
+            f"| {name} | {t_sk:.3f} s | {nv_sk:,} | {t_o:.3f} s | {nv_o:,} | {ratio:.2f}x | {cratio:.2f}x "
+            f"| {closed} | {out} |"
+        )
     if btc:
         t_o = rows[2][3]
         q = btc["q"]
