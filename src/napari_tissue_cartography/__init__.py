@@ -35,7 +35,15 @@ from .mesh import (
     surface_area,
     vertex_normals,
 )
-from .io import read_ilastik, read_obj, read_volume, write_obj, write_projection, write_projection_btc
+from .io import (
+    read_ilastik,
+    read_obj,
+    read_projection,
+    read_volume,
+    write_obj,
+    write_projection,
+    write_projection_btc,
+)
 from . import segment  # the module (ntc.segment.segment, ...): stage functions live there
 from .surface import marching_cubes, mesh_quality
 from .uv import (
@@ -98,6 +106,7 @@ __all__ = [
     "write_obj",
     "write_projection",
     "write_projection_btc",
+    "read_projection",
     "segment",
     "marching_cubes",
     "mesh_quality",

@@ -2,6 +2,7 @@
 
 from .obj import read_obj, write_obj
 from .volume import read_ilastik, read_volume
-from .projection import write_projection, write_projection_btc
+from .projection import projection_paths, read_projection, write_projection, write_projection_btc
 
-__all__ = ["read_obj", "write_obj", "read_volume", "read_ilastik", "write_projection", "write_projection_btc"]
+__all__ = ["read_obj", "write_obj", "read_volume", "read_ilastik", "write_projection", "write_projection_btc",
+    "read_projection", "projection_paths"]
