@@ -109,6 +109,25 @@ def test_probability_map_and_bool_mask_defaults():
     assert q["closed"] and q["genus"] == 0 and q["outward"] and q["n_components"] == 1
 
 
+def test_probability_map_filling_most_of_the_border_is_bright_inside():
+    # a tissue slab: p > 0.5 below z = 29.3 µm of a 38 µm deep volume, most border voxels inside
+    z, y, x = grid_um((20, 44, 44), SPACING)
+    p = (1.0 / (1.0 + np.exp((z - 29.3 + 0.0 * y + 0.0 * x) / 1.5))).astype(np.float32)
+    m = ntc.marching_cubes(p, spacing=SPACING)
+    top = np.abs(m.vertices[:, 0] - 29.3) < 0.2
+    assert top.sum() > 100 and np.median(m.normals[top, 0]) > 0.99  # out of the slab: +z
+    assert S.mesh_quality(m)["outward"] and S.mesh_quality(m)["closed"]
+    # the same values as an intensity (not within [0, 1]) go by the border: the slab is outside
+    m2 = ntc.marching_cubes(1000 * p, 500.0, spacing=SPACING)
+    top2 = np.abs(m2.vertices[:, 0] - 29.3) < 0.2
+    assert np.median(m2.normals[top2, 0]) < -0.99
+    # a dark object whose boundary slice holds exactly the level stays closed
+    p30 = (1.0 / (1.0 + np.exp((z - 30.0 + 0.0 * y + 0.0 * x) / 1.5))).astype(np.float32)
+    assert (1000 * p30)[15, 0, 0] == 500.0
+    q = S.mesh_quality(ntc.marching_cubes(1000 * p30, 500.0, spacing=SPACING))
+    assert q["closed"] and q["outward"] and q["n_degenerate_faces"] == 0
+
+
 def test_default_level_is_midpoint_for_intensities():
     sdf = sphere_sdf()
     img = (1000 + 800 * (sdf > 0)).astype(np.uint16)

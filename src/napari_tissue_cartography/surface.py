@@ -7,8 +7,9 @@ the object*).
 What "outward" means for a scalar volume: the object is the region on one side of the level.
 ``inside="bright"`` (masks, probability maps, bright stains) takes the values above the level;
 ``inside="dark"`` the values below (a dark lumen in bright tissue); ``inside="auto"`` (default)
-treats the side holding most of the volume's border voxels as the outside, which is right for
-any object that does not fill most of the border, bright or dark. Normals point from the object
+takes bool masks and float data within [0, 1] (probability maps) as bright inside, and for
+other data treats the side holding most of the volume's border voxels as the outside, which
+is right for any object that does not fill most of the border, bright or dark. Normals point from the object
 into its surroundings: from high to low values for a bright object, from low to high for a
 dark one.
 """
@@ -58,8 +59,10 @@ def _inside_bbox(data, level, dark, zmin, zmax):
     projection along Z: one more vectorised pass over the data.
     """
     if dark:
-        pz = zmin < level
-        pyx = data.min(axis=0) < level
+        # marching cubes splits values at "> level": voxels equal to the level belong to the
+        # dark side, so they count as inside a dark object
+        pz = zmin <= level
+        pyx = data.min(axis=0) <= level
     else:
         pz = zmax > level
         pyx = data.max(axis=0) > level
@@ -140,8 +143,9 @@ def marching_cubes(
         µm position of voxel 0, e.g. the ``origin_um`` of :func:`~.segment.downsample`:
         ``vertex = index * spacing + origin``.
     inside : {"auto", "bright", "dark"}
-        Which side of the level is the object (see the module docstring). Bool masks are
-        always bright inside under "auto".
+        Which side of the level is the object (see the module docstring). Under "auto", bool
+        masks and float data within [0, 1] are bright inside; other data are decided by the
+        border voxels (most of them are outside).
     step_size : int
         Voxel step of scikit-image's marching cubes (coarser, faster).
     pad : bool
@@ -198,7 +202,10 @@ def marching_cubes(
     if not lo < level < hi:
         raise InputError(f"level: {level} is outside the data range ({lo}, {hi}); pick a value strictly inside it")
     if inside == "auto":
-        dark = False if is_bool else _border_majority_dark(data, level)
+        # masks and probability maps mark the object by high values; for other data the
+        # side of the level holding most border voxels is the outside
+        prob_like = data.dtype.kind == "f" and lo >= 0.0 and hi <= 1.0
+        dark = False if (is_bool or prob_like) else _border_majority_dark(data, level)
     elif inside in ("bright", "dark"):
         dark = inside == "dark"
         if is_bool and dark:
