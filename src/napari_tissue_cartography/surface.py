@@ -813,7 +813,8 @@ def remesh_isotropic(
     Returns
     -------
     Mesh
-        Outward oriented like the input.
+        Oriented like the input (an inward-wound file mesh stays inward; see
+        :func:`~napari_tissue_cartography.orient_outward`).
     """
     L = float(target_edge_length)
     if not np.isfinite(L) or L <= 0:
