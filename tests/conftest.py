@@ -7,22 +7,15 @@ where a skip would hide a missing oracle, so they fail instead.
 
 from __future__ import annotations
 
-import os
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-
-
-def _shared_data_dir() -> Path:
-    env = os.environ.get("NTC_SHARED_DATA")
-    return Path(env) if env else REPO.parent / "shared" / "data"
-
-
-def _in_ci() -> bool:
-    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _shared import in_ci as _in_ci  # noqa: E402
+from _shared import shared_data_dir as _shared_data_dir  # noqa: E402
 
 
 @pytest.fixture(scope="session")

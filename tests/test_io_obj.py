@@ -19,7 +19,7 @@ from napari_tissue_cartography.io.obj import (
     write_obj,
 )
 
-from conftest import _shared_data_dir
+from _shared import shared_data_dir as _shared_data_dir
 
 # Every OBJ of the reference data (the list below is what the folder held when these tests
 # were written; the glob picks up any that are added).

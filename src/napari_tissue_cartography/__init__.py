@@ -45,7 +45,18 @@ from .io import (
     write_projection_btc,
 )
 from . import segment  # the module (ntc.segment.segment, ...): stage functions live there
-from .surface import marching_cubes, mesh_quality
+from .segment import downsample
+from .surface import (
+    decimate,
+    fill_small_holes,
+    marching_cubes,
+    mesh_quality,
+    mesh_thin_shell,
+    remesh_isotropic,
+    remove_small_components,
+    smooth_taubin,
+    triangle_quality,
+)
 from .uv import (
     closest_vertices,
     cut_along_path,
@@ -110,6 +121,14 @@ __all__ = [
     "segment",
     "marching_cubes",
     "mesh_quality",
+    "mesh_thin_shell",
+    "smooth_taubin",
+    "remesh_isotropic",
+    "decimate",
+    "remove_small_components",
+    "fill_small_holes",
+    "triangle_quality",
+    "downsample",
     "uv_quality",
     "uv_atlas",
     "uv_disk",
