@@ -28,6 +28,7 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
+from .mesh import boundary_edges
 from .measure import _bilinear, _positions_of, pixel_jacobian, uv_to_pixel, vertex_uv
 from .types import InputError, Mesh
 
@@ -184,18 +185,6 @@ def _warn_if_not_tangent(mesh: Mesh, f: np.ndarray, normals, what: str):
         )
 
 
-def _boundary_edges_with_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Directed boundary edges (E, 2), oriented as in their face, and that face's index (E,)."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    fidx = np.tile(np.arange(len(faces)), 3)
-    # one int64 key per undirected edge: 1D unique is much faster than unique(axis=0)
-    nv = int(faces.max()) + 1 if faces.size else 1
-    key = np.minimum(e[:, 0], e[:, 1]) * nv + np.maximum(e[:, 0], e[:, 1])
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    once = cnt[inv] == 1
-    return e[once], fidx[once]
-
-
 def _weak_divergence(mesh: Mesh, f: np.ndarray, rotate: bool, normals=None) -> np.ndarray:
     """M⁻¹ (-Σ_f A_f F_f·∇φ_i + ∮ φ_i F·ν); ``rotate``: use F × n_f instead of F.
 
@@ -212,7 +201,7 @@ def _weak_divergence(mesh: Mesh, f: np.ndarray, rotate: bool, normals=None) -> n
         ff = np.cross(ff, n_rot)
     contrib = -area[:, None] * np.einsum("fkd,fd->fk", grads, ff)  # (F, 3 corners)
     out = np.bincount(mesh.faces.ravel(), weights=contrib.ravel(), minlength=mesh.n_vertices)
-    oriented, bf = _boundary_edges_with_faces(mesh.faces)
+    oriented, bf = boundary_edges(mesh.faces, return_faces=True)
     if len(oriented):
         pa = mesh.vertices[oriented[:, 0]]
         pb = mesh.vertices[oriented[:, 1]]

@@ -11,22 +11,10 @@ import os
 import sys
 from pathlib import Path
 
+from .batch import _size_arg as _size  # one parser for N / HxW sizes
 from .types import TissueCartographyError
 
 __all__ = ["main", "build_parser"]
-
-
-def _size(text: str):
-    parts = text.lower().replace("x", ",").split(",")
-    try:
-        vals = [int(p) for p in parts if p.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size: expected N or HxW, got {text!r}") from None
-    if len(vals) == 1:
-        return vals[0]
-    if len(vals) == 2:
-        return tuple(vals)
-    raise argparse.ArgumentTypeError(f"size: expected N or HxW, got {text!r}")
 
 
 def _cmd_demo(args) -> int:

@@ -27,6 +27,7 @@ __all__ = [
     "orient_consistently",
     "split_seams",
     "boundary_edges",
+    "edge_keys",
     "boundary_loops",
     "mesh_hash",
     "surface_area",
@@ -282,29 +283,66 @@ def orient_outward(mesh: Mesh) -> Mesh:
     return out
 
 
-def boundary_edges(faces) -> np.ndarray:
-    """(E, 2) directed boundary edges (used by exactly one face), in face order."""
+def edge_keys(a, b, n_vertices: int) -> np.ndarray:
+    """One int64 key per undirected edge (a, b): ``min * n + max``.
+
+    A 1D key makes ``np.unique`` over edges several times faster than ``unique(axis=0)``.
+    """
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    return np.minimum(a, b) * n_vertices + np.maximum(a, b)
+
+
+def boundary_edges(faces, return_faces: bool = False):
+    """Directed boundary edges (used by exactly one face), oriented as in their face.
+
+    Returns
+    -------
+    edges : (E, 2) int64
+        In face order (face 0's edges 01, 12, 20 first, then face 1's, ...).
+    faces_of_edges : (E,) int64
+        The face of each edge, with ``return_faces=True``.
+    """
     f = np.asarray(faces, dtype=np.int64)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    return e[cnt[inv.ravel()] == 1]
+    a = f.ravel()
+    b = f[:, [1, 2, 0]].ravel()
+    n = int(f.max()) + 1 if f.size else 1
+    _, inv, cnt = np.unique(edge_keys(a, b, n), return_inverse=True, return_counts=True)
+    once = cnt[inv.ravel()] == 1
+    edges = np.stack([a[once], b[once]], axis=1)
+    if return_faces:
+        return edges, np.repeat(np.arange(len(f)), 3)[once]
+    return edges
 
 
-def boundary_loops(faces) -> list[np.ndarray]:
-    """Boundary loops as vertex index arrays, longest first."""
+def boundary_loops(faces, n_vertices: int | None = None) -> list[np.ndarray]:
+    """Boundary loops as vertex index arrays in face winding order (the surface lies to their
+    left), longest first."""
     be = boundary_edges(faces)
     if len(be) == 0:
         return []
-    nxt = dict(zip(be[:, 0].tolist(), be[:, 1].tolist()))
+    n = int(np.asarray(faces).max()) + 1 if n_vertices is None else int(n_vertices)
+    return _chain_loops(be, n)
+
+
+def _chain_loops(be: np.ndarray, n_vertices: int) -> list[np.ndarray]:
+    """Chain directed edges (a -> b) into loops, longest first."""
+    if len(be) == 0:
+        return []
+    nxt = np.full(n_vertices, -1, np.int64)
+    nxt[be[:, 0]] = be[:, 1]
+    seen = np.zeros(n_vertices, bool)
     loops = []
-    while nxt:
-        start, cur = next(iter(nxt.items()))
+    for start in be[:, 0].tolist():
+        if seen[start]:
+            continue
         loop = [start]
-        del nxt[start]
-        while cur != start and cur in nxt:
+        seen[start] = True
+        cur = int(nxt[start])
+        while cur != start and cur >= 0 and not seen[cur]:
             loop.append(cur)
-            cur = nxt.pop(cur)
+            seen[cur] = True
+            cur = int(nxt[cur])
         loops.append(np.asarray(loop, dtype=np.int64))
     loops.sort(key=len, reverse=True)
     return loops

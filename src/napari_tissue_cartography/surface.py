@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from scipy import ndimage as ndi
 
 from .mesh import (
+    boundary_edges,
     boundary_loops,
     connected_components,
     face_areas,
@@ -400,18 +401,10 @@ def _adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
 
 
 def _boundary_vertex_mask(n_vertices: int, faces) -> np.ndarray:
-    f = np.asarray(faces, dtype=np.int64)
     b = np.zeros(n_vertices, dtype=bool)
-    if len(f) == 0:
+    if len(faces) == 0:
         return b
-    he0 = f.reshape(-1)
-    he1 = f[:, [1, 2, 0]].reshape(-1)
-    key = np.sort(np.minimum(he0, he1) * n_vertices + np.maximum(he0, he1))
-    first = np.concatenate([[True], key[1:] != key[:-1]])
-    last = np.concatenate([key[1:] != key[:-1], [True]])
-    bk = key[first & last]  # edges used by exactly one face
-    b[bk // n_vertices] = True
-    b[bk % n_vertices] = True
+    b[boundary_edges(faces).ravel()] = True
     return b
 
 

@@ -39,7 +39,8 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 from scipy.sparse.csgraph import dijkstra
 
-from .mesh import face_areas
+from .mesh import _chain_loops, boundary_loops, face_areas
+from .mesh import edge_keys as _edge_key
 from .types import InputError, Mesh
 
 __all__ = [
@@ -74,12 +75,6 @@ def _signed_uv_area(uv: np.ndarray, uv_faces: np.ndarray) -> np.ndarray:
     return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
 
 
-def _edge_key(a, b, n):
-    a = np.asarray(a, dtype=np.int64)
-    b = np.asarray(b, dtype=np.int64)
-    return np.minimum(a, b) * n + np.maximum(a, b)
-
-
 def _unique_edges(faces: np.ndarray, n_vertices: int | None = None) -> np.ndarray:
     """(E, 2) undirected edges (smaller index first), sorted."""
     f = np.asarray(faces, dtype=np.int64)
@@ -110,44 +105,6 @@ def _face_components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.ndarra
     _, vlab = _cc(g, directed=False)
     uniq, lab = np.unique(vlab[f[:, 0]], return_inverse=True)
     return len(uniq), lab.astype(np.int64)
-
-
-def _loops_from_directed(be: np.ndarray, n_vertices: int) -> list[np.ndarray]:
-    """Chain directed boundary edges (a -> b) into loops, longest first."""
-    if len(be) == 0:
-        return []
-    nxt = np.full(n_vertices, -1, np.int64)
-    nxt[be[:, 0]] = be[:, 1]
-    seen = np.zeros(n_vertices, bool)
-    loops = []
-    for start in be[:, 0].tolist():
-        if seen[start]:
-            continue
-        loop = [start]
-        seen[start] = True
-        cur = int(nxt[start])
-        while cur != start and cur >= 0 and not seen[cur]:
-            loop.append(cur)
-            seen[cur] = True
-            cur = int(nxt[cur])
-        loops.append(np.asarray(loop, dtype=np.int64))
-    loops.sort(key=len, reverse=True)
-    return loops
-
-
-def _boundary_loops(faces: np.ndarray, n_vertices: int) -> list[np.ndarray]:
-    """Boundary loops in face winding order (the surface lies to their left), longest first.
-
-    Same result as :func:`~napari_tissue_cartography.mesh.boundary_loops` for manifold
-    meshes, with one integer sort instead of a row-wise unique.
-    """
-    f = np.asarray(faces, dtype=np.int64)
-    a = f.ravel()
-    b = f[:, [1, 2, 0]].ravel()
-    key = _edge_key(a, b, n_vertices)
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    one = cnt[inv] == 1
-    return _loops_from_directed(np.stack([a[one], b[one]], axis=1), n_vertices)
 
 
 def _topology(faces: np.ndarray, n_vertices: int, what: str = "mesh", check_vertices: bool = True) -> dict:
@@ -188,7 +145,7 @@ def _topology(faces: np.ndarray, n_vertices: int, what: str = "mesh", check_vert
         )
     n_comp, _ = _face_components(f, n_vertices)
     one = cnt[inv] == 1
-    loops = _loops_from_directed(np.stack([a[one], b[one]], axis=1), n_vertices)
+    loops = _chain_loops(np.stack([a[one], b[one]], axis=1), n_vertices)
     chi = len(used) - len(uk) + len(f)
     return dict(euler=int(chi), loops=loops, n_components=int(n_comp), consistent=consistent)
 
@@ -387,7 +344,7 @@ def uv_quality(mesh: Mesh) -> dict:
         conformal_max=stat(np.max, conf[okv]),
         uv_per_um=float(np.sqrt(totuv / tot3)) if tot3 > 0 else np.nan,
         n_charts=int(n_charts),
-        n_uv_boundary_loops=len(_boundary_loops(uvf, len(uv))) if len(uvf) else 0,
+        n_uv_boundary_loops=len(boundary_loops(uvf, len(uv))) if len(uvf) else 0,
         n_uv_outside=int(np.sum(np.any((uvu < 0) | (uvu > 1), axis=1))),
         area_distortion_per_face=full(logr),
         area_ratio_per_face=full(ratio),
@@ -489,7 +446,7 @@ def _disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter
     """UV of a compact disk mesh (every vertex used, one boundary loop), raw scale."""
     import igl
 
-    bnd = _boundary_loops(F, len(V))[0]  # in face winding order: the disk lies to its left
+    bnd = boundary_loops(F, len(V))[0]  # in face winding order: the disk lies to its left
     # the circle gets the 3D perimeter's radius so that every method has a physical scale
     perim = np.linalg.norm(V[bnd] - V[np.roll(bnd, -1)], axis=1).sum()
     radius = perim / (2 * np.pi)
