@@ -27,10 +27,10 @@ def test_demo_command_writes_the_pipeline_outputs(tmp_path, capsys):
     assert mesh.has_uv and mesh.n_faces == summary["mesh_faces"]
     q = ntc.mesh_quality(mesh)
     assert q["genus"] == 0 and q["closed"]
-    # the mask's surface is the outer face of the ~3 µm sheet around the analytic ellipsoid
+    # the surface sits in the middle of the sheet, on the analytic ellipsoid
     c, a = np.asarray(EMBRYO_CENTER), np.asarray(EMBRYO_SEMI_AXES)
     d = (np.sqrt((((mesh.vertices - c) / a) ** 2).sum(1)) - 1) * a.mean()
-    assert 2.0 < d.mean() < 5.0 and d.std() < 1.5
+    assert abs(d.mean()) < 0.75 and d.std() < 1.0
 
 
 def test_cli_reports_bad_input_with_exit_status_2(tmp_path, capsys):

@@ -60,15 +60,17 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     mesh = surface.marching_cubes(mask, spacing=vol.spacing)
     mesh = surface.smooth_taubin(mesh, iterations=10)
     mesh = surface.remesh_isotropic(mesh, target_edge_length=3.0)
+    # The mask's surface is the outer face of the ~7 µm thick sheet: move it onto the sheet's
+    # middle, 3.5 µm inward along the normals, so that offset 0 is the membrane layer.
+    mesh = mesh.copy(vertices=mesh.vertices - 3.5 * mesh.normals)
     step("marching cubes + remeshing")
 
     mesh = uv.uv_spherical(mesh)  # polar axis: the long axis, through its extreme vertices
     step("UV map (spherical)")
     quality = uv.uv_quality(mesh)
 
-    # The mask's surface is the outer face of the sheet; the sheet's middle lies ~3.5 µm
-    # inside it and the nuclei ~2 µm further in: peel layers from -7.5 to +0.5 µm.
-    offsets = (-7.5, -5.5, -3.5, -1.5, 0.5)
+    # onion layers around the membrane; the nuclei lie ~2 µm inside it
+    offsets = (-4.0, -2.0, 0.0, 2.0, 4.0)
     proj = project(vol, mesh, size, offsets=offsets)
     step("projection")
 
@@ -83,7 +85,7 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     from skimage.filters import threshold_otsu
     from skimage.measure import label
 
-    li = offsets.index(-5.5)
+    li = offsets.index(-2.0)
     nuc = np.nan_to_num(proj.data[1, li], nan=0.0)
     labels = label(nuc > threshold_otsu(nuc[proj.mask]))
     table = measure.measure_labels(proj, labels)
