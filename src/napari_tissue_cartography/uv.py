@@ -1259,12 +1259,61 @@ def uv_spherical(mesh: Mesh, center=None, axis=None, margin: float = 0.0) -> Mes
 # ------------------------------------------------------------------------------------------
 # atlas
 # ------------------------------------------------------------------------------------------
+_XATLAS_CHILD = """
+import os, sys
+import numpy as np
+import xatlas
+d = np.load(sys.argv[1])
+po = xatlas.PackOptions()
+po.padding, po.resolution, po.bilinear = int(d["padding"]), int(d["resolution"]), True
+atlas = xatlas.Atlas()
+if "uv" in d:
+    atlas.add_uv_mesh(d["uv"], d["faces"])
+else:
+    atlas.add_mesh(d["vertices"], d["faces"])
+atlas.generate(pack_options=po)
+vmap, idx, uvs = atlas[0]
+np.savez(sys.argv[2], vmap=vmap, idx=idx, uvs=uvs, size=np.array([atlas.width, atlas.height]))
+sys.stdout.flush()
+os._exit(0)  # never run xatlas's destructor (see _xatlas_in_subprocess)
+"""
+
+
+def _xatlas_in_subprocess(arrays: dict, padding: int, resolution: int, what: str):
+    """Run xatlas in a child process and return (vmap, idx, uvs, width, height).
+
+    xatlas's thread-pool destructor (``TaskScheduler::~TaskScheduler``) can deadlock when an
+    Atlas is destroyed soon after its worker threads start (seen on a loaded 2-core machine:
+    the interpreter hung for good). The child process writes its result and leaves with
+    ``os._exit``, so no Atlas is ever destroyed; a hung or crashed child cannot take the
+    caller (or the napari viewer) with it.
+    """
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="ntc_xatlas_") as tmp:
+        src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npz"
+        np.savez(src, padding=padding, resolution=resolution, **arrays)
+        r = subprocess.run(
+            [sys.executable, "-c", _XATLAS_CHILD, str(src), str(dst)], capture_output=True, text=True
+        )
+        if r.returncode != 0 or not dst.exists():
+            tail = (r.stderr or r.stdout).strip().splitlines()[-3:]
+            raise InputError(f"{what}: xatlas failed (exit status {r.returncode}): {' '.join(tail)}")
+        with np.load(dst) as out:
+            w, h = out["size"].tolist()
+            return out["vmap"], out["idx"], out["uvs"], float(w), float(h)
+
+
 def uv_atlas(mesh: Mesh, pack_only: bool = False, padding: int = 2, resolution: int = 1024, margin: float = 0.0) -> Mesh:
     """Automatic multi-chart atlas with xatlas (charts, per-chart LSCM, packing).
 
     ``faces`` stay those of the input: xatlas's vertex mapping is used to express its seams
     through ``uv_faces``. Charts that xatlas returns mirrored are mirrored back (in place)
-    so the whole atlas has one orientation. xatlas is single-threaded and slow on big
+    so the whole atlas has one orientation. xatlas runs in a child process (its thread pool
+    can deadlock on destruction; see :func:`_xatlas_in_subprocess`) and is slow on big
     meshes (a 40k-face mesh takes tens of seconds, see docs/benchmarks/uv.md): above
     :data:`ATLAS_WARN_FACES` faces it warns. For large surfaces prefer a seam or tube map.
 
@@ -1284,8 +1333,6 @@ def uv_atlas(mesh: Mesh, pack_only: bool = False, padding: int = 2, resolution: 
     -------
     Mesh
     """
-    import xatlas
-
     what = "uv_atlas"
     mesh = _check_mesh(mesh, f"{what}: mesh")
     if mesh.n_faces > ATLAS_WARN_FACES:
@@ -1294,26 +1341,20 @@ def uv_atlas(mesh: Mesh, pack_only: bool = False, padding: int = 2, resolution: 
             "or a decimated mesh",
             stacklevel=2,
         )
-    po = xatlas.PackOptions()
-    po.padding = int(padding)
-    po.resolution = int(resolution)
-    po.bilinear = True
-    atlas = xatlas.Atlas()
     if pack_only:
         if not mesh.has_uv:
             raise InputError(f"{what}: pack_only=True needs a mesh with UVs on every face")
-        atlas.add_uv_mesh(mesh.uv.astype(np.float32), mesh.uv_faces.astype(np.uint32))
+        arrays = dict(uv=mesh.uv.astype(np.float32), faces=mesh.uv_faces.astype(np.uint32))
     else:
         _topology(mesh.faces, mesh.n_vertices, f"{what}: mesh")
-        atlas.add_mesh(mesh.vertices.astype(np.float32), mesh.faces.astype(np.uint32))
-    atlas.generate(pack_options=po)
-    vmap, idx, uvs = atlas[0]
+        arrays = dict(vertices=mesh.vertices.astype(np.float32), faces=mesh.faces.astype(np.uint32))
+    vmap, idx, uvs, width, height = _xatlas_in_subprocess(arrays, int(padding), int(resolution), what)
     idx = idx.astype(np.int64)
     vmap = vmap.astype(np.int64)
     ref = mesh.uv_faces if pack_only else mesh.faces
     if idx.shape != ref.shape or not np.array_equal(vmap[idx], ref):
         raise InputError(f"{what}: xatlas changed the face order or connectivity; cannot map its UVs back")
     # xatlas normalises u by the atlas width and v by its height: undo to keep the aspect
-    uv = uvs.astype(np.float64) * np.array([atlas.width, atlas.height], dtype=np.float64)
+    uv = uvs.astype(np.float64) * np.array([width, height], dtype=np.float64)
     uv = _fix_mirror(uv, idx, per_chart=True)
     return _with_uv(mesh, normalize_uv(uv, margin), idx)
