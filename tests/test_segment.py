@@ -188,6 +188,9 @@ def test_segment_bad_inputs():
         G.segment(np.ones((8, 8, 8)))
     with pytest.raises(ntc.InputError, match="inside"):
         G.segment(np.arange(512.0).reshape(8, 8, 8), inside="middle")
+    for bad in (None, [0.5], "median"):
+        with pytest.raises(ntc.InputError, match="threshold: expected 'otsu' or a number"):
+            G.segment(np.arange(512.0).reshape(8, 8, 8), threshold=bad)
 
 
 def test_segment_real_drosophila_and_organoid(shared_data):

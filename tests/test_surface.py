@@ -240,6 +240,10 @@ def test_bad_inputs_raise_clear_errors():
         ntc.marching_cubes(np.full((8, 8, 8), 3.0), None)
     with pytest.raises(ntc.InputError, match="inside"):
         ntc.marching_cubes(q, 0.5, inside="up")
+    # a level that is not a number names the argument (was numpy's bare TypeError / ValueError)
+    for bad in ("half", [0.5], 0.5 + 0j, True):
+        with pytest.raises(ntc.InputError, match="level: expected a number"):
+            ntc.marching_cubes(q, bad)
 
 
 # -- thin shells ---------------------------------------------------------------------------------

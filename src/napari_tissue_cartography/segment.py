@@ -129,6 +129,18 @@ def smooth(data, sigma, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
     return ndi.gaussian_filter(out, sigma=s / sp, mode="nearest")
 
 
+def _as_real(x, name: str, expected: str) -> float:
+    """``x`` as a float, or an InputError naming the argument (not numpy's bare TypeError)."""
+    if isinstance(x, (bool, np.bool_)) or np.ndim(x) != 0:
+        raise InputError(f"{name}: expected {expected}, got {x!r}")
+    try:
+        if np.iscomplexobj(x):
+            raise TypeError
+        return float(x)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected {expected}, got {x!r}") from None
+
+
 def threshold_value(data, threshold="otsu") -> float:
     """The threshold to use: Otsu's (``"otsu"``) or the given number, checked against the range."""
     lo, hi = float(np.min(data)), float(np.max(data))
@@ -140,7 +152,7 @@ def threshold_value(data, threshold="otsu") -> float:
         from skimage.filters import threshold_otsu
 
         return float(threshold_otsu(np.asarray(data)))
-    t = float(threshold)
+    t = _as_real(threshold, "threshold", "'otsu' or a number")
     if not lo < t < hi:
         raise InputError(f"threshold: {t} is outside the data range ({lo}, {hi}); pick a value inside it or 'otsu'")
     return t

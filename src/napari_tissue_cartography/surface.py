@@ -34,7 +34,7 @@ from .mesh import (
     submesh,
     vertex_normals,
 )
-from .segment import _channel_array, _check_finite, binary_close, fill_holes, smooth
+from .segment import _as_real, _channel_array, _check_finite, binary_close, fill_holes, smooth
 from .types import InputError, Mesh
 
 __all__ = [
@@ -199,7 +199,7 @@ def marching_cubes(
         raise InputError(f"volume: the data is constant ({lo}) everywhere; there is no surface to mesh")
     if level is None:
         level = _default_level(data, lo, hi, is_bool)
-    level = float(level)
+    level = _as_real(level, "level", "a number (the iso-value) or None")
     if not lo < level < hi:
         raise InputError(f"level: {level} is outside the data range ({lo}, {hi}); pick a value strictly inside it")
     if inside == "auto":
