@@ -425,6 +425,31 @@ def test_cylindrical_map_of_a_cylinder():
     np.testing.assert_allclose((vv - vv.min()) / ext[1], c.vertices[c.faces.ravel(), 1] / L, atol=1e-9)
 
 
+def test_given_axis_is_aimed_through_the_poles():
+    """A closed surface whose poles are off the given axis (a mesh from marching cubes, a
+    slightly tilted embryo): the axis is re-aimed through the extreme vertices, so no face
+    surrounds it (such a face is smeared across the whole map: a stray line, flipped)."""
+    m = datasets.ellipsoid_mesh((0, 0, 0), (10, 30, 10), 16, 32, polar_axis=1)
+    a = np.deg2rad(2.0)  # the long axis tilted from Y towards Z; poles ~1 µm off the Y line
+    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    tilted = Mesh(m.vertices @ rot.T + (1.0, 2.0, 3.0), m.faces)
+    poles = [0, tilted.n_vertices - 1]
+    for fn in (U.uv_cylindrical, U.uv_spherical):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # "faces surround the axis": smeared triangles
+            out = fn(tilted, axis=1)
+        q = U.uv_quality(out)
+        assert q["n_flipped"] == 0 and q["n_degenerate_uv"] == 0, fn.__name__
+        span = np.ptp(out.uv[out.uv_faces][:, :, 0], axis=1)
+        assert span.max() < 0.1, (fn.__name__, span.max())  # a face spans at most ~1/32 turn (+ pole fan)
+        for p in poles:  # the poles are on the axis: one UV per face around them
+            at = tilted.faces == p
+            assert len(np.unique(out.uv_faces[at])) == at.sum(), fn.__name__
+    # an explicit centre is kept as given (no re-aiming): the analytic frame of the user
+    out = U.uv_cylindrical(m, axis=1, center=(0, 0, 0))
+    assert U.uv_quality(out)["n_flipped"] == 0
+
+
 def test_spherical_map_of_a_sphere_and_the_embryo():
     s = unit_sphere(24, 48)
     out = U.uv_spherical(s)

@@ -1113,9 +1113,10 @@ def uv_axis(mesh: Mesh, axis: int = 0, directions=None, margin: float = 0.0) -> 
 
 
 def _axis_frame(mesh: Mesh, axis, center, what: str):
-    """Centre and unit axis; by default the principal axis through the area centroid,
-    re-aimed through the extreme vertices when these lie close to it (closed surfaces), so
-    that the poles are vertices."""
+    """Centre and unit axis: the given axis or the principal one, through the given centre or
+    the area centroid. Without a given centre the axis is re-aimed through the two extreme
+    vertices along it when these lie close to it (closed surfaces), so that the poles are
+    vertices: a pole that falls inside a face would smear that face across the map."""
     V, Fa = mesh.vertices, mesh.faces
     c0, ax = _principal_frame(V, Fa)
     if center is not None:
@@ -1124,9 +1125,7 @@ def _axis_frame(mesh: Mesh, axis, center, what: str):
             raise InputError(f"{what}: center must be a finite (Z, Y, X) point in µm, got {center!r}")
     else:
         c = c0
-    if axis is not None:
-        return c, _as_axis(axis, f"{what}: axis")
-    a = ax[:, 0]
+    a = _as_axis(axis, f"{what}: axis") if axis is not None else ax[:, 0]
     if center is None:
         used = np.unique(Fa)
         h = (V[used] - c) @ a
@@ -1188,8 +1187,9 @@ def uv_cylindrical(mesh: Mesh, axis=None, center=None, margin: float = 0.0) -> M
     mesh : Mesh
     axis : int or (3,) array_like, optional
         Axis index (0 = Z, 1 = Y, 2 = X) or direction (Z, Y, X). Default: the principal
-        (longest) axis of the surface; for a closed surface it is aimed through the two
-        extreme vertices so that the poles are vertices.
+        (longest) axis of the surface. Without ``center``, the axis (given or principal) of
+        a closed surface is aimed through its two extreme vertices along it when these lie
+        near it, so that the poles are vertices.
     center : (3,) array_like, optional
         A point on the axis, µm. Default: the area-weighted centroid.
     margin : float
@@ -1229,8 +1229,9 @@ def uv_spherical(mesh: Mesh, center=None, axis=None, margin: float = 0.0) -> Mes
     center : (3,) array_like, optional
         µm; default the area-weighted centroid.
     axis : int or (3,) array_like, optional
-        Polar axis; default the principal (longest) axis, aimed through the extreme vertices
-        when they lie near it so that the poles are vertices.
+        Polar axis; default the principal (longest) axis. Without ``center``, the axis (given
+        or principal) is aimed through the extreme vertices along it when they lie near it, so
+        that the poles are vertices.
     margin : float
 
     Returns
