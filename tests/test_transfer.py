@@ -465,3 +465,25 @@ def test_midgut_mirror_refused(shared_data):
     res = T.rigid_align(ref, f)  # the true frame: no suspicion, a proper rotation near identity
     assert not res.mirror_suspected and res.mirror_distance is None
     assert np.linalg.det(res.rotation) > 0 and np.abs(res.rotation - np.eye(3)).max() < 0.1
+
+
+def test_loose_vertices_are_not_part_of_the_surface():
+    # OBJ files (Blender exports, btc's Drosophila mesh) may hold vertices that no face uses;
+    # one far away must not make the frames "not overlap" nor fail the QC distances
+    ref = ellipsoid_mesh((0, 0, 0), AXES, 24, 48)
+    ico = trimesh.creation.icosphere(3)  # 642 vertices: all of them are ICP samples
+    v = np.asarray(ico.vertices) * AXES
+    tgt = Mesh(np.vstack([v, [[1e4, 0.0, 0.0]]]), np.asarray(ico.faces))
+    out, rep = T.transfer_uv(ref, tgt, return_report=True)
+    assert rep["rigid_mean_distance"] < 0.5
+    qc = T.transfer_qc(out, tgt, ref)
+    assert qc["ok"], qc["reason"]
+    assert qc["hausdorff"] < 0.5 and qc["max_distance_back"] < 0.5
+    loose_ref = Mesh(np.vstack([ref.vertices, [[1e4, 0.0, 0.0]]]), ref.faces, uv=ref.uv, uv_faces=ref.uv_faces)
+    plain = Mesh(v, np.asarray(ico.faces))
+    for method in ("rigid", "shrinkwrap"):
+        out = T.transfer_uv(loose_ref, plain, method)
+        assert np.array_equal(out.faces, loose_ref.faces)
+        qc = T.transfer_qc(out, plain, loose_ref)
+        assert qc["ok"], (method, qc["reason"])
+        assert qc["max_distance"] < 0.5 and not qc["mirror"]

@@ -110,6 +110,13 @@ def _moments(v, f, raw_normals=None, name="mesh"):
     return A, c, M
 
 
+def _referenced(f, n) -> np.ndarray:
+    """Indices of the vertices that some face uses (OBJ files may hold loose vertices)."""
+    used = np.zeros(n, bool)
+    used[f.ravel()] = True
+    return np.flatnonzero(used)
+
+
 def _mean_edge(v, f) -> float:
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
@@ -352,11 +359,16 @@ def rigid_align(
     # otherwise decide the orientation), then ICP starts from the allowed scale
     s_fit = math.sqrt(At / Ar)
     s0 = s_fit if scale else 1.0
-    sr = rng.choice(len(Vr), min(n_samples, len(Vr)), replace=False)
-    st = rng.choice(len(tgt.V), min(n_samples, len(tgt.V)), replace=False)
+    # only vertices on the surface take part: a loose vertex (Blender leaves them in OBJ
+    # files) far from the surface would otherwise dominate the distances and the scores
+    ur = _referenced(Fr, len(Vr))
+    ut = _referenced(tgt.F, len(tgt.V))
+    sr = rng.choice(ur, min(n_samples, len(ur)), replace=False)
+    st = rng.choice(ut, min(n_samples, len(ut)), replace=False)
     Pr = Vr[sr]
     Pt = tgt.V[st]
-    kt = cKDTree(tgt.V, balanced_tree=False, compact_nodes=False)
+    Vt_used = tgt.V[ut]
+    kt = cKDTree(Vt_used, balanced_tree=False, compact_nodes=False)
 
     cands = []
     for signs in np.array(np.meshgrid([1, -1], [1, -1], [1, -1])).T.reshape(-1, 3):
@@ -373,14 +385,16 @@ def rigid_align(
     improper = sorted([c for c in scored if not c[0]], key=lambda c: c[1])
     pre = {f"proper {k}": c[1] for k, c in enumerate(proper)}
     pre.update({f"mirror {k}": c[1] for k, c in enumerate(improper)})
-    kr = cKDTree(Vr, balanced_tree=False, compact_nodes=False)
-    nt = _vertex_normals(tgt.V, tgt.F, tgt.raw_normals) if icp else None
-    nr = _vertex_normals(Vr, Fr, raw_r) if icp else None
+    kr = cKDTree(Vr[ur], balanced_tree=False, compact_nodes=False)
+    nt = _vertex_normals(tgt.V, tgt.F, tgt.raw_normals)[ut] if icp else None
+    nr = _vertex_normals(Vr, Fr, raw_r)[ur] if icp else None
 
     s_lo, s_hi = s_fit / 1.5, s_fit * 1.5
 
     def run_icp(R, s, t, src_V, src_normals, src_tree):
+        # src_normals and src_tree cover the referenced vertices src_V[ur]
         P = src_V[sr]
+        src_used = src_V[ur]
 
         def cost_of(R, s, t):
             da, _ = kt.query(P @ (s * R).T + t)
@@ -394,9 +408,9 @@ def rigid_align(
             _, ia = kt.query(X)
             # target samples -> nearest reference vertex (query in reference coordinates)
             _, ib = src_tree.query(((Pt - t) @ R) / s)
-            Y = src_V[ib] @ (s * R).T + t
+            Y = src_used[ib] @ (s * R).T + t
             x = np.concatenate([X, Y])
-            q = np.concatenate([tgt.V[ia], Pt])
+            q = np.concatenate([Vt_used[ia], Pt])
             n = np.concatenate([nt[ia], src_normals[ib] @ R.T])
             e = np.linalg.norm(x - q, axis=1)
             w = (e <= 3.0 * max(np.median(e), 1e-12)).astype(float)
@@ -433,7 +447,7 @@ def rigid_align(
         # returned); both fits are scored by exact distances to the target surface
         Mx = np.diag([1.0, 1.0, -1.0])
         Vm = Vr @ Mx
-        km = cKDTree(Vm, balanced_tree=False, compact_nodes=False)
+        km = cKDTree(Vm[ur], balanced_tree=False, compact_nodes=False)
         Rm0 = improper[0][2] @ Mx  # proper rotation acting on the mirrored coordinates
         Rm, sm, tm, *_ = run_icp(Rm0, s0, improper[0][3], Vm, nr @ Mx, km)
         mirror_surface = _Surface(Vm, Fr)
@@ -986,17 +1000,19 @@ def transfer_qc(
     x = transferred.vertices
     f = transferred.faces
     d2, I, _ = tgt.closest(x)
-    d = np.sqrt(d2)
+    # distances between the surfaces: loose vertices (in no face) are not part of either
+    d = np.sqrt(d2[_referenced(f, len(x))])
     back = _Surface(x, f)
-    db = np.sqrt(back.closest(target.vertices)[0])
+    db = np.sqrt(back.closest(target.vertices[_referenced(target.faces, target.n_vertices)])[0])
     h = _mean_edge(target.vertices, target.faces)
     bad, _ = _inverted_faces(x, f, tgt, I)
     K, ratio = _distortion(reference.vertices, x, f)
     fin = np.isfinite(ratio) & (ratio > 0)
     ang = np.degrees(np.abs(_corner_angles(x, f) - _corner_angles(reference.vertices, f)))
     # mirror: the best orthogonal map between corresponding vertices is a reflection
-    X = reference.vertices - reference.vertices.mean(0)
-    Y = x - x.mean(0)
+    used = _referenced(f, len(x))
+    X = reference.vertices[used] - reference.vertices[used].mean(0)
+    Y = x[used] - x[used].mean(0)
     U, _, Vt = np.linalg.svd(X.T @ Y)
     mirror = bool(np.linalg.det(U @ Vt) < 0)
     Kf = K[np.isfinite(K)]
