@@ -474,14 +474,17 @@ def test_loose_vertices_are_not_part_of_the_surface():
     ico = trimesh.creation.icosphere(3)  # 642 vertices: all of them are ICP samples
     v = np.asarray(ico.vertices) * AXES
     tgt = Mesh(np.vstack([v, [[1e4, 0.0, 0.0]]]), np.asarray(ico.faces))
-    out, rep = T.transfer_uv(ref, tgt, return_report=True)
-    assert rep["rigid_mean_distance"] < 0.5
-    qc = T.transfer_qc(out, tgt, ref)
-    assert qc["ok"], qc["reason"]
-    assert qc["hausdorff"] < 0.5 and qc["max_distance_back"] < 0.5
-    loose_ref = Mesh(np.vstack([ref.vertices, [[1e4, 0.0, 0.0]]]), ref.faces, uv=ref.uv, uv_faces=ref.uv_faces)
     plain = Mesh(v, np.asarray(ico.faces))
-    for method in ("rigid", "shrinkwrap"):
+    for method in ("shrinkwrap", "conformal"):
+        out, rep = T.transfer_uv(ref, tgt, method, return_report=True)
+        assert rep["rigid_mean_distance"] < 0.5
+        qc = T.transfer_qc(out, tgt, ref)
+        assert qc["ok"], (method, qc["reason"])
+        assert qc["hausdorff"] < 0.5 and qc["max_distance_back"] < 0.5
+        # the loose vertex changes nothing
+        np.testing.assert_allclose(out.vertices, T.transfer_uv(ref, plain, method).vertices, atol=1e-9)
+    loose_ref = Mesh(np.vstack([ref.vertices, [[1e4, 0.0, 0.0]]]), ref.faces, uv=ref.uv, uv_faces=ref.uv_faces)
+    for method in ("rigid", "shrinkwrap", "conformal"):
         out = T.transfer_uv(loose_ref, plain, method)
         assert np.array_equal(out.faces, loose_ref.faces)
         qc = T.transfer_qc(out, plain, loose_ref)

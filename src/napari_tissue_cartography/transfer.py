@@ -722,6 +722,20 @@ def _fit_disk_mobius(zr, zt, w):
 
 def _conformal(x0, ref_faces, target: Mesh, tgt: _Surface, n_corr=4000, seed=0):
     """Carry the (rigidly aligned) reference ``x0`` onto the target through a conformal map."""
+    # the conformal maps need every vertex in a face (libigl's mass matrix drops trailing
+    # loose vertices): map the used vertices, put loose ones at their closest target point
+    ur = _referenced(ref_faces, len(x0))
+    if len(ur) < len(x0):
+        remap = np.full(len(x0), -1, dtype=np.int64)
+        remap[ur] = np.arange(len(ur))
+        x = tgt.closest(x0)[2]
+        x[ur] = _conformal(x0[ur], remap[ref_faces], target, tgt, n_corr=n_corr, seed=seed)
+        return x
+    ut = _referenced(tgt.F, len(tgt.V))
+    if len(ut) < len(tgt.V):
+        remap = np.full(len(tgt.V), -1, dtype=np.int64)
+        remap[ut] = np.arange(len(ut))
+        tgt = _Surface(tgt.V[ut], remap[tgt.F])
     rng = np.random.default_rng(seed)
     loops_r = _topology(x0, ref_faces, "reference")
     loops_t = _topology(tgt.V, tgt.F, "target")
