@@ -335,6 +335,26 @@ def test_dilation_extends_the_layout(sphere):
     np.testing.assert_array_equal(p2[:, m0], p0[:, m0])
 
 
+@pytest.mark.parametrize("grid", ["center", "btc"])
+@pytest.mark.parametrize("size", [(7, 13), (13, 7), (2, 5)])
+def test_grid_convention_of_non_square_sizes(grid, size):
+    """(H, W) with H != W, written out independently of grid_affine: a flat square whose
+    position is (0, 10 u, 10 v) shows each pixel's (u, v) directly."""
+    uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    m = ntc.Mesh(np.c_[np.zeros(4), 10 * uv], np.array([[0, 1, 2], [0, 2, 3]]), uv=uv)
+    h, w = size
+    pos, _ = ntc.uv_to_3d(m, size, grid=grid)
+    assert pos.shape == (3, h, w) and np.isfinite(pos).all()
+    i, j = np.mgrid[:h, :w]
+    if grid == "btc":  # both ends included: u = j/(W-1), v = 1 - i/(H-1)
+        u, v = j / (w - 1), 1 - i / (h - 1)
+    else:  # pixel centres: u = (j + 0.5)/W, v = 1 - (i + 0.5)/H
+        u, v = (j + 0.5) / w, 1 - (i + 0.5) / h
+    np.testing.assert_allclose(pos[1], 10 * u, atol=1e-12)
+    np.testing.assert_allclose(pos[2], 10 * v, atol=1e-12)
+    assert pos[1, 0, 0] < pos[1, 0, -1] and pos[2, 0, 0] > pos[2, -1, 0]  # u along columns, row 0 at the top
+
+
 def test_center_grid_normals_are_unit_and_btc_not(sphere):
     _, nc = ntc.uv_to_3d(sphere, 64)
     _, nb = ntc.uv_to_3d(sphere, 64, grid="btc")
