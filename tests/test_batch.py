@@ -306,8 +306,69 @@ def test_timelapse_widget(movie, tmp_path):
         assert "3 frames, 0 flagged" in w.qc_label.value
         ok = np.isfinite(lay.data[0])
         assert np.abs(lay.data[2][ok] - lay.data[0][ok]).max() < 0.5
-        # bad input: no 4D image -> error notification, nothing started
+        # cancel: stops between frames, adds nothing, re-enables the buttons
+        w.name.value = "cancelled run"
+        assert w.run() is not None
+        w.cancel()
+        t0 = time.time()
+        while w.worker is not None and time.time() - t0 < 120:
+            QApplication.processEvents()
+            time.sleep(0.02)
+        assert w.worker is None and w._event.is_set()
+        assert "cancelled run channel 0" not in viewer.layers
+        assert w.run_button.enabled and not w._cancel.enabled
+        # bad input: no 4D image -> error notification, nothing started, the viewer alive
+        from napari.utils.notifications import notification_manager
+
+        n_layers = len(viewer.layers)
+        start = len(notification_manager.records)
         w.volume_layer.value = None
-        assert w.run() is None
+        assert w.run() is None and w.worker is None
+        msgs = [str(r.message) for r in notification_manager.records[start:]]
+        assert any("4D image" in m for m in msgs), msgs
+        assert "4D image" in w._status.value
+        w.mesh_glob.value = str(tmp_path / "none" / "*.obj")
+        w.volume_layer.value = viewer.layers["movie"]
+        assert w.run() is not None  # a glob that matches nothing fails in the worker
+        t0 = time.time()
+        while w.worker is not None and time.time() - t0 < 120:
+            QApplication.processEvents()
+            time.sleep(0.02)
+        msgs = [str(r.message) for r in notification_manager.records[start:]]
+        assert any("matches no file" in m for m in msgs), msgs
+        assert len(viewer.layers) == n_layers
+        viewer.add_points(np.zeros((1, 4)), name="still alive")
+        assert "still alive" in viewer.layers
+    finally:
+        viewer.close()
+
+
+def test_timelapse_widget_step_widget_coupling():
+    """TimelapseWidget subclasses the private ``_StepWidget`` of ``_napari/_widgets.py``.
+
+    These are the members it relies on; a change there that breaks them fails here, by name.
+    """
+    import inspect
+
+    pytest.importorskip("napari")
+    from napari_tissue_cartography._napari._timelapse_widget import _STEP_WIDGET_API, TimelapseWidget
+    from napari_tissue_cartography._napari._widgets import _StepWidget
+
+    assert issubclass(TimelapseWidget, _StepWidget)
+    for name in ("_layer_box", "_run", "_fail", "_add", "cancel", "_set_busy"):
+        assert callable(getattr(_StepWidget, name, None)), name
+    assert set(_STEP_WIDGET_API) >= {"_layer_box", "_run", "_fail", "_add", "cancel"}
+    assert {"on_done", "total"} <= set(inspect.signature(_StepWidget._run).parameters)
+    assert list(inspect.signature(_StepWidget._layer_box).parameters)[1:3] == ["label", "kinds"]
+    # the instance attributes made by _StepWidget.__init__ (checked on a live widget)
+    napari = pytest.importorskip("napari")
+    viewer = napari.Viewer(show=False)
+    try:
+        w = TimelapseWidget(viewer)
+        for name in ("viewer", "worker", "_status", "_cancel", "_busy_buttons"):
+            assert hasattr(w, name), name
+        assert w.viewer is viewer and w.worker is None
+        assert w._busy_buttons == [w.run_button]
+        assert w._cancel in list(w) and w._status in list(w)
     finally:
         viewer.close()

@@ -24,6 +24,13 @@ from ._widgets import _StepWidget
 
 __all__ = ["TimelapseWidget", "timelapse_step"]
 
+#: What this widget uses of the private ``_StepWidget`` base (``_napari/_widgets.py``):
+#: ``__init__(viewer, **container_kwargs)`` setting ``viewer``, ``worker``, ``_status``,
+#: ``_cancel`` and ``_busy_buttons``; ``_layer_box(label, kinds)``; ``_run(step, *args,
+#: on_done=..., total=..., **kwargs)``; ``_fail(exc)``; ``_add(tuples)``; ``cancel()``.
+#: tests/test_batch.py::test_timelapse_widget_step_widget_coupling checks each of them.
+_STEP_WIDGET_API = ("__init__", "_layer_box", "_run", "_fail", "_add", "cancel")
+
 _QC_SHOWN = ["frame", "ok", "mean_distance", "hausdorff", "inverted", "conformal_p99", "reason"]
 
 
