@@ -297,6 +297,20 @@ def test_dangling_normal_dropped_with_warning(tmp_path):
     np.testing.assert_allclose(m.normals[2], [0, 0, 1])
 
 
+def test_reader_warnings_point_at_the_caller(tmp_path):
+    """Recoverable-problem warnings are attributed to the line that called read_obj (where
+    a user can filter them), whichever helper of the reader found the problem."""
+    texts = [
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//9 2//9 3//9\n",  # dangling vn index
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2 3\n",  # vt on some corners only
+    ]
+    for text in texts:
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            read_obj(_write(tmp_path, text))
+        assert rec and all(r.filename == __file__ for r in rec), [(r.filename, r.lineno) for r in rec]
+
+
 # -- exact number parsing --------------------------------------------------------------------
 
 

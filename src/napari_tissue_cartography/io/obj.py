@@ -30,6 +30,7 @@ from __future__ import annotations
 import os
 import re
 import secrets
+import sys
 import warnings
 from pathlib import Path
 
@@ -145,7 +146,13 @@ class _ObjParse:
         return InputError(f"{self.path}, line {self.line_no(offset)}: {msg}")
 
     def warn(self, offset: int, msg: str) -> None:
-        warnings.warn(f"{self.path}, line {self.line_no(offset)}: {msg}", InputWarning, stacklevel=3)
+        # point the warning at the caller of read_obj, not at a line of this module (the
+        # helpers that warn sit at different depths below read_obj)
+        level, f = 1, sys._getframe(0)
+        while f is not None and f.f_code.co_filename == __file__:
+            f = f.f_back
+            level += 1
+        warnings.warn(f"{self.path}, line {self.line_no(offset)}: {msg}", InputWarning, stacklevel=level)
 
 
 def _normalise_blob(blob: bytes) -> bytes:
