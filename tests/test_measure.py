@@ -100,6 +100,9 @@ def test_disk_on_cylinder_area_perimeter_orientation():
     a3 = 2 * np.pi * (300 + 0.5) / n
     tangent = np.array([0, -np.sin(a3), np.cos(a3)])
     assert abs(o3 @ tangent) > 0.99
+    # the tangent-plane angle from the u direction (image right) towards v (image up)
+    assert abs(df.loc[2, "orientation"]) == pytest.approx(np.pi / 2, abs=1e-6)
+    assert df.loc[3, "orientation"] == pytest.approx(0, abs=1e-6)
     # the normal is the cylinder's radial direction at the centroid
     assert df.loc[3, "normal_z"] == pytest.approx(0, abs=1e-6)
     assert df.loc[1, "touches_edge"] == False  # noqa: E712
@@ -367,3 +370,24 @@ def test_polygon_cell_perimeter_within_two_percent():
         exact = 6 * 2 * rad * np.sin(np.pi / 6) * s
         assert abs(df["perimeter_um"][0] / exact - 1) < 0.02
         assert abs(df["area_um2"][0] / (1.5 * np.sqrt(3) * rad**2 * s * s) - 1) < 0.03
+
+
+def test_orientation_angle_and_large_label_ids():
+    """Diagonal bars on the isometric cylinder: ±π/4; any label id (no table of size max id)."""
+    n = 256
+    proj = cylinder_projection(n, 8.0)
+    lab = np.zeros((n, n), np.int64)
+    t = np.linspace(-30, 30, 400)
+    for dt in np.linspace(-3, 3, 13):
+        up_right = (np.rint(80 - (t - dt) / np.sqrt(2)).astype(int), np.rint(128 + (t + dt) / np.sqrt(2)).astype(int))
+        down_right = (np.rint(180 + (t + dt) / np.sqrt(2)).astype(int), np.rint(128 + (t - dt) / np.sqrt(2)).astype(int))
+        lab[up_right] = 10**15  # an id far beyond the image size (hashed or tracking ids)
+        lab[down_right] = 5
+    df = ntc.measure_labels(proj, lab).set_index("label")
+    assert list(df.index) == [5, 10**15]
+    assert df.loc[10**15, "orientation"] == pytest.approx(np.pi / 4, abs=0.02)
+    assert df.loc[5, "orientation"] == pytest.approx(-np.pi / 4, abs=0.02)
+    assert df.loc[5, "anisotropy"] > 0.9
+    # the same measurements as with small ids
+    small = ntc.measure_labels(proj, np.where(lab == 10**15, 7, lab)).set_index("label")
+    np.testing.assert_allclose(df.loc[10**15].to_numpy(float), small.loc[7].to_numpy(float))

@@ -623,7 +623,10 @@ def measure_labels(
     unit normal); ``major_axis_um``, ``minor_axis_um`` (4·sqrt(λ) of the second-moment tensor
     of the label's 3D points projected to the tangent plane at the centroid, λ1 ≥ λ2: the axes
     of the ellipse with the same moments); ``anisotropy`` = 1 - λ2/λ1 (0 for a round cell, → 1
-    for an elongated one); ``orient_z/_y/_x``: the 3D unit vector of the major axis (sign chosen
+    for an elongated one); ``orientation``: the angle (radians, (-π/2, π/2]) of the major axis
+    in the tangent plane, measured in 3D from the map's u direction (image right) towards its
+    v direction (image up), both averaged over the label: 0 for a cell elongated left-right
+    in the image, π/4 up-right, ±π/2 up-down (an axis: near ±π/2 the sign is arbitrary); ``orient_z/_y/_x``: the 3D unit vector of the major axis (sign chosen
     so its largest component is positive); ``touches_edge``: the label touches the image border
     or a pixel outside the layout (its outline there is the layout's edge, not the cell's);
     ``mean_c{c}_l{l}``: true-area-weighted mean intensity of channel c, layer l (NaN pixels
@@ -646,17 +649,17 @@ def measure_labels(
     af[~inside] = np.nan
     nrm = _unit_normals(projection, pos, jac)
 
-    ids = np.unique(lab)
-    ids = ids[ids > 0]
+    # compact label index 1..n (0 = background) for bincount; np.unique rather than a
+    # lookup table of size max(label) + 1, which any large label id would blow up
+    uniq, inv = np.unique(lab, return_inverse=True)
+    compact = inv.reshape(lab.shape) + (0 if uniq[0] == 0 else 1)
+    ids = uniq[uniq > 0]
     n = len(ids)
     cols: dict[str, np.ndarray] = {"label": ids}
     if n == 0:
         base = ["label", "area_px", "area_um2", "perimeter_um", "centroid_z", "centroid_y", "centroid_x"]
         return pd.DataFrame({c: np.zeros(0) for c in base}).astype({"label": np.int64, "area_px": np.int64})
-    # compact label index 1..n for bincount
-    lut = np.zeros(lab.max() + 1, dtype=np.int64)
-    lut[ids] = np.arange(1, n + 1)
-    li = lut[lab].ravel()
+    li = compact.ravel()
     m = n + 1
 
     def bsum(wts):
@@ -690,17 +693,30 @@ def measure_labels(
     major[flip] *= -1
     with np.errstate(invalid="ignore", divide="ignore"):
         aniso = np.where(l1 > 0, 1 - l2 / l1, 0.0)
+        # the major axis as an angle in the tangent plane: from the map's u direction
+        # (∂P/∂col, image right) towards v (-∂P/∂row, image up), both averaged over the
+        # label (true-area weights) and made orthonormal in the plane at the centroid
+        jz = [np.where(np.isfinite(jac[b, k]), jac[b, k], 0.0).ravel() for b in range(2) for k in range(3)]
+        eu = np.stack([bsum(a * jz[3 + k]) for k in range(3)], axis=1)
+        ev = -np.stack([bsum(a * jz[k]) for k in range(3)], axis=1)
+        eu -= np.einsum("nk,nk->n", eu, nmean)[:, None] * nmean
+        eu /= np.linalg.norm(eu, axis=1, keepdims=True)
+        ev -= np.einsum("nk,nk->n", ev, nmean)[:, None] * nmean + np.einsum("nk,nk->n", ev, eu)[:, None] * eu
+        ev /= np.linalg.norm(ev, axis=1, keepdims=True)
+        ang = np.arctan2(np.einsum("nk,nk->n", major, ev), np.einsum("nk,nk->n", major, eu))
+    ang = np.where(ang > np.pi / 2, ang - np.pi, ang)
+    ang = np.where(ang <= -np.pi / 2, ang + np.pi, ang)
     for k, ax in enumerate("zyx"):
         cols[f"centroid_{ax}"] = cen[:, k]
     touches = np.zeros(n, dtype=bool)
-    objs = ndi.find_objects(lut[lab])
+    objs = ndi.find_objects(compact)
     border = ~inside
     border[[0, -1], :] = True
     border[:, [0, -1]] = True
     # a label touches the edge when it has a pixel on the image border or next to a
     # pixel outside the layout: one dilation of the "outside" mask for all labels
     near = ndi.binary_dilation(~inside, structure=np.ones((3, 3), bool)) | border
-    touch_ids = np.unique(lut[lab][near])
+    touch_ids = np.unique(compact[near])
     touches[touch_ids[touch_ids > 0] - 1] = True
     # outlines of all labels, resampled, then one interpolation through the positions map
     pts_all, owner, last = [], [], []
@@ -708,7 +724,7 @@ def measure_labels(
         if sl is None:
             continue
         r0, c0 = sl[0].start, sl[1].start
-        mask = lut[lab[sl]] == k + 1
+        mask = compact[sl] == k + 1
         for c in _contours(mask, perimeter_tolerance):
             q = _resample(c + (r0, c0), 0.5, closed=True)
             pts_all.append(q)
@@ -730,6 +746,7 @@ def measure_labels(
     cols["major_axis_um"] = 4 * np.sqrt(l1)
     cols["minor_axis_um"] = 4 * np.sqrt(l2)
     cols["anisotropy"] = aniso
+    cols["orientation"] = np.where(ok, ang, np.nan)
     for k, ax in enumerate("zyx"):
         cols[f"orient_{ax}"] = np.where(ok, major[:, k], np.nan)
     cols["touches_edge"] = touches
