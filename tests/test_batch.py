@@ -111,7 +111,7 @@ def _thin_tube():
     return np.asarray(cyl.vertices) + CENTER, np.asarray(cyl.faces)
 
 
-def test_cancel(movie):
+def test_cancel(movie, tmp_path):
     ref, meshes, vols = movie
     ev = threading.Event()
 
@@ -119,10 +119,17 @@ def test_cancel(movie):
         if d == 4:
             ev.set()
 
-    res = B.batch_project(vols, meshes, ref, size=16, progress=prog, cancel=ev)
+    res = B.batch_project(vols, meshes, ref, size=16, progress=prog, cancel=ev, out_dir=tmp_path)
     assert res.cancelled
-    # frames after the cancel are not projected
+    # frames after the cancel are not projected, and the QC table (and qc.csv) says so
     assert res.data is None or np.isnan(res.data[1:]).all()
+    assert list(res.qc["ok"]) == [True, False, False]
+    assert all(r.startswith("cancelled") for r in res.qc["reason"][1:])
+    import pandas as pd
+
+    assert list(pd.read_csv(tmp_path / "qc.csv")["ok"]) == [True, False, False]
+    assert sorted(p.name for p in tmp_path.glob("projection_*.tif"))[0] == "projection_0000.tif"
+    assert not (tmp_path / "projection_0001.tif").exists()
 
 
 def test_files_and_overwrite(movie, tmp_path):

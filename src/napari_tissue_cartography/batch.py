@@ -383,6 +383,10 @@ def iter_batch_projection(
     for i in range(n):
         if _cancelled(cancel):
             summary["cancelled"] = True
+            # the QC table (and qc.csv) must not call frames without a projection ok
+            for r in rows[i:]:
+                r["ok"] = False
+                r["reason"] = "cancelled (not projected)" + (f"; {r['reason']}" if r.get("reason") else "")
             break
         row = rows[i]
         m = tmeshes[i]
