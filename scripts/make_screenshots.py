@@ -98,9 +98,7 @@ def main() -> None:
 
     # 2. segment and mesh ----------------------------------------------------------------
     mesh_w = dock(w.MeshWidget(viewer), "2 Segment and mesh")
-    mesh_w.layer.value = viewer.layers["membrane"]
-    mesh_w.otsu.value = False
-    mesh_w.threshold.value = 300.0
+    mesh_w.layer.value = viewer.layers["membrane"]  # Otsu, σ 2 µm: the defaults
     mesh_w.surface_kind.value = "shell middle"
     mesh_w.edge_length.value = 3.0
     mesh_w.preview()

@@ -153,6 +153,40 @@ def test_h5_reader_one_layer_per_class(tmp_path):
         np.testing.assert_array_equal(np.asarray(data), probs[..., c])
 
 
+def test_ilastik_time_lapse_opens_with_a_time_axis(make_napari_viewer, tmp_path):
+    """A (T, Z, Y, X, class) ilastik export: one (T, Z, Y, X) layer per class, time as a slider;
+    the single-volume widgets then use the frame the slider shows."""
+    import h5py
+
+    rng = np.random.default_rng(2)
+    probs = rng.random((3, 4, 5, 6, 2)).astype(np.float32)  # (T, Z, Y, X, class)
+    tags = json.dumps({"axes": [{"key": k, "typeFlags": 2, "resolution": r, "description": ""}
+                                for k, r in zip("tzyxc", (0, 2.0, 0.5, 0.25, 0))]})
+    with h5py.File(tmp_path / "movie.h5", "w") as f:
+        f.create_dataset("exported_data", data=probs).attrs["axistags"] = tags
+    with h5py.File(tmp_path / "movie_noaxistags.h5", "w") as f:
+        f.create_dataset("exported_data", data=probs)  # 5D, small last axis: TZYXC
+    viewer = make_napari_viewer()
+    layers = viewer.open(str(tmp_path / "movie.h5"), plugin="napari-tissue-cartography")
+    assert [lay.name for lay in layers] == ["class 0", "class 1"]
+    for c, lay in enumerate(layers):
+        assert lay.data.shape == (3, 4, 5, 6) and tuple(lay.scale) == (1.0, 2.0, 0.5, 0.25)
+        np.testing.assert_array_equal(np.asarray(lay.data), probs[..., c])
+        assert lay.metadata["ntc_axes"] == "T, Z, Y, X"
+    viewer.dims.set_point(0, 2)  # the time slider at frame 2
+    vol = layers_to_volume(list(layers))
+    assert vol.shape == (2, 4, 5, 6) and np.allclose(vol.spacing, (2.0, 0.5, 0.25))
+    np.testing.assert_array_equal(vol.data[1], probs[2, ..., 1])
+    # the load widget's step reads it the same way; without axistags the layout is inferred
+    tuples = scripting.load_volume(None, tmp_path / "movie_noaxistags.h5", spacing=(1.0, 1.0, 1.0))
+    assert [t[0].shape for t in tuples] == [(3, 4, 5, 6)] * 2 and tuples[0][1]["scale"] == (1.0, 1.0, 1.0, 1.0)
+    np.testing.assert_array_equal(np.asarray(tuples[1][0]), probs[..., 1])
+    # a single-volume export opens as before: 3D layers named by class
+    _write_ilastik(tmp_path / "one.h5", probs[0])
+    assert [lay.data.shape for lay in viewer.open(str(tmp_path / "one.h5"), plugin="napari-tissue-cartography")] \
+        == [(4, 5, 6)] * 2
+
+
 def test_load_volume_tif_spacing_and_channel_axis(tmp_path):
     import tifffile
 

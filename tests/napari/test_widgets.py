@@ -159,6 +159,27 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert errors() == []
 
 
+def test_mesh_widget_defaults_close_the_sample(make_napari_viewer, wait_widget, errors):
+    """A new user presses Make mesh on the sample's membrane: Otsu, σ 2 µm, solid -> one closed
+    genus-0 surface (σ 1 µm left the sheet's holes open: genus in the hundreds)."""
+    from napari_tissue_cartography._napari import scripting
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    scripting.load_sample(viewer)
+    mesh_w = w.MeshWidget(viewer)
+    mesh_w.layer.value = viewer.layers["membrane"]
+    assert mesh_w.otsu.value and mesh_w.sigma.value == 2.0 and mesh_w.surface_kind.value == "solid"
+    assert not mesh_w.threshold.enabled  # unused under Otsu: greyed out
+    mesh_w.make_mesh()
+    wait_widget(mesh_w)
+    assert errors() == []
+    q = viewer.layers["membrane surface"].metadata["ntc_quality"]
+    assert q["closed"] and q["genus"] == 0 and q["n_components"] == 1
+    mesh_w.otsu.value = False
+    assert mesh_w.threshold.enabled
+
+
 def test_plugin_widgets_open_from_the_manifest(make_napari_viewer):
     viewer = make_napari_viewer()
     viewer.add_image(np.zeros((4, 5, 6)), name="vol")

@@ -31,6 +31,7 @@ __all__ = [
     "PROJECTION_KEY",
     "VOLUME_KEY",
     "volume_to_layer_tuples",
+    "frames_to_layer_tuples",
     "layers_to_volume",
     "mesh_to_surface_tuple",
     "surface_to_mesh",
@@ -44,6 +45,9 @@ __all__ = [
 ]
 
 MESH_KEY = "ntc_mesh"
+#: metadata key naming the axes of a layer whose first axis is time ("T, Z, Y, X")
+AXES_KEY = "ntc_axes"
+TIME_AXES = "T, Z, Y, X"
 NEW_TO_OLD_KEY = "ntc_new_to_old"
 PROJECTION_KEY = "ntc_projection"
 VOLUME_KEY = "ntc_volume"
@@ -130,6 +134,53 @@ def volume_to_layer_tuples(volume: Volume, name: str | None = None, colormaps=No
     return out
 
 
+def frames_to_layer_tuples(frames, name: str | None = None, colormaps=None) -> list[tuple]:
+    """One (T, Z, Y, X) Image layer data tuple per channel of a list of frames (Volumes).
+
+    The layers have ``scale = (1, *spacing)`` (time in frames, then µm) and
+    ``metadata["ntc_axes"] = "T, Z, Y, X"``: the time-lapse widget takes them as movies, and
+    the single-volume widgets use the frame shown by the time slider.
+
+    Raises
+    ------
+    InputError
+        No frames, or frames of different shapes, channels or spacing.
+    """
+    if not frames:
+        raise InputError("frames: no frame to show")
+    first = frames[0]
+    for k, fr in enumerate(frames[1:], 1):
+        if fr.shape != first.shape or not np.allclose(fr.spacing, first.spacing):
+            raise InputError(
+                f"frames: frame {k} has shape {fr.shape} and spacing {tuple(fr.spacing)}, frame 0 "
+                f"{first.shape} and {tuple(first.spacing)}; a time-lapse needs equal frames"
+            )
+    tuples = volume_to_layer_tuples(first, name=name, colormaps=colormaps)
+    lazy = any(not isinstance(fr.data, np.ndarray) for fr in frames)
+    for c, (_, kw, _) in enumerate(tuples):
+        if lazy:
+            import dask.array as da
+
+            data = da.stack([da.asarray(fr.data[c]) for fr in frames])
+        else:
+            data = np.stack([np.asarray(fr.data[c]) for fr in frames])
+            kw["contrast_limits"] = _finite_limits(data)
+        kw["scale"] = (1.0,) + tuple(kw["scale"])
+        kw["metadata"][AXES_KEY] = TIME_AXES
+        tuples[c] = (data, kw, "image")
+    return tuples
+
+
+def _displayed_frame(layer, n: int) -> int:
+    """Index along the first (time) axis of the slice the viewer shows of ``layer``."""
+    try:
+        point = layer._slice_input.world_slice.point  # napari's current slice, world coordinates
+        t = int(np.round(layer.world_to_data(point)[0]))
+    except (AttributeError, IndexError, TypeError, ValueError):
+        t = 0
+    return int(np.clip(t, 0, n - 1))
+
+
 def _layer_spacing(layer) -> np.ndarray:
     scale = np.asarray(layer.scale, dtype=float)
     return scale[-3:]
@@ -138,8 +189,10 @@ def _layer_spacing(layer) -> np.ndarray:
 def layers_to_volume(layers) -> Volume:
     """Stack Image (or Labels) layers into a :class:`Volume`, one channel per 3D layer.
 
-    A 4D layer contributes its first axis as channels. All layers must have the same
-    (Z, Y, X) shape and the same scale (µm per voxel), which becomes the spacing.
+    A 4D layer contributes its first axis as channels, except a time-lapse layer
+    (``metadata["ntc_axes"] == "T, Z, Y, X"``, as the readers make them): it contributes the
+    frame the time slider shows. All layers must have the same (Z, Y, X) shape and the same
+    scale (µm per voxel), which becomes the spacing.
 
     Raises
     ------
@@ -170,6 +223,10 @@ def layers_to_volume(layers) -> Volume:
                 "expected a 3D (Z, Y, X) volume"
             )
         sp = _layer_spacing(lay)
+        frame = None
+        if data.ndim == 4 and (lay.metadata or {}).get(AXES_KEY) == TIME_AXES:
+            frame = _displayed_frame(lay, data.shape[0])
+            data = data[frame]
         zyx = tuple(data.shape[-3:])
         if shape is None:
             shape, spacing = zyx, sp

@@ -6,7 +6,8 @@
   ``<stem>_projection.tif`` or ``<stem>.tif`` with its sidecar), it is shown as the
   surface's texture (vertices split at the UV seams).
 * ``*.h5`` / ``*.hdf5``: an ilastik export (``exported_data``) gives one Image layer per class
-  with ``scale = spacing``; another h5 volume is read with
+  with ``scale = spacing`` (a time-lapse export: (T, Z, Y, X) layers, time as a slider);
+  another h5 volume is read with
   :func:`napari_tissue_cartography.read_volume`.
 """
 
@@ -92,13 +93,16 @@ def read_obj_layers(path):
 
 
 def read_h5_layers(path):
-    """Read an ilastik export (one Image layer per class) or an h5 volume."""
-    from .scripting import _is_ilastik
+    """Read an ilastik export (one Image layer per class; a time-lapse export gives
+    (T, Z, Y, X) layers with a time slider) or an h5 volume."""
+    from .scripting import _is_ilastik, read_ilastik_tuples
 
     path = _one(path)
     if _is_ilastik(path):
-        vol = ntc_io.read_ilastik(path)
-    else:
-        vol = ntc_io.read_volume(path)
+        tuples = read_ilastik_tuples(path)
+        if len(tuples) == 1:
+            tuples[0][1]["name"] = path.stem
+        return tuples
+    vol = ntc_io.read_volume(path)
     name = None if vol.n_channels > 1 else path.stem
     return volume_to_layer_tuples(vol, name=name)

@@ -182,7 +182,7 @@ class MeshWidget(_StepWidget):
         self.method = ComboBox(label="method", choices=list(s.SEGMENT_METHODS), value="threshold")
         self.otsu = CheckBox(text="Otsu threshold", value=True)
         self.threshold = FloatSpinBox(label="threshold", value=0.5, min=-1e9, max=1e9, step=0.05)
-        self.sigma = FloatSpinBox(label="smoothing σ µm", value=1.0, min=0.0, max=50.0, step=0.5)
+        self.sigma = FloatSpinBox(label="smoothing σ µm", value=2.0, min=0.0, max=50.0, step=0.5)
         self.surface_kind = ComboBox(label="surface", choices=list(s.SURFACE_KINDS), value="solid")
         self.closing = FloatSpinBox(label="closing µm", value=0.0, min=0.0, max=100.0, step=0.5)
         self.downsample = SpinBox(label="downsample", value=1, min=1, max=16)
@@ -192,11 +192,17 @@ class MeshWidget(_StepWidget):
         self.mesh_button = PushButton(text="Make mesh")
         self.preview_button.changed.connect(self.preview)
         self.mesh_button.changed.connect(self.make_mesh)
+        self.otsu.changed.connect(self._otsu_changed)
+        self._otsu_changed()
         self._busy_buttons = [self.preview_button, self.mesh_button]
         self.extend([self.layer, self.method, self.otsu, self.threshold, self.sigma, self.surface_kind,
                      self.closing, self.downsample,
                      self.smooth_iterations, self.edge_length, self.preview_button, self.mesh_button,
                      self._cancel, self._status])
+
+    def _otsu_changed(self, _=None):
+        # the threshold value is not used under Otsu: greyed out, not silently ignored
+        self.threshold.enabled = not self.otsu.value
 
     def _seg_args(self):
         thr = None if self.otsu.value else self.threshold.value

@@ -56,6 +56,8 @@ __all__ = [
     "load_sample",
     "load_volume",
     "load_volume_step",
+    "ilastik_n_frames",
+    "read_ilastik_tuples",
     "segment_preview",
     "segment_step",
     "mesh_volume",
@@ -151,6 +153,53 @@ def _is_ilastik(path: Path) -> bool:
         return False
 
 
+def ilastik_n_frames(path, axes: str | None = None) -> int | None:
+    """Number of frames of an ilastik export with a time axis (``t`` in its axistags, or a 5D
+    export without them), or None for a single volume."""
+    import h5py
+
+    from ..io import volume as vio
+
+    path = Path(os.fspath(path))
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise InputError(f"{path}: not a readable HDF5 file ({exc})") from None
+    with f:
+        if "exported_data" not in f or not hasattr(f["exported_data"], "shape"):
+            return None  # read_ilastik says what is missing
+        dset = f["exported_data"]
+        if axes is not None:
+            ax = axes.upper()
+        elif "axistags" in dset.attrs:
+            ax, _ = vio._parse_axistags(dset.attrs["axistags"], path, "exported_data", dset.ndim)
+        else:
+            ax = vio._infer_ilastik_axes(dset.shape, path, "exported_data")
+        if "T" not in ax or len(ax) != dset.ndim:
+            return None
+        return int(dset.shape[ax.index("T")])
+
+
+def read_ilastik_tuples(path, spacing=None, axes: str | None = None, name: str | None = None) -> list[tuple]:
+    """Image layer data tuples of an ilastik export: one layer per class, ``scale = spacing``.
+
+    A time-lapse export (axes ``tzyxc``) gives one (T, Z, Y, X) layer per class (time as a
+    slider, ``scale = (1, *spacing)``, ``metadata["ntc_axes"] = "T, Z, Y, X"``), read frame by
+    frame with :func:`napari_tissue_cartography.read_ilastik` (``t=``).
+    """
+    from ._layers import frames_to_layer_tuples
+
+    nt = ilastik_n_frames(path, axes)
+    if nt is None:
+        tuples = volume_to_layer_tuples(ntc_io.read_ilastik(path, spacing=spacing, axes=axes), name=name)
+    else:
+        frames = [ntc_io.read_ilastik(path, spacing=spacing, t=k, axes=axes) for k in range(nt)]
+        tuples = frames_to_layer_tuples(frames, name=name)
+    if len(tuples) == 1:
+        tuples[0][1]["colormap"] = "inferno"
+    return tuples
+
+
 def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", name: str | None = None):
     """Step: read a volume (tif, h5) or an ilastik probability map → Image layer tuples.
 
@@ -177,16 +226,14 @@ def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", 
     ilastik = kind == "ilastik" or (kind == "auto" and _is_ilastik(path))
     axes = _axes_for_channel_axis(channel_axis)
     if ilastik:
-        vol = ntc_io.read_ilastik(path, spacing=spacing, axes=axes)
-    else:
-        vol = ntc_io.read_volume(path, spacing=spacing, axes=axes)
+        # a time-lapse export becomes (T, Z, Y, X) layers (time slider)
+        tuples = read_ilastik_tuples(path, spacing=spacing, axes=axes, name=name or None)
+        yield "making layers"
+        return tuples
+    vol = ntc_io.read_volume(path, spacing=spacing, axes=axes)
     yield "making layers"
-    base = name if name else (None if ilastik or vol.n_channels > 1 else path.stem)
-    tuples = volume_to_layer_tuples(vol, name=base)
-    if ilastik:
-        for t in tuples:
-            t[1]["colormap"] = "inferno" if len(tuples) == 1 else t[1]["colormap"]
-    return tuples
+    base = name if name else (None if vol.n_channels > 1 else path.stem)
+    return volume_to_layer_tuples(vol, name=base)
 
 
 def _axes_for_channel_axis(channel_axis) -> str | None:
@@ -229,7 +276,7 @@ def _check_surface_kind(surface: str):
         raise InputError(f"surface: expected one of {SURFACE_KINDS}, got {surface!r}")
 
 
-def segment_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
+def segment_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
                  downsample: int = 1, name: str = "segmentation", surface: str = "solid", closing: float = 0.0):
     """Step: segment the tissue → a Labels layer tuple (the preview, ``scale = spacing``).
 
@@ -253,7 +300,7 @@ def segment_step(volume: Volume, method: str = "threshold", threshold=None, sigm
     ]
 
 
-def segment_preview(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
+def segment_preview(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
                     downsample: int = 1, name: str | None = None, surface: str = "solid", closing: float = 0.0):
     """Segment an Image layer (threshold / Otsu, optionally refined by a level set) and show the
     mask as a Labels layer ``"<layer> segmentation"``. Parameters as in :func:`mesh_volume`."""
@@ -263,7 +310,7 @@ def segment_preview(viewer, layer, method: str = "threshold", threshold=None, si
                                            closing)))
 
 
-def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
+def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
               downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
               is_mask: bool = False, name: str = "surface", surface: str = "solid", closing: float = 0.0):
     """Step: segment (unless ``is_mask``), marching cubes, Taubin smoothing, isotropic remeshing.
@@ -304,7 +351,7 @@ def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: 
     return [mesh_to_surface_tuple(mesh, name, metadata=meta)]
 
 
-def mesh_volume(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 1.0, channel: int = 0,
+def mesh_volume(viewer, layer, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
                 downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
                 name: str | None = None, surface: str = "solid", closing: float = 0.0):
     """Segment and mesh an Image layer (or mesh a Labels layer as is) → a Surface layer.
@@ -320,7 +367,8 @@ def mesh_volume(viewer, layer, method: str = "threshold", threshold=None, sigma:
     threshold : float or None
         Intensity threshold; None: Otsu's.
     sigma : float
-        Gaussian smoothing before thresholding, µm.
+        Gaussian smoothing before thresholding, µm. The default (2 µm) with Otsu's threshold
+        gives the sample embryo a closed genus-0 surface.
     channel : int
         Channel of a multi-channel input.
     downsample : int
