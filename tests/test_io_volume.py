@@ -343,3 +343,23 @@ def test_npy(tmp_path):
     vol = read_volume(p, spacing=(1, 2, 3))
     np.testing.assert_array_equal(vol.data, a)
     np.testing.assert_array_equal(vol.spacing, [1, 2, 3])
+
+
+def test_reader_warnings_point_at_the_caller(tmp_path):
+    """InputWarnings are attributed to the caller's line whichever reader route warns
+    (tif, HDF5 through read_volume or read_ilastik, axis inference)."""
+    tifffile.imwrite(tmp_path / "plain.tif", np.zeros((6, 5, 7), np.uint8), photometric="minisblack")
+    with h5py.File(tmp_path / "p.h5", "w") as f:
+        f.create_dataset("exported_data", data=np.zeros((4, 5, 6, 2), np.float32))
+    tifffile.imwrite(tmp_path / "cz.tif", np.zeros((2, 9, 5, 6), np.uint8))  # axes QQYX: inferred
+    calls = [
+        lambda: read_volume(tmp_path / "plain.tif"),
+        lambda: read_volume(tmp_path / "p.h5"),
+        lambda: read_ilastik(tmp_path / "p.h5"),
+        lambda: read_volume(tmp_path / "cz.tif", spacing=1.0),
+    ]
+    for call in calls:
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            call()
+        assert rec and all(r.filename == __file__ for r in rec), [(r.filename, r.lineno) for r in rec]

@@ -484,3 +484,22 @@ def test_organoid_surface_from_one_channel(shared_data):
     assert q["closed"] and q["outward"] and q["n_components"] == 1 and q["genus"] == 0
     ext = m.vertices.max(axis=0) - m.vertices.min(axis=0)
     assert np.all(ext > 50) and np.all(ext < np.array(a.shape)[[0, 2, 3]] * vol.spacing + 10)
+
+
+def test_warnings_point_at_the_caller():
+    import warnings
+
+    z, y, x = np.mgrid[:16, :16, :16]
+    ball = (z - 8) ** 2 + (y - 8) ** 2 + (x - 8) ** 2 < 20
+    m = ntc.marching_cubes(ball)
+    m_uv = m.copy(uv=np.zeros((m.n_vertices, 2)), uv_faces=m.faces.copy())
+    calls = [
+        lambda: ntc.marching_cubes(~ball, inside="dark"),
+        lambda: ntc.decimate(m_uv, m.n_faces // 2),
+        lambda: ntc.remesh_isotropic(m_uv, 2.0),
+    ]
+    for call in calls:
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            call()
+        assert rec and all(r.filename == __file__ for r in rec), [(r.filename, r.lineno) for r in rec]

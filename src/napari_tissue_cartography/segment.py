@@ -477,7 +477,9 @@ def segment(
     if np.any(f > 1):
         mask = upsample_mask(mask, full_shape, f)
         if not mask.any():
-            warnings.warn("segment: the object is smaller than one coarse voxel and vanished when mapped back")
+            warnings.warn(
+                "segment: the object is smaller than one coarse voxel and vanished when mapped back", stacklevel=2
+            )
     return mask
 
 

@@ -210,7 +210,7 @@ def marching_cubes(
     elif inside in ("bright", "dark"):
         dark = inside == "dark"
         if is_bool and dark:
-            warnings.warn("marching_cubes: inside='dark' on a bool mask meshes the False region")
+            warnings.warn("marching_cubes: inside='dark' on a bool mask meshes the False region", stacklevel=2)
     else:
         raise InputError(f"inside: expected 'auto', 'bright' or 'dark', got {inside!r}")
     if mask is not None:
@@ -499,7 +499,7 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
     if target_faces < 4:
         raise InputError(f"target_faces: expected at least 4, got {target_faces}")
     if mesh.uv is not None:
-        warnings.warn("decimate: the UV map is dropped (collapses do not keep seams)")
+        warnings.warn("decimate: the UV map is dropped (collapses do not keep seams)", stacklevel=2)
     if target_faces >= mesh.n_faces:
         return Mesh(mesh.vertices, mesh.faces, name=mesh.name)
     if method == "auto":
@@ -815,7 +815,7 @@ def remesh_isotropic(
     if mesh.n_faces == 0:
         raise InputError("mesh: no faces to remesh")
     if mesh.uv is not None:
-        warnings.warn("remesh_isotropic: the UV map is dropped (remeshing changes the triangulation)")
+        warnings.warn("remesh_isotropic: the UV map is dropped (remeshing changes the triangulation)", stacklevel=2)
     area = float(face_areas(mesh.vertices, mesh.faces).sum())
     n_target = area / (np.sqrt(3) / 4 * L * L)
     if n_target > 2e7:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import warnings
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
@@ -56,6 +57,16 @@ _UNITS = {
 _MAGIC_TIF = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 _MAGIC_H5 = b"\x89HDF\r\n\x1a\n"
 _MAGIC_NPY = b"\x93NUMPY"
+
+
+def _warn(msg: str) -> None:
+    """An :class:`InputWarning` attributed to the caller of the public reader (the helpers
+    that warn sit at different depths below read_volume / read_ilastik)."""
+    level, f = 1, sys._getframe(0)
+    while f is not None and f.f_code.co_filename == __file__:
+        f = f.f_back
+        level += 1
+    warnings.warn(msg, InputWarning, stacklevel=level)
 
 
 def unit_to_um(unit) -> float | None:
@@ -109,11 +120,9 @@ def _axes_to_czyx(arr, axes: str, path, t=None, where: str = "image"):
                 small = 0 if a < b else 1
                 letters[unknown[small]] = "C"
                 letters[unknown[1 - small]] = "Z"
-                warnings.warn(
+                _warn(
                     f"{path}: no axis metadata; read the axes of shape {tuple(arr.shape)} as "
-                    f"{''.join(letters)} (channels = the small axis); {hint} to override",
-                    InputWarning,
-                    stacklevel=4,
+                    f"{''.join(letters)} (channels = the small axis); {hint} to override"
                 )
             else:
                 letters = ["?"] * len(letters)
@@ -593,11 +602,9 @@ def _final_spacing(path, spacing, found, shape):
     missing = "".join(a for a, s in zip("ZYX", found) if s is None)
     if shape[1] == 1 and missing == "Z":
         return (1.0,) + tuple(found[1:])  # a single plane: z spacing is irrelevant
-    warnings.warn(
+    _warn(
         f"{path}: no voxel size for axis {', '.join(missing)} in the file; assuming 1 µm "
-        "(pass spacing=(z, y, x) in µm to set it)",
-        InputWarning,
-        stacklevel=3,
+        "(pass spacing=(z, y, x) in µm to set it)"
     )
     return tuple(1.0 if s is None else s for s in found)
 
