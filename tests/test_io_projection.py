@@ -78,6 +78,22 @@ def test_refuses_overwrite(proj, tmp_path):
     ntc.write_projection(proj, tmp_path / "a.tif", overwrite=True)
 
 
+def test_file_appearing_after_the_check_is_not_replaced(proj, tmp_path, monkeypatch):
+    """A target created by someone else between the existence check and the move (simulated:
+    the check does not see it) must not be overwritten without overwrite=True."""
+    from pathlib import Path
+
+    target = tmp_path / "r.json"
+    target.write_text("someone else's file")
+    real_exists = Path.exists
+    monkeypatch.setattr(Path, "exists", lambda self: False if self == target else real_exists(self))
+    with pytest.raises(FileExistsError, match="r.json"):
+        ntc.write_projection(proj, tmp_path / "r.tif")
+    monkeypatch.undo()
+    assert target.read_text() == "someone else's file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]  # no half-written set
+
+
 def test_bad_arguments(proj, tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         ntc.write_projection(proj, tmp_path / "nope" / "a.tif")

@@ -90,22 +90,29 @@ def _atomic_write_bytes(path: Path, chunks, overwrite: bool) -> None:
                 fh.write(c)
             fh.flush()
             os.fsync(fh.fileno())
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            # link() fails if the target appeared meanwhile: no silent overwrite even in a race.
-            try:
-                os.link(tmp, path)
-            except FileExistsError:
-                raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
-            except OSError:
-                # File systems without hard links: fall back to check-then-rename.
-                if path.exists():
-                    raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
-                os.replace(tmp, path)
+        _move_into_place(tmp, path, overwrite)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _move_into_place(tmp: Path, path: Path, overwrite: bool) -> None:
+    """Move a finished temporary file onto ``path`` in one atomic step (the caller removes
+    ``tmp`` if it is still there). Without ``overwrite`` an existing ``path`` is never
+    replaced, even one that appeared after the caller's own check."""
+    if overwrite:
+        os.replace(tmp, path)
+        return
+    # link() fails if the target appeared meanwhile: no silent overwrite even in a race.
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
+    except OSError:
+        # File systems without hard links: fall back to check-then-rename.
+        if path.exists():
+            raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
+        os.replace(tmp, path)
 
 
 # -- reader -----------------------------------------------------------------------------------

@@ -30,7 +30,8 @@ offsets). The sidecar records both, plus the UV step per pixel.
 All writers refuse to replace existing files unless ``overwrite=True`` (raising
 :class:`~napari_tissue_cartography.io.obj.OutputExistsError`, a ``FileExistsError``) and
 write atomically: each file goes to a temporary name beside its target and is moved into
-place with :func:`os.replace` only after every file of the set was written.
+place (one atomic rename or link, never over an existing file without ``overwrite``) only
+after every file of the set was written.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..types import InputError, Projection
-from .obj import OutputExistsError
+from .obj import OutputExistsError, _move_into_place
 
 __all__ = ["write_projection", "write_projection_btc", "read_projection", "projection_paths"]
 
@@ -113,10 +114,16 @@ def _atomic_set(writers: dict[Path, object], overwrite: bool) -> None:
             tmp = target.parent / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
             tmps[target] = tmp
             write(tmp)
-        for target, tmp in tmps.items():
-            if not overwrite and target.exists():  # appeared while we were writing
-                raise OutputExistsError(f"{target}: file exists; pass overwrite=True to replace it")
-            os.replace(tmp, target)
+        placed: list[Path] = []
+        try:
+            for target, tmp in tmps.items():
+                # never replaces a file that appeared after _check_targets unless overwrite=True
+                _move_into_place(tmp, target, overwrite)
+                placed.append(target)
+        except OutputExistsError:
+            for target in placed:  # new files of this set only (overwrite=False): no half set
+                target.unlink()
+            raise
     finally:
         for tmp in tmps.values():
             if tmp.exists():
