@@ -261,8 +261,29 @@ def test_cli_transfer_and_batch(movie, tmp_path):
     b = tifffile.imread(tmp_path / "movie" / "projection_0002.tif")
     ok = np.isfinite(a)
     assert ok.mean() > 0.3 and np.abs(a[ok] - b[ok]).max() < 0.5
+    # QC limits in µm from the command line: a strict Hausdorff limit flags the frames
+    import pandas as pd
+
+    args = p.parse_args(["transfer", "--reference", str(tmp_path / "ref_uv.obj"), "--targets",
+                         str(tmp_path / "meshes" / "*.obj"), "--out", str(tmp_path / "strict"), "--quiet",
+                         "--max-hausdorff", "1e-6", "--max-mean-distance", "5"])
+    assert args.func(args) == 1
+    tab = pd.read_csv(tmp_path / "strict" / "qc.csv")
+    assert not tab["ok"][1:].any() and tab["reason"][1:].str.contains("Hausdorff").all()
+    assert not tab["reason"].fillna("").str.contains("mean distance").any()
+    args = p.parse_args(["batch", "--volumes", str(tmp_path / "frames" / "*.tif"), "--meshes",
+                         str(tmp_path / "meshes" / "*.obj"), "--reference", str(tmp_path / "ref_uv.obj"),
+                         "--size", "16", "--out", str(tmp_path / "strict_movie"), "--quiet", "--max-hausdorff", "1e-6",
+                         "--max-rigid-distance", "50", "--no-scale"])
+    assert args.func(args) == 1
+    tab = pd.read_csv(tmp_path / "strict_movie" / "qc.csv")
+    assert not tab["ok"][1:].any() and (tab["rigid_scale"][1:] == 1.0).all()
     # mismatched frame lists: a clear error through the top-level CLI (exit status 2)
     from napari_tissue_cartography.cli import main
+
+    assert main(["transfer", "--reference", str(tmp_path / "ref_uv.obj"), "--targets",
+                 str(tmp_path / "meshes" / "*.obj"), "--out", str(tmp_path / "bad"), "--quiet",
+                 "--max-hausdorff", "-1"]) == 2
 
     rc = main(["batch", "--volumes", str(tmp_path / "frames" / "frame_1.tif"), "--meshes",
                str(tmp_path / "meshes" / "*.obj"), "--reference", str(tmp_path / "ref_uv.obj"),

@@ -604,6 +604,27 @@ def _cli_progress(quiet):
     return cb
 
 
+def _cli_qc_thresholds(args) -> dict | None:
+    """QC limits in µm from ``--max-mean-distance`` / ``--max-hausdorff`` (None: the defaults)."""
+    thr = {}
+    for opt, key in (("max_mean_distance", "max_mean_distance_um"), ("max_hausdorff", "max_hausdorff_um")):
+        val = getattr(args, opt, None)
+        if val is not None:
+            if not val > 0:
+                raise InputError(f"--{opt.replace('_', '-')}: expected a positive distance in µm, got {val}")
+            thr[key] = float(val)
+    return thr or None
+
+
+def _transfer_options(args) -> dict:
+    kw = {}
+    if getattr(args, "max_rigid_distance", None) is not None:
+        kw["max_rigid_distance"] = args.max_rigid_distance
+    if getattr(args, "no_scale", False):
+        kw["scale"] = False
+    return kw
+
+
 def cli_batch(args) -> int:
     """Handler of ``ntc batch``: project a movie, write one tif per frame + QC."""
     recipe = None
@@ -631,6 +652,8 @@ def cli_batch(args) -> int:
         spacing=args.spacing,
         out_dir=args.out,
         overwrite=args.overwrite,
+        transfer_options=_transfer_options(args),
+        qc_thresholds=_cli_qc_thresholds(args),
         progress=_cli_progress(args.quiet),
     )
     bad = res.qc[~res.qc["ok"].astype(bool)] if res.qc is not None else []
@@ -643,9 +666,7 @@ def cli_batch(args) -> int:
 def cli_transfer(args) -> int:
     """Handler of ``ntc transfer``: reference + targets → transferred OBJs + qc.csv/qc.svg."""
     targets = args.targets if len(args.targets) > 1 else args.targets[0]
-    kw = {}
-    if args.max_rigid_distance is not None:
-        kw["max_rigid_distance"] = args.max_rigid_distance
+    kw = _transfer_options(args)
     meshes, table, files = transfer_meshes(
         args.reference,
         targets,
@@ -654,15 +675,25 @@ def cli_transfer(args) -> int:
         method=args.method,
         out_dir=args.out,
         overwrite=args.overwrite,
+        qc_thresholds=_cli_qc_thresholds(args),
         progress=None if args.quiet else (lambda d, t, row: print(f"[{d}/{t}] frame {row['frame']}: "
                                                                   f"{'ok' if row['ok'] else 'FAILED ' + row['reason']}",
                                                                   flush=True)),
-        scale=not args.no_scale,
         **kw,
     )
     bad = table[~table["ok"].astype(bool)]
     print(f"{len(table)} targets, {len(bad)} flagged; {len(files)} files written to {args.out}")
     return 1 if len(bad) else 0
+
+
+def _add_transfer_args(p) -> None:
+    p.add_argument("--no-scale", action="store_true", help="rigid step without uniform scaling")
+    p.add_argument("--max-rigid-distance", type=float, default=None, help="µm; refuse frames farther after alignment")
+    p.add_argument("--max-mean-distance", type=float, default=None,
+                   help="µm; QC: flag frames whose mean distance to their surface is larger "
+                        "(default: 0.1 x the target's mean edge length)")
+    p.add_argument("--max-hausdorff", type=float, default=None,
+                   help="µm; QC: flag frames whose Hausdorff distance is larger (default: 1 edge length)")
 
 
 def register_cli(subparsers) -> None:
@@ -685,6 +716,7 @@ def register_cli(subparsers) -> None:
     b.add_argument("--grid", choices=["center", "btc"], default="center")
     b.add_argument("--method", choices=list(METHODS), default="shrinkwrap")
     b.add_argument("--spacing", type=float, nargs=3, default=None, help="µm per voxel Z Y X (overrides the files)")
+    _add_transfer_args(b)
     b.add_argument("--out", required=True, help="output folder")
     b.add_argument("--overwrite", action="store_true")
     b.add_argument("--quiet", action="store_true")
@@ -701,8 +733,7 @@ def register_cli(subparsers) -> None:
     t.add_argument("--mode", choices=["chain", "direct"], default="chain",
                    help="chain: frame k -> k±1 -> ...; direct: reference onto each target")
     t.add_argument("--method", choices=list(METHODS), default="shrinkwrap")
-    t.add_argument("--no-scale", action="store_true", help="rigid step without uniform scaling")
-    t.add_argument("--max-rigid-distance", type=float, default=None, help="µm; refuse frames farther after alignment")
+    _add_transfer_args(t)
     t.add_argument("--out", required=True, help="output folder")
     t.add_argument("--overwrite", action="store_true")
     t.add_argument("--quiet", action="store_true")
