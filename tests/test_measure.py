@@ -379,8 +379,9 @@ def test_orientation_angle_and_large_label_ids():
     lab = np.zeros((n, n), np.int64)
     t = np.linspace(-30, 30, 400)
     for dt in np.linspace(-3, 3, 13):
-        up_right = (np.rint(80 - (t - dt) / np.sqrt(2)).astype(int), np.rint(128 + (t + dt) / np.sqrt(2)).astype(int))
-        down_right = (np.rint(180 + (t + dt) / np.sqrt(2)).astype(int), np.rint(128 + (t - dt) / np.sqrt(2)).astype(int))
+        s2 = np.sqrt(2)
+        up_right = (np.rint(80 - (t - dt) / s2).astype(int), np.rint(128 + (t + dt) / s2).astype(int))
+        down_right = (np.rint(180 + (t + dt) / s2).astype(int), np.rint(128 + (t - dt) / s2).astype(int))
         lab[up_right] = 10**15  # an id far beyond the image size (hashed or tracking ids)
         lab[down_right] = 5
     df = ntc.measure_labels(proj, lab).set_index("label")

@@ -626,8 +626,9 @@ def measure_labels(
     for an elongated one); ``orientation``: the angle (radians, (-π/2, π/2]) of the major axis
     in the tangent plane, measured in 3D from the map's u direction (image right) towards its
     v direction (image up), both averaged over the label: 0 for a cell elongated left-right
-    in the image, π/4 up-right, ±π/2 up-down (an axis: near ±π/2 the sign is arbitrary); ``orient_z/_y/_x``: the 3D unit vector of the major axis (sign chosen
-    so its largest component is positive); ``touches_edge``: the label touches the image border
+    in the image, π/4 up-right, ±π/2 up-down (an axis: near ±π/2 the sign is arbitrary);
+    ``orient_z/_y/_x``: the 3D unit vector of the major axis (sign chosen so its largest
+    component is positive); ``touches_edge``: the label touches the image border
     or a pixel outside the layout (its outline there is the layout's edge, not the cell's);
     ``mean_c{c}_l{l}``: true-area-weighted mean intensity of channel c, layer l (NaN pixels
     left out). ``df.attrs`` holds the units and the channel name of each intensity column.
