@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,8 @@ pytest.importorskip("napari")
 
 R = 10.0
 CENTER = np.array([50.0, 60.0, 70.0])
+# The documentation screenshot is refreshed only on request (NTC_DOCS_SCREENSHOTS=1): a test
+# run must not rewrite tracked files.
 DOCS_IMAGES = Path(__file__).resolve().parents[2] / "docs" / "images"
 
 
@@ -153,11 +156,13 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     w.csv_path.value = Path.home() / "cells.csv"
     viewer.window._qt_window.resize(1500, 950)
     qtbot.wait(300)
-    DOCS_IMAGES.mkdir(parents=True, exist_ok=True)
+    out = DOCS_IMAGES if os.environ.get("NTC_DOCS_SCREENSHOTS") == "1" else tmp_path
+    out.mkdir(parents=True, exist_ok=True)
     shot = viewer.screenshot(canvas_only=False, flash=False)
     from skimage.io import imsave
 
-    imsave(DOCS_IMAGES / "measure_widget.png", shot, check_contrast=False)
+    imsave(out / "measure_widget.png", shot, check_contrast=False)
+    assert shot[..., :3].std() > 5  # not a black (hidden) canvas
     assert shot.shape[0] > 200
 
 
