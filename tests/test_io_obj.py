@@ -12,6 +12,7 @@ import pytest
 
 from napari_tissue_cartography import InputError, Mesh
 from napari_tissue_cartography.io import obj as objmod
+from napari_tissue_cartography.io import _files as filesmod
 from napari_tissue_cartography.io.obj import (
     InputWarning,
     OutputExistsError,
@@ -373,7 +374,7 @@ def test_write_is_atomic_when_interrupted(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise OSError("disk full")
 
-    monkeypatch.setattr(objmod.os, "replace", boom)
+    monkeypatch.setattr(filesmod.os, "replace", boom)
     with pytest.raises(OSError, match="disk full"):
         write_obj(_tetra(name="other"), p, overwrite=True)
     assert p.read_bytes() == before  # the old file is untouched
@@ -451,3 +452,16 @@ def test_mesh_with_partial_uv_round_trips(tmp_path):
     r = read_obj(write_obj(m, tmp_path / "p.obj"))
     np.testing.assert_array_equal(r.uv_faces, uf)
     assert not r.has_uv
+
+
+def test_write_table_is_atomic_and_refuses_overwrite(tmp_path):
+    from napari_tissue_cartography.io import write_table
+
+    p = write_table({"label": [1, 2], "area_um2": [3.5, 4.0]}, tmp_path / "t.csv")
+    assert p.read_text().splitlines() == ["label,area_um2", "1,3.5", "2,4.0"]
+    with pytest.raises(OutputExistsError):
+        write_table({"label": [9]}, p)
+    assert p.read_text().startswith("label,area_um2")
+    write_table({"label": [9]}, p, overwrite=True)
+    assert p.read_text().splitlines() == ["label", "9"]
+    assert sorted(os.listdir(tmp_path)) == ["t.csv"]

@@ -24,6 +24,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
+from .io import write_table
 from .transfer import METHODS, _cancelled, plot_qc, propagate_uv, qc_table
 from .types import InputError, Mesh, Projection, Volume, as_volume
 
@@ -426,8 +427,7 @@ def iter_batch_projection(
     table = qc_table(rows)
     summary["qc"] = table
     if out is not None:
-        table.to_csv(out / "qc.csv", index=False)
-        summary["files"].append(out / "qc.csv")
+        summary["files"].append(write_table(table, out / "qc.csv", overwrite=True))
         if ref is not None:
             summary["files"].append(plot_qc(table, out / "qc.svg"))
 
@@ -570,8 +570,7 @@ def transfer_meshes(
         for nm, m in zip(names, meshes):
             if m is not None:
                 files.append(Path(write_obj(m, out / f"{nm}_uv.obj", overwrite=overwrite)))
-        table.to_csv(out / "qc.csv", index=False)
-        files.append(out / "qc.csv")
+        files.append(write_table(table, out / "qc.csv", overwrite=True))
         files.append(plot_qc(table, out / "qc.svg"))
     return meshes, table, files
 

@@ -90,7 +90,7 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     labels = label(nuc > threshold_otsu(nuc[proj.mask]))
     table = measure.measure_labels(proj, labels)
     files["table"] = str(out / "nuclei_measurements.csv")
-    _write_csv_atomic(table, files["table"])
+    io.write_table(table, files["table"], overwrite=overwrite)
     af = measure.area_factor(proj)
     step("cell measurements")
 
@@ -113,20 +113,3 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
         print(json.dumps({k: v for k, v in summary.items() if k != "seconds"}, indent=2))
     return dict(volume=vol, mask=mask, mesh=mesh, projection=proj, table=table, labels=labels,
                 summary=summary, files=files)
-
-
-def _write_csv_atomic(table, path):
-    import os
-    import tempfile
-
-    import pandas as pd
-
-    df = table if isinstance(table, pd.DataFrame) else pd.DataFrame(table)
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.close(fd)
-    df.to_csv(tmp, index=False)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
-    os.replace(tmp, path)

@@ -14,12 +14,10 @@ the project widget, or opened from a projection file); a plain positions Image l
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
-from magicgui.widgets import CheckBox, ComboBox, FileEdit, Label, PushButton
+from magicgui.widgets import CheckBox, FileEdit, Label, PushButton
 from napari.utils.notifications import show_error, show_info
 
 from ..measure import (
@@ -104,26 +102,18 @@ def layer_to_pixels(coords, layer, image_layer) -> np.ndarray:
 
 
 def write_csv_atomic(df, path, overwrite: bool = False) -> Path:
-    """Write a DataFrame to CSV through a temporary file in the same folder (atomic rename).
+    """Write a DataFrame to CSV atomically (``.csv`` appended when missing; folders created).
 
-    Raises ``FileExistsError`` when ``path`` exists and ``overwrite`` is False.
+    Raises ``FileExistsError`` (:class:`~napari_tissue_cartography.OutputExistsError`) when
+    ``path`` exists and ``overwrite`` is False.
     """
+    from ..io import write_table
+
     path = Path(path)
     if path.suffix.lower() != ".csv":
         path = path.with_suffix(".csv")
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; tick 'overwrite' to replace it")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
-    try:
-        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
-            df.to_csv(fh, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_table(df, path, overwrite=overwrite)
 
 
 def _measure_step(geom, labels, intensity: bool):

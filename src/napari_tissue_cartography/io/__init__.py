@@ -1,8 +1,9 @@
 """File formats: Wavefront OBJ meshes, tif / h5 / ilastik volumes, projection tifs."""
 
+from ._files import write_table
 from .obj import read_obj, write_obj
 from .volume import read_ilastik, read_volume
 from .projection import projection_paths, read_projection, write_projection, write_projection_btc
 
 __all__ = ["read_obj", "write_obj", "read_volume", "read_ilastik", "write_projection", "write_projection_btc",
-    "read_projection", "projection_paths"]
+    "read_projection", "projection_paths", "write_table"]

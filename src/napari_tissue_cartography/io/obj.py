@@ -27,9 +27,7 @@ importer treats them; pass ``strict=True`` to make them errors instead.
 
 from __future__ import annotations
 
-import os
 import re
-import secrets
 import sys
 import warnings
 from pathlib import Path
@@ -38,6 +36,7 @@ import numpy as np
 
 from ..mesh import corner_normals_to_vertex_normals, vertex_normals
 from ..types import InputError, InputFileNotFoundError, InputWarning, Mesh, OutputExistsError
+from ._files import _atomic_write_bytes, _check_input_path, _check_output_path
 
 __all__ = [
     "read_obj",
@@ -46,73 +45,6 @@ __all__ = [
     "OutputExistsError",
     "InputWarning",
 ]
-
-
-# -- shared file helpers (also used by the volume readers) ------------------------------------
-
-
-def _check_input_path(path) -> Path:
-    """``path`` as a Path that names an existing regular file, else a clear error."""
-    try:
-        p = Path(os.fspath(path))
-    except TypeError:
-        raise InputError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
-    if not p.exists():
-        raise InputFileNotFoundError(f"{p}: no such file", p)
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, expected a file")
-    return p
-
-
-def _check_output_path(path, overwrite: bool) -> Path:
-    try:
-        p = Path(os.fspath(path))
-    except TypeError:
-        raise InputError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, expected a file name to write")
-    if not p.parent.is_dir():
-        raise InputError(f"{p}: the folder {p.parent} does not exist")
-    if p.exists() and not overwrite:
-        raise OutputExistsError(f"{p}: file exists; pass overwrite=True to replace it", p)
-    return p
-
-
-def _atomic_write_bytes(path: Path, chunks, overwrite: bool) -> None:
-    """Write ``chunks`` (iterable of bytes) to a temporary file beside ``path``, then move it
-    into place with one atomic rename, so that readers never see a half-written file."""
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
-    # os.open with mode 0o666 honours the umask (tempfile would make the file 0600).
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            for c in chunks:
-                fh.write(c)
-            fh.flush()
-            os.fsync(fh.fileno())
-        _move_into_place(tmp, path, overwrite)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def _move_into_place(tmp: Path, path: Path, overwrite: bool) -> None:
-    """Move a finished temporary file onto ``path`` in one atomic step (the caller removes
-    ``tmp`` if it is still there). Without ``overwrite`` an existing ``path`` is never
-    replaced, even one that appeared after the caller's own check."""
-    if overwrite:
-        os.replace(tmp, path)
-        return
-    # link() fails if the target appeared meanwhile: no silent overwrite even in a race.
-    try:
-        os.link(tmp, path)
-    except FileExistsError:
-        raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
-    except OSError:
-        # File systems without hard links: fall back to check-then-rename.
-        if path.exists():
-            raise OutputExistsError(f"{path}: file exists; pass overwrite=True to replace it", path) from None
-        os.replace(tmp, path)
 
 
 # -- reader -----------------------------------------------------------------------------------

@@ -44,7 +44,8 @@ from pathlib import Path
 import numpy as np
 
 from ..types import InputError, Projection
-from .obj import OutputExistsError, _move_into_place
+from ..types import OutputExistsError
+from ._files import _move_into_place
 
 __all__ = ["write_projection", "write_projection_btc", "read_projection", "projection_paths"]
 

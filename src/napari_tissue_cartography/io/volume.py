@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from ..types import InputError, Volume
-from .obj import InputFileNotFoundError, InputWarning, _check_input_path
+from ..types import InputFileNotFoundError, InputWarning
+from ._files import _check_input_path
 
 # The error / warning types of the readers live in .obj (shared with the OBJ reader).
 __all__ = ["read_volume", "read_ilastik", "unit_to_um", "InputFileNotFoundError", "InputWarning", "LAZY_BYTES", "MEMMAP_BYTES"]
