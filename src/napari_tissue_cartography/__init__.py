@@ -43,6 +43,7 @@ from .io import (
     write_obj,
     write_projection,
     write_projection_btc,
+    write_table,
 )
 from . import segment  # the module (ntc.segment.segment, ...): stage functions live there
 from .segment import downsample
@@ -118,6 +119,7 @@ __all__ = [
     "write_projection",
     "write_projection_btc",
     "read_projection",
+    "write_table",
     "segment",
     "marching_cubes",
     "mesh_quality",
