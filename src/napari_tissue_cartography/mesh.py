@@ -60,11 +60,15 @@ def surface_area(mesh: Mesh) -> float:
     return float(face_areas(mesh.vertices, mesh.faces).sum())
 
 
-def vertex_normals(vertices, faces) -> np.ndarray:
-    """(V, 3) area-weighted unit vertex normals (zero for unreferenced vertices)."""
+def vertex_normals(vertices, faces, raw_face_normals=None) -> np.ndarray:
+    """(V, 3) area-weighted unit vertex normals (zero for unreferenced vertices).
+
+    ``raw_face_normals``: the unnormalised face normals if the caller has them already.
+    """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    fn = face_normals(v, f, normalize=False)  # length = 2 * area: area weighting for free
+    # length = 2 * area: area weighting for free
+    fn = face_normals(v, f, normalize=False) if raw_face_normals is None else raw_face_normals
     # bincount is much faster than np.add.at for scatter-adds
     n = np.stack(
         [np.bincount(f.ravel(), weights=np.repeat(fn[:, d], 3), minlength=len(v)) for d in range(3)],

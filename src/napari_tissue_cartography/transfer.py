@@ -42,7 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import least_squares
 
-from .mesh import boundary_loops, face_normals
+from .mesh import boundary_loops, face_normals, vertex_normals
 from .types import InputError, Mesh
 
 __all__ = [
@@ -239,15 +239,6 @@ def _matrix(R, s, t):
     return M
 
 
-def _vertex_normals(v, f, raw_normals=None):
-    n = face_normals(v, f, normalize=False) if raw_normals is None else raw_normals
-    vn = np.stack(
-        [np.bincount(f.ravel(), weights=np.repeat(n[:, k], 3), minlength=len(v)) for k in range(3)], 1
-    )
-    ln = np.linalg.norm(vn, axis=1, keepdims=True)
-    return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
-
-
 def _point_to_plane_step(x, q, n, w, scale, point_weight=0.3):
     """One linearised ICP similarity step: returns (R, s, t) acting on ``x``.
 
@@ -386,8 +377,8 @@ def rigid_align(
     pre = {f"proper {k}": c[1] for k, c in enumerate(proper)}
     pre.update({f"mirror {k}": c[1] for k, c in enumerate(improper)})
     kr = cKDTree(Vr[ur], balanced_tree=False, compact_nodes=False)
-    nt = _vertex_normals(tgt.V, tgt.F, tgt.raw_normals)[ut] if icp else None
-    nr = _vertex_normals(Vr, Fr, raw_r)[ur] if icp else None
+    nt = vertex_normals(tgt.V, tgt.F, tgt.raw_normals)[ut] if icp else None
+    nr = vertex_normals(Vr, Fr, raw_r)[ur] if icp else None
 
     s_lo, s_hi = s_fit / 1.5, s_fit * 1.5
 
