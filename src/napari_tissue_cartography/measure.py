@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
 
+from .project import _check_grid, _check_size
 from .types import InputError, Mesh, Projection
 
 __all__ = [
@@ -53,21 +54,6 @@ _JUMP_RATIO = 3.0
 # --------------------------------------------------------------------------------------------
 # input helpers
 # --------------------------------------------------------------------------------------------
-def _size(size) -> tuple[int, int]:
-    s = np.asarray(size).reshape(-1)
-    if s.size == 1:
-        s = np.repeat(s, 2)
-    if s.size != 2 or np.any(s < 1) or np.any(np.mod(s, 1) != 0):
-        raise InputError(f"size: expected an int N or a pair (H, W) of positive ints, got {size!r}")
-    return int(s[0]), int(s[1])
-
-
-def _check_grid(grid: str) -> str:
-    if grid not in ("center", "btc"):
-        raise InputError(f"grid: expected 'center' or 'btc', got {grid!r}")
-    return grid
-
-
 def _positions_of(projection, grid: str | None = None) -> tuple[np.ndarray, str]:
     """(3, H, W) float64 positions and the grid of a Projection or a positions array."""
     if isinstance(projection, Projection):
@@ -149,8 +135,7 @@ def uv_to_pixel(uv, size, grid: str = "center") -> np.ndarray:
     -------
     (N, 2) float64 (row, col); round to get the pixel index.
     """
-    h, w = _size(size)
-    _check_grid(grid)
+    h, w = _check_size(size, _check_grid(grid))
     uv = np.asarray(uv, dtype=np.float64)
     if uv.shape[-1] != 2:
         raise InputError(f"uv: expected shape (N, 2) (u, v), got {uv.shape}")
@@ -162,8 +147,7 @@ def uv_to_pixel(uv, size, grid: str = "center") -> np.ndarray:
 
 def pixel_to_uv(rc, size, grid: str = "center") -> np.ndarray:
     """Fractional pixel (row, col) -> (u, v); the inverse of :func:`uv_to_pixel`."""
-    h, w = _size(size)
-    _check_grid(grid)
+    h, w = _check_size(size, _check_grid(grid))
     rc = np.asarray(rc, dtype=np.float64)
     if rc.shape[-1] != 2:
         raise InputError(f"rc: expected shape (N, 2) (row, col), got {rc.shape}")
