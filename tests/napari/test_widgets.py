@@ -22,21 +22,21 @@ def _widgets():
     return w
 
 
-def _dock(viewer, widget):
-    viewer.window.add_dock_widget(widget, area="right")
-    return widget
-
-
 def _names(viewer):
     return [lay.name for lay in viewer.layers]
 
 
+def _plugin_dock(viewer, name):
+    """The widget as a user opens it (Plugins menu): its viewer is napari's PublicOnlyProxy."""
+    return viewer.window.add_plugin_dock_widget("napari-tissue-cartography", name)[1]
+
+
 def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_path):
-    """load → segment/mesh → UV → project (+ texture) → shading → save, all through the widgets."""
-    w = _widgets()
+    """load → segment/mesh → UV → project (+ texture) → shading → save, all through the widgets
+    opened from the Plugins menu."""
     viewer = make_napari_viewer(show=True)
 
-    load = _dock(viewer, w.LoadWidget(viewer))
+    load = _plugin_dock(viewer, "1 Load volume")
     load.open_sample()
     wait_widget(load)
     assert _names(viewer) == ["membrane", "nuclei"]
@@ -44,7 +44,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
         assert lay.data.shape == datasets.EMBRYO_SHAPE
         assert tuple(lay.scale) == datasets.EMBRYO_SPACING
 
-    mesh_w = _dock(viewer, w.MeshWidget(viewer))
+    mesh_w = _plugin_dock(viewer, "2 Segment and mesh")
     mesh_w.layer.value = viewer.layers["membrane"]
     mesh_w.otsu.value = False
     mesh_w.threshold.value = 300.0  # the sheet's baseline (700) is above, the background (100) below
@@ -73,20 +73,21 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert q["closed"] and q["genus"] == 0 and q["n_components"] == 1
     assert tuple(surf.scale) == (1.0, 1.0, 1.0)
 
-    uv_w = _dock(viewer, w.UVWidget(viewer))
+    uv_w = _plugin_dock(viewer, "3 UV map")
     uv_w.surface.value = surf
     uv_w.method.value = "sphere"
     uv_w.axis.value = "Y (1)"
     uv_w.compute()
     wait_widget(uv_w)
-    surf = viewer.layers["membrane surface"]
+    # updated in place: the same layer, still the widget's choice (not removed and re-added)
+    assert viewer.layers["membrane surface"] is surf and uv_w.surface.value is surf
     mesh = surf.metadata["ntc_mesh"]
     assert mesh.has_uv
     dist = np.asarray(surf.vertex_values)
     assert dist.shape == (len(surf.data[0]),) and np.isfinite(dist).all()
     assert "n_flipped" in uv_w.quality.value
 
-    proj_w = _dock(viewer, w.ProjectWidget(viewer))
+    proj_w = _plugin_dock(viewer, "4 Project")
     proj_w.channels.value = [viewer.layers["membrane"], viewer.layers["nuclei"]]
     proj_w.surface.value = surf
     proj_w.size.value = 128
@@ -114,7 +115,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert abs(finite - uv_area) < 0.03, (finite, uv_area)
 
     # the texture on the 3D surface: vertices split at seams, one texcoord per vertex
-    surf = viewer.layers["membrane surface"]
+    assert viewer.layers["membrane surface"] is surf  # textured in place
     assert surf.texture is not None and surf.texture.shape == (128, 128, 3)
     tc = np.asarray(surf.texcoords)
     assert tc.shape == (len(surf.data[0]), 2) and tc.min() >= 0 and tc.max() <= 1
@@ -131,7 +132,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     flipped = surf.texture[np.clip((tc[:, 1] * 128).astype(int), 0, 127), cols, 0]
     assert abs(np.corrcoef(flipped[ok], shaded[ok])[0, 1]) < 0.25
 
-    shade_w = _dock(viewer, w.ShadingWidget(viewer))
+    shade_w = _plugin_dock(viewer, "5 Vertex shading")
     shade_w.image.value = viewer.layers["membrane"]
     shade_w.surface.value = surf
     shade_w.offset.value = 2.0  # live: moving the slider runs the shading
@@ -144,7 +145,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     expect = project_vertices(vol, mesh, offsets=(-3.0,))[0, 0]
     assert np.allclose(np.asarray(sh.vertex_values), np.nan_to_num(expect, nan=sh.contrast_limits[0]), atol=1e-3)
 
-    save_w = _dock(viewer, w.SaveWidget(viewer))
+    save_w = _plugin_dock(viewer, "6 Save")
     save_w.surface.value = surf
     save_w.projection.value = viewer.layers["projection membrane"]
     save_w.folder.value = tmp_path
@@ -226,6 +227,21 @@ def test_wrong_layer_kinds(make_napari_viewer, wait_widget, errors):
     with pytest.raises(InputError, match="is an Image layer; expected a Surface"):
         scripting.compute_uv(viewer, viewer.layers["a"], "sphere")
     assert viewer.window._qt_window is not None and len(viewer.layers) == n0
+    # a translated image: read as if at 0 µm, the mesh would not overlay it; refused
+    viewer.layers["a"].translate = (10.0, 0.0, 0.0)
+    mesh_w.reset_choices()
+    mesh_w.layer.value = viewer.layers["a"]
+    assert mesh_w.make_mesh() is None
+    assert any("'a' has translate (10.0, 0.0, 0.0)" in e for e in errors())
+    with pytest.raises(InputError, match="translate"):
+        scripting.shade_vertices(None, viewer.layers["a"], viewer.layers["plain"])
+    # "import OBJ" with the file box left empty (FileEdit gives "."): asks for the file
+    uv_w = w.UVWidget(viewer)
+    uv_w.surface.value = viewer.layers["plain"]
+    uv_w.method.value = "import OBJ"
+    assert uv_w.compute() is None
+    assert any("OBJ file: choose the OBJ file" in e for e in errors())
+    assert len(viewer.layers) == n0
 
 
 def test_mesh_without_uv_sent_to_projection(make_napari_viewer, errors):

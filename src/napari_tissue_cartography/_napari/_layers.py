@@ -66,14 +66,20 @@ _CHANNEL_RGB = {
 }
 
 
+def _unwrap(obj):
+    """The object behind napari's ``PublicOnlyProxy`` (what a plugin widget's viewer hands out:
+    ``viewer.layers[name]`` is a proxy whose ``type()`` is the proxy class), else ``obj``."""
+    return getattr(obj, "__wrapped__", obj)
+
+
 def layer_kind(layer) -> str:
     """The napari layer type of ``layer`` as a lower-case word ("image", "surface", ...)."""
-    return type(layer).__name__.lower()
+    return type(_unwrap(layer)).__name__.lower()
 
 
 def kind_phrase(layer) -> str:
     """"an Image layer", "a Surface layer", ...: for error messages."""
-    kind = type(layer).__name__
+    kind = type(_unwrap(layer)).__name__
     return f"{'an' if kind[0] in 'AEIOU' else 'a'} {kind} layer"
 
 
@@ -173,6 +179,7 @@ def frames_to_layer_tuples(frames, name: str | None = None, colormaps=None) -> l
 
 def _displayed_frame(layer, n: int) -> int:
     """Index along the first (time) axis of the slice the viewer shows of ``layer``."""
+    layer = _unwrap(layer)  # private attribute: not through a plugin proxy
     try:
         point = layer._slice_input.world_slice.point  # napari's current slice, world coordinates
         t = int(np.round(layer.world_to_data(point)[0]))
@@ -186,6 +193,28 @@ def _layer_spacing(layer) -> np.ndarray:
     return scale[-3:]
 
 
+def _check_not_moved(layer) -> None:
+    """Refuse an Image layer placed by more than its scale: a Volume has voxel 0 at 0 µm, so a
+    translated (rotated, sheared, affine) layer would be read where it is not shown."""
+    n = layer.ndim
+    moved = []
+    tr = np.asarray(layer.translate, dtype=float)[-3:]
+    if not np.allclose(tr, 0):
+        moved.append(f"translate {tuple(float(t) for t in tr)} µm")
+    if not np.allclose(np.asarray(layer.rotate, dtype=float), np.eye(n)):
+        moved.append("a rotation")
+    if not np.allclose(np.asarray(layer.shear, dtype=float), 0):
+        moved.append("a shear")
+    if not np.allclose(np.asarray(layer.affine.affine_matrix, dtype=float), np.eye(n + 1)):
+        moved.append("an affine transform")
+    if moved:
+        raise InputError(
+            f"volume: layer {layer.name!r} has {' and '.join(moved)}; the pipeline reads a volume with "
+            "voxel 0 at 0 µm and scale = spacing only (results would not overlay it): reset the "
+            "layer's transform or crop/resample the data"
+        )
+
+
 def layers_to_volume(layers) -> Volume:
     """Stack Image (or Labels) layers into a :class:`Volume`, one channel per 3D layer.
 
@@ -197,8 +226,8 @@ def layers_to_volume(layers) -> Volume:
     Raises
     ------
     InputError
-        No layer, a layer that is not an Image or Labels layer, not 3D, or shapes / scales
-        that differ.
+        No layer, a layer that is not an Image or Labels layer, not 3D, translated (or
+        otherwise transformed beyond its scale), or shapes / scales that differ.
     """
     if layers is None:
         raise InputError("volume: no image layer chosen")
@@ -222,6 +251,7 @@ def layers_to_volume(layers) -> Volume:
                 f"volume: layer {lay.name!r} has {data.ndim} dimensions {tuple(data.shape)}; "
                 "expected a 3D (Z, Y, X) volume"
             )
+        _check_not_moved(lay)
         sp = _layer_spacing(lay)
         frame = None
         if data.ndim == 4 and (lay.metadata or {}).get(AXES_KEY) == TIME_AXES:

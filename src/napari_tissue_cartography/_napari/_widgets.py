@@ -288,7 +288,11 @@ class UVWidget(_StepWidget):
                 if pl is None:
                     raise InputError("seam points: choose (or add) a Points layer and pick points on the surface")
                 pts = s._points_world(pl)
-            obj = str(self.obj_path.value) if self.method.value == "import OBJ" else None
+            obj = None
+            if self.method.value == "import OBJ":
+                obj = str(self.obj_path.value)
+                if obj in ("", "."):  # FileEdit's empty value
+                    raise InputError("OBJ file: choose the OBJ file whose UV map to import")
         except InputError as exc:
             self._fail(exc)
             return None
