@@ -66,6 +66,8 @@ def main() -> None:
     def show_only(*names):
         for lay in viewer.layers:
             lay.visible = lay.name in names
+        # the layer controls show the first of them (not a hidden layer selected last)
+        viewer.layers.selection.active = viewer.layers[names[0]]
 
     camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
 

@@ -123,6 +123,29 @@ def test_layers_to_volume_and_back(embryo):
         surface_to_mesh(surf, require_uv=True)
 
 
+def test_texture_is_padded_beyond_the_layout(projection):
+    """Pixels outside the UV layout copy their nearest pixel inside it: the GPU filters the
+    texture, and black there drew every UV seam as a black zigzag on the 3D surface."""
+    from napari_tissue_cartography._napari._layers import projection_texture
+
+    tex = projection_texture(projection, channels=[0], layer=1)
+    inside = np.isfinite(projection.data[0, 1])
+    assert 0.5 < inside.mean() < 1.0  # the lat-long map leaves the first and last rows empty
+    assert np.isfinite(tex).all()
+    # each pixel next to the layout (outside it) has the value of a neighbour inside it
+    from scipy import ndimage
+
+    ring = ndimage.binary_dilation(inside) & ~inside
+    g = tex[..., 0]
+    best = np.full(g.shape, np.inf)
+    for dy, dx in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]:
+        nb_in = np.roll(inside, (dy, dx), axis=(0, 1))
+        diff = np.abs(g - np.roll(g, (dy, dx), axis=(0, 1)))
+        best = np.where(nb_in, np.minimum(best, diff), best)
+    assert np.all(best[ring] < 1e-6)
+    assert g[ring].mean() > 0.1  # not black
+
+
 def test_parse_offsets():
     assert scripting.parse_offsets("-2:2:1").tolist() == [-2, -1, 0, 1, 2]
     assert scripting.parse_offsets("-2, 0 2").tolist() == [-2, 0, 2]

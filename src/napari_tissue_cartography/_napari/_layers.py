@@ -411,9 +411,13 @@ def projection_texture(projection: Projection, channels=None, layer: int = 0, co
     """An RGB texture (H, W, 3) float32 in [0, 1] of one projection layer.
 
     One channel gives grey; several are blended additively with the channel colours
-    (magenta, green, ...). Each channel is scaled between its 0.5 and 99.8 percentiles;
-    NaN (outside the layout) is black. Row 0 is v = 1, as napari's Surface texture expects.
+    (magenta, green, ...). Each channel is scaled between its 0.5 and 99.8 percentiles.
+    Pixels outside the layout (NaN) take the value of the nearest pixel inside it: the GPU
+    filters the texture, and black there would draw the UV seams as dark lines on the
+    surface. Row 0 is v = 1, as napari's Surface texture expects.
     """
+    from scipy import ndimage
+
     c_all = projection.data.shape[0]
     if channels is None:
         channels = list(range(c_all))
@@ -429,8 +433,13 @@ def projection_texture(projection: Projection, channels=None, layer: int = 0, co
     h, w = projection.shape
     rgb = np.zeros((h, w, 3), np.float32)
     for c, cm in zip(channels, colormaps):
-        img = projection.data[c, layer]
+        img = np.asarray(projection.data[c, layer], dtype=np.float32)
         lo, hi = _finite_limits(img)
+        bad = ~np.isfinite(img)
+        if bad.any() and not bad.all():
+            # texture padding: each empty pixel copies its nearest filled one
+            idx = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
+            img = img[tuple(idx)]
         g = np.clip((np.nan_to_num(img, nan=lo) - lo) / (hi - lo), 0, 1)
         rgb += g[..., None] * np.asarray(_CHANNEL_RGB.get(cm, (1.0, 1.0, 1.0)), np.float32)
     return np.clip(rgb, 0, 1)
