@@ -56,9 +56,10 @@ def test_texture_on_the_surface_is_not_a_mirror_of_the_map(make_napari_viewer):
         a, b, c = p[f[:, 0]], p[f[:, 1]], p[f[:, 2]]
         return np.sign((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
 
+    camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera  # napari >= 0.9: scene
     for angles in ((0.0, 0.0, 0.0), (-30.0, 30.0, 0.0), (20.0, -40.0, 10.0)):
-        viewer.camera.angles = angles
-        front = face_normals(mesh.vertices, mesh.faces) @ -np.asarray(viewer.camera.view_direction) > 0.3
+        camera.angles = angles
+        front = face_normals(mesh.vertices, mesh.faces) @ -np.asarray(camera.view_direction) > 0.3
         same = turn(on_screen(surf, mesh.vertices), mesh.faces) * turn(mesh.uv, mesh.uv_faces)
         # the map: pixel (row, col) = (0, 0), (0, W-1), (H-1, 0) are (u, v) = (0, 1), (1, 1), (0, 0)
         _, h, w = flat.data.shape
