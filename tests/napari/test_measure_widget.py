@@ -153,8 +153,12 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     viewer.layers.selection.active = lab
     w.reset_choices()
     w.projection_box.value = layers[0]
-    w.csv_path.value = Path.home() / "cells.csv"
+    w.csv_path.value = Path("cells.csv")
     viewer.window._qt_window.resize(1500, 950)
+    from napari._qt.dialogs.qt_notification import NapariQtNotification
+
+    for toast in viewer.window._qt_window.findChildren(NapariQtNotification):
+        toast.close()  # the "measurements written" message of the export above
     qtbot.wait(300)
     out = DOCS_IMAGES if os.environ.get("NTC_DOCS_SCREENSHOTS") == "1" else tmp_path
     out.mkdir(parents=True, exist_ok=True)
