@@ -10,7 +10,7 @@ import pytest
 
 from napari_tissue_cartography import InputError, Volume
 from napari_tissue_cartography.io.obj import InputWarning
-from napari_tissue_cartography.io.volume import read_ilastik, read_volume, unit_to_um
+from napari_tissue_cartography.io.volume import n_frames, read_ilastik, read_volume, unit_to_um
 
 tifffile = pytest.importorskip("tifffile")
 h5py = pytest.importorskip("h5py")
@@ -139,6 +139,31 @@ def test_time_axis_needs_t(tmp_path):
     np.testing.assert_array_equal(vol.data, a[2].transpose(1, 0, 2, 3))
     with pytest.raises(InputError, match="t=5 out of range"):
         read_volume(p, t=5)
+
+
+def test_n_frames_from_metadata(tmp_path):
+    import h5py
+
+    a = np.zeros((3, 4, 2, 5, 6), np.uint16)  # T Z C Y X
+    tifffile.imwrite(tmp_path / "t.tif", a, imagej=True, metadata={"axes": "TZCYX"})
+    tifffile.imwrite(tmp_path / "tz.tif", a[:, :, 0], imagej=True, metadata={"axes": "TZYX"})
+    tifffile.imwrite(tmp_path / "z.tif", a[0], imagej=True, metadata={"axes": "ZCYX"})
+    assert n_frames(tmp_path / "t.tif") == 3 and n_frames(tmp_path / "tz.tif") == 3
+    assert n_frames(tmp_path / "z.tif") == 1
+    tifffile.imwrite(tmp_path / "plain.tif", a[:, :, 0])  # 4D without axes: not a time axis
+    assert n_frames(tmp_path / "plain.tif") == 1
+    assert n_frames(tmp_path / "plain.tif", axes="TZYX") == 3
+    tags = json.dumps({"axes": [{"key": k} for k in "tzyxc"]})
+    with h5py.File(tmp_path / "il.h5", "w") as f:
+        f.create_dataset("exported_data", data=np.zeros((7, 3, 4, 5, 2), np.float32)).attrs["axistags"] = tags
+    with h5py.File(tmp_path / "il_noaxistags.h5", "w") as f:
+        f.create_dataset("exported_data", data=np.zeros((7, 3, 4, 5, 2), np.float32))
+    with h5py.File(tmp_path / "vol.h5", "w") as f:
+        f.create_dataset("raw", data=np.zeros((5, 2, 3, 4), np.float32))
+    assert n_frames(tmp_path / "il.h5") == 7 and n_frames(tmp_path / "il_noaxistags.h5") == 7
+    assert n_frames(tmp_path / "vol.h5") == 1 and n_frames(tmp_path / "vol.h5", axes="TZYX") == 5
+    with pytest.raises(InputError, match="nope"):
+        n_frames(tmp_path / "nope.tif")
 
 
 def test_axes_override_and_inference(tmp_path):

@@ -234,6 +234,45 @@ def test_load_volume_tif_spacing_and_channel_axis(tmp_path):
         scripting.load_volume(None, tmp_path / "plain.tif", channel_axis=5)
 
 
+def test_time_lapse_tif_and_h5_open_with_a_time_axis(make_napari_viewer, tmp_path, monkeypatch):
+    """A (T, Z, C, Y, X) ImageJ hyperstack, a (T, Z, Y, X) one and an h5 volume with a time axis:
+    one (T, Z, Y, X) layer per channel, scale (1, *spacing), no "pass t=" error."""
+    import h5py
+    import tifffile
+
+    from napari_tissue_cartography.io import volume as vio
+
+    rng = np.random.default_rng(4)
+    tzcyx = rng.integers(0, 1000, (3, 4, 2, 5, 6)).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "movie.tif", tzcyx, imagej=True, resolution=(1 / 0.5, 1 / 0.5),
+                     metadata={"axes": "TZCYX", "spacing": 2.0, "unit": "um"})
+    tuples = scripting.load_volume(None, tmp_path / "movie.tif")
+    assert len(tuples) == 2
+    for c, (data, kw, _) in enumerate(tuples):
+        assert data.shape == (3, 4, 5, 6) and np.allclose(kw["scale"], (1.0, 2.0, 0.5, 0.5))
+        assert kw["metadata"]["ntc_axes"] == "T, Z, Y, X"
+        np.testing.assert_array_equal(np.asarray(data), tzcyx[:, :, c])
+    tifffile.imwrite(tmp_path / "movie1.tif", tzcyx[:, :, 1], imagej=True, metadata={"axes": "TZYX"})
+    with pytest.warns(UserWarning, match="no voxel size"):  # once, not once per frame
+        (one,) = scripting.load_volume(None, tmp_path / "movie1.tif")
+    assert one[1]["name"] == "movie1" and one[0].shape == (3, 4, 5, 6)
+    np.testing.assert_array_equal(np.asarray(one[0]), tzcyx[:, :, 1])
+    # an h5 volume (not an ilastik export) with tzyx axistags, through napari's reader
+    tags = json.dumps({"axes": [{"key": k, "resolution": r} for k, r in zip("tzyx", (0, 2.0, 0.5, 0.25))]})
+    with h5py.File(tmp_path / "movie.h5", "w") as f:
+        f.create_dataset("raw", data=tzcyx[:, :, 0]).attrs["axistags"] = tags
+    viewer = make_napari_viewer()
+    (lay,) = viewer.open(str(tmp_path / "movie.h5"), plugin="napari-tissue-cartography")
+    assert lay.data.shape == (3, 4, 5, 6) and tuple(lay.scale) == (1.0, 2.0, 0.5, 0.25)
+    viewer.dims.set_point(0, 1)  # the single-volume widgets use the frame shown
+    np.testing.assert_array_equal(np.asarray(layers_to_volume(lay).data[0]), tzcyx[1, :, 0])
+    # a big movie stays lazy (dask over the memory map): napari reads the frames it shows
+    monkeypatch.setattr(vio, "MEMMAP_BYTES", 100)
+    tuples = scripting.load_volume(None, tmp_path / "movie.tif")
+    assert all(not isinstance(t[0], np.ndarray) and hasattr(t[0], "dask") for t in tuples)
+    np.testing.assert_array_equal(np.asarray(tuples[1][0][2]), tzcyx[2, :, 1])
+
+
 def test_open_and_save_through_napari(make_napari_viewer, tmp_path, embryo, projection):
     """The documented calls: viewer.open(..., plugin=...), layers.save / napari.save_layers."""
     import napari

@@ -330,6 +330,26 @@ def test_load_widget_reads_a_file_and_reports_a_bad_one(make_napari_viewer, wait
     assert len(viewer.layers) == 2 and load.load_button.enabled
 
 
+def test_load_widget_opens_a_time_lapse_tif(make_napari_viewer, wait_widget, errors, tmp_path):
+    """A (T, Z, C, Y, X) hyperstack: a (T, Z, Y, X) layer per channel with a time slider, no error."""
+    import tifffile
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    tzcyx = np.arange(3 * 4 * 2 * 5 * 6, dtype=np.uint16).reshape(3, 4, 2, 5, 6)
+    tifffile.imwrite(tmp_path / "movie.tif", tzcyx, imagej=True, resolution=(1, 1),
+                     metadata={"axes": "TZCYX", "spacing": 2.0, "unit": "um"})
+    load = w.LoadWidget(viewer)
+    load.path.value = tmp_path / "movie.tif"
+    load.load()
+    wait_widget(load)
+    assert errors() == []
+    assert [lay.data.shape for lay in viewer.layers] == [(3, 4, 5, 6)] * 2
+    assert tuple(viewer.layers[0].scale)[:2] == (1.0, 2.0)
+    np.testing.assert_array_equal(np.asarray(viewer.layers[1].data), tzcyx[:, :, 1])
+    assert viewer.dims.nsteps[0] == 3  # the time slider
+
+
 def test_pick_on_surface_and_seam_from_points(make_napari_viewer, wait_widget, errors):
     """Clicking in 3D: the viewing ray meets the surface where the analytic ellipsoid says."""
     from napari_tissue_cartography._napari import scripting

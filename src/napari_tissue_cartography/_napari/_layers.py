@@ -162,7 +162,8 @@ def frames_to_layer_tuples(frames, name: str | None = None, colormaps=None) -> l
                 f"{first.shape} and {tuple(first.spacing)}; a time-lapse needs equal frames"
             )
     tuples = volume_to_layer_tuples(first, name=name, colormaps=colormaps)
-    lazy = any(not isinstance(fr.data, np.ndarray) for fr in frames)
+    # memory maps stay lazy too: np.stack would read the whole movie into memory
+    lazy = any(not isinstance(fr.data, np.ndarray) or isinstance(fr.data, np.memmap) for fr in frames)
     for c, (_, kw, _) in enumerate(tuples):
         if lazy:
             import dask.array as da

@@ -8,7 +8,8 @@
 * ``*.h5`` / ``*.hdf5``: an ilastik export (``exported_data``) gives one Image layer per class
   with ``scale = spacing`` (a time-lapse export: (T, Z, Y, X) layers, time as a slider);
   another h5 volume is read with
-  :func:`napari_tissue_cartography.read_volume`.
+  :func:`napari_tissue_cartography.read_volume` (one with a time axis in its axistags:
+  (T, Z, Y, X) layers too).
 """
 
 from __future__ import annotations
@@ -95,11 +96,18 @@ def read_obj_layers(path):
 def read_h5_layers(path):
     """Read an ilastik export (one Image layer per class; a time-lapse export gives
     (T, Z, Y, X) layers with a time slider) or an h5 volume."""
-    from .scripting import _is_ilastik, read_ilastik_tuples
+    from ..io.volume import n_frames
+    from .scripting import _is_ilastik, read_ilastik_tuples, read_time_lapse_tuples
 
     path = _one(path)
     if _is_ilastik(path):
         tuples = read_ilastik_tuples(path)
+        if len(tuples) == 1:
+            tuples[0][1]["name"] = path.stem
+        return tuples
+    nt = n_frames(path)
+    if nt > 1:  # an h5 volume with a time axis: (T, Z, Y, X) layers, time as a slider
+        tuples = read_time_lapse_tuples(path, nt)
         if len(tuples) == 1:
             tuples[0][1]["name"] = path.stem
         return tuples

@@ -58,6 +58,7 @@ __all__ = [
     "load_volume_step",
     "ilastik_n_frames",
     "read_ilastik_tuples",
+    "read_time_lapse_tuples",
     "segment_preview",
     "segment_step",
     "mesh_volume",
@@ -155,29 +156,34 @@ def _is_ilastik(path: Path) -> bool:
 
 def ilastik_n_frames(path, axes: str | None = None) -> int | None:
     """Number of frames of an ilastik export with a time axis (``t`` in its axistags, or a 5D
-    export without them), or None for a single volume."""
-    import h5py
+    export without them), or None for a single volume
+    (:func:`napari_tissue_cartography.io.volume.n_frames` of ``exported_data``)."""
+    from ..io.volume import n_frames
 
-    from ..io import volume as vio
+    nt = n_frames(path, axes=axes, dataset="exported_data")
+    return nt if nt > 1 else None
 
-    path = Path(os.fspath(path))
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise InputError(f"{path}: not a readable HDF5 file ({exc})") from None
-    with f:
-        if "exported_data" not in f or not hasattr(f["exported_data"], "shape"):
-            return None  # read_ilastik says what is missing
-        dset = f["exported_data"]
-        if axes is not None:
-            ax = axes.upper()
-        elif "axistags" in dset.attrs:
-            ax, _ = vio._parse_axistags(dset.attrs["axistags"], path, "exported_data", dset.ndim)
-        else:
-            ax = vio._infer_ilastik_axes(dset.shape, path, "exported_data")
-        if "T" not in ax or len(ax) != dset.ndim:
-            return None
-        return int(dset.shape[ax.index("T")])
+
+def read_time_lapse_tuples(path, n: int, spacing=None, axes: str | None = None, name: str | None = None,
+                           lazy: bool | None = None) -> list[tuple]:
+    """(T, Z, Y, X) Image layer tuples (one per channel) of a volume file with a time axis.
+
+    Each frame is read with ``read_volume(path, t=k, lazy=True)`` (a memory map or a dask
+    array: nothing is read yet); a movie of at most :data:`~napari_tissue_cartography.io.volume.MEMMAP_BYTES`
+    (or any with ``lazy=False``) is then loaded into memory, a bigger one stays lazy and napari
+    reads only the frames it shows. Layers have ``scale = (1, *spacing)`` and
+    ``metadata["ntc_axes"] = "T, Z, Y, X"`` as the ilastik time-lapse layers.
+    """
+    from ..io.volume import MEMMAP_BYTES
+    from ._layers import frames_to_layer_tuples
+
+    first = ntc_io.read_volume(path, spacing=spacing, axes=axes, t=0, lazy=True)
+    sp = tuple(float(x) for x in first.spacing)  # warn once (no spacing in the file), not per frame
+    frames = [first] + [ntc_io.read_volume(path, spacing=sp, axes=axes, t=k, lazy=True) for k in range(1, int(n))]
+    total = sum(int(np.prod(fr.data.shape)) * fr.data.dtype.itemsize for fr in frames)
+    if lazy is False or (lazy is None and total <= MEMMAP_BYTES):
+        frames = [Volume(np.asarray(fr.data), fr.spacing, fr.channel_names, path=fr.path) for fr in frames]
+    return frames_to_layer_tuples(frames, name=name)
 
 
 def read_ilastik_tuples(path, spacing=None, axes: str | None = None, name: str | None = None) -> list[tuple]:
@@ -228,6 +234,16 @@ def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", 
     if ilastik:
         # a time-lapse export becomes (T, Z, Y, X) layers (time slider)
         tuples = read_ilastik_tuples(path, spacing=spacing, axes=axes, name=name or None)
+        yield "making layers"
+        return tuples
+    from ..io.volume import n_frames
+
+    nt = n_frames(path, axes=axes)
+    if nt > 1:
+        # a time-lapse (e.g. a TZCYX hyperstack): (T, Z, Y, X) layers with a time slider
+        tuples = read_time_lapse_tuples(path, nt, spacing=spacing, axes=axes, name=name or None)
+        if name is None and len(tuples) == 1:
+            tuples[0][1]["name"] = path.stem
         yield "making layers"
         return tuples
     vol = ntc_io.read_volume(path, spacing=spacing, axes=axes)

@@ -35,7 +35,7 @@ from ..types import InputFileNotFoundError, InputWarning
 from ._files import _check_input_path
 
 # The error / warning types of the readers live in .obj (shared with the OBJ reader).
-__all__ = ["read_volume", "read_ilastik", "unit_to_um", "InputFileNotFoundError", "InputWarning", "LAZY_BYTES", "MEMMAP_BYTES"]
+__all__ = ["read_volume", "read_ilastik", "n_frames", "unit_to_um", "InputFileNotFoundError", "InputWarning", "LAZY_BYTES", "MEMMAP_BYTES"]
 
 #: Uncompressed tifs above this many bytes are memory-mapped (read-only) instead of read.
 MEMMAP_BYTES = 1 << 28
@@ -608,6 +608,88 @@ def _final_spacing(path, spacing, found, shape):
         "(pass spacing=(z, y, x) in µm to set it)"
     )
     return tuple(1.0 if s is None else s for s in found)
+
+
+def _stored_axes(p: Path, axes, dataset) -> tuple[str, tuple]:
+    """Axis letters and shape of the array a file stores (before any rearranging)."""
+    with open(p, "rb") as fh:
+        head = fh.read(8)
+    if head[:4] in _MAGIC_TIF:
+        import tifffile
+
+        try:
+            with tifffile.TiffFile(p) as tf:
+                if not tf.series:
+                    raise InputError(f"{p}: the tif contains no image")
+                ax, shape = tf.series[0].axes, tuple(tf.series[0].shape)
+        except InputError:
+            raise
+        except Exception as exc:  # tifffile raises several types for broken files
+            raise InputError(f"{p}: not a readable tif ({type(exc).__name__}: {exc})") from None
+    elif head == _MAGIC_H5:
+        with _open_h5(p) as f:
+            name = dataset
+            if name is None:
+                if "exported_data" in f:
+                    name = "exported_data"
+                else:
+                    img = [n for n in _h5_datasets(f) if f[n].ndim >= 3]
+                    name = img[0] if len(img) == 1 else None
+            if name is None or name not in f or not hasattr(f[name], "shape"):
+                return "", ()  # read_volume says what is missing
+            dset = f[name]
+            shape = tuple(dset.shape)
+            if axes is None and "axistags" in dset.attrs:
+                ax, _ = _parse_axistags(dset.attrs["axistags"], p, name, dset.ndim)
+            elif axes is None and name == "exported_data":
+                ax = _infer_ilastik_axes(shape, p, name)
+            else:
+                ax = ""
+    elif head[:6] == _MAGIC_NPY:
+        try:
+            shape = tuple(np.load(p, mmap_mode="r", allow_pickle=False).shape)
+        except (ValueError, OSError) as exc:
+            raise InputError(f"{p}: not a readable .npy file ({exc})") from None
+        ax = ""
+    else:
+        return "", ()
+    if axes is not None:
+        ax = axes
+    return ax.upper(), shape
+
+
+def n_frames(path, *, axes: str | None = None, dataset: str | None = None) -> int:
+    """Number of time points of a volume file (1 when it has no time axis).
+
+    Reads only the metadata. The time axis is the ``T`` of the file's axes (ImageJ / OME
+    hyperstacks, ilastik ``axistags``, a 5D ilastik export without them) or of ``axes=``;
+    the frames are read with ``read_volume(path, t=k)`` (or :func:`read_ilastik`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A tif, HDF5 / ilastik file or ``.npy`` array, as :func:`read_volume` takes.
+    axes : str, optional
+        Axis letters of the stored array, overriding the metadata (as in :func:`read_volume`).
+    dataset : str, optional
+        HDF5 dataset name (default as in :func:`read_volume`).
+
+    Returns
+    -------
+    int
+        The length of the time axis; 1 for a file without one (or whose layout
+        :func:`read_volume` would refuse: it says why when it reads the file).
+
+    Raises
+    ------
+    InputError
+        Missing file, a tif or HDF5 file that cannot be opened, malformed axistags.
+    """
+    p = _check_input_path(path)
+    ax, shape = _stored_axes(p, axes, dataset)
+    if "T" not in ax or len(ax) != len(shape):
+        return 1
+    return int(shape[ax.index("T")])
 
 
 def read_volume(
