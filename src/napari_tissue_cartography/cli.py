@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     d = sub.add_parser("demo", help="run the whole pipeline on the built-in synthetic embryo")
-    d.add_argument("--out", default="ntc_demo_output", help="output folder (default: %(default)s)")
+    d.add_argument("--out", default="ntc_demo_output", help="output folder; the outputs of an earlier demo run there are replaced (default: %(default)s)")
     d.add_argument("--size", type=_size, default=512, help="projection size N or HxW (default: %(default)s)")
     g = d.add_mutually_exclusive_group()
     g.add_argument("--show", dest="show", action="store_true", default=None, help="open napari")

@@ -110,6 +110,17 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     files["summary"] = str(out / "summary.json")
     Path(files["summary"]).write_text(json.dumps(summary, indent=2))
     if verbose:
-        print(json.dumps({k: v for k, v in summary.items() if k != "seconds"}, indent=2))
+        for k, v in summary.items():
+            if k != "seconds":
+                print(f"  {k:<28s} {v}")
+        print(f"outputs: {', '.join(Path(f).name for f in _flat(files.values()))}")
     return dict(volume=vol, mask=mask, mesh=mesh, projection=proj, table=table, labels=labels,
                 summary=summary, files=files)
+
+
+def _flat(items):
+    for it in items:
+        if isinstance(it, dict):
+            yield from _flat(it.values())
+        else:
+            yield it
