@@ -115,6 +115,12 @@ def test_boundary_loops_of_an_open_cylinder():
     f = np.vstack([np.stack([i, j, i + n], 1), np.stack([j, j + n, i + n], 1)])
     loops = ntc.boundary_loops(f)
     assert len(loops) == 2 and all(len(lp) == n for lp in loops)
+    # each loop is one of the two rings (z = 0 and z = 1), in order around it
+    assert sorted(float(v[lp, 0].mean()) for lp in loops) == [0.0, 1.0]
+    for lp in loops:
+        assert np.ptp(v[lp, 0]) == 0
+        steps = np.diff(np.unwrap(np.arctan2(v[lp, 2], v[lp, 1])))
+        assert np.allclose(np.abs(steps), 2 * np.pi / n) and (np.sign(steps) == np.sign(steps[0])).all()
     assert ntc.boundary_loops(sphere().faces) == []
 
 
