@@ -343,11 +343,70 @@ def test_load_widget_opens_a_time_lapse_tif(make_napari_viewer, wait_widget, err
     load.path.value = tmp_path / "movie.tif"
     load.load()
     wait_widget(load)
-    assert errors() == []
+    assert errors() == [] and load._status.value == "Load volume: done"
     assert [lay.data.shape for lay in viewer.layers] == [(3, 4, 5, 6)] * 2
     assert tuple(viewer.layers[0].scale)[:2] == (1.0, 2.0)
     np.testing.assert_array_equal(np.asarray(viewer.layers[1].data), tzcyx[:, :, 1])
     assert viewer.dims.nsteps[0] == 3  # the time slider
+
+
+def test_final_status_is_the_last_one_shown(make_napari_viewer, wait_widget, errors, qtbot, tmp_path):
+    """A progress message that reaches the GUI thread after the step ended ("done", cancelled,
+    failed) neither replaces the final status nor reaches on_message."""
+    import time
+
+    import tifffile
+
+    from napari_tissue_cartography._napari._worker import start_step
+    from napari_tissue_cartography.types import InputError
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    tifffile.imwrite(tmp_path / "plain.tif", np.zeros((5, 6, 7), np.uint16))
+    load = w.LoadWidget(viewer)
+    load.path.value = tmp_path / "plain.tif"
+    worker = load.load()
+    wait_widget(load)
+    assert load._status.value == "Load volume: done"
+    worker.yielded.emit("making layers")  # as delivered late by the worker thread
+    assert load._status.value == "Load volume: done"
+
+    def slow():
+        for k in range(200):
+            time.sleep(0.01)
+            yield f"frame {k + 1}/200"
+        return []
+
+    worker = load._run(slow, on_done=load._add, total=200)
+    qtbot.waitUntil(lambda: "frame" in load._status.value, timeout=10_000)
+    load.cancel()
+    wait_widget(load)
+    assert load._status.value == "Load volume: cancelled; nothing was added"
+    worker.yielded.emit("frame 2/200")
+    assert load._status.value == "Load volume: cancelled; nothing was added"
+
+    def bad():
+        yield "frame 1/3"
+        raise InputError("frame 2: broken")
+
+    worker = load._run(bad, on_done=load._add, total=3)
+    wait_widget(load)
+    assert load._status.value == "Load volume failed: frame 2: broken"
+    worker.yielded.emit("frame 3/3")
+    assert load._status.value == "Load volume failed: frame 2: broken"
+    assert any("frame 2: broken" in e for e in errors())
+    # the plumbing itself: no on_message after the step returned
+    seen = []
+
+    def quick():
+        yield "frame 1/1"
+        return 1
+
+    worker = start_step(quick, on_done=lambda r: seen.append(("done", r)), what="quick", total=1,
+                        on_message=lambda m: seen.append(m))
+    qtbot.waitUntil(lambda: ("done", 1) in seen, timeout=10_000)
+    worker.yielded.emit("frame 1/1")
+    assert seen == ["frame 1/1", ("done", 1)]
 
 
 def test_pick_on_surface_and_seam_from_points(make_napari_viewer, wait_widget, errors):

@@ -98,23 +98,36 @@ class _StepWidget(Container):
         self._set_busy(True)
         self._status.value = f"{what}…"
 
+        ended = [False]  # the final status is shown: later progress messages are dropped
+
+        def final(text):
+            ended[0] = True
+            self._status.value = text
+
         def done(result):
             on_done(result)
-            self._status.value = f"{what}: done"
+            final(f"{what}: done")
 
         def finish():
-            self._set_busy(False)
-            self.worker = None
+            ended[0] = True
+            if self.worker is worker:
+                self._set_busy(False)
+                self.worker = None
 
         def message(msg):
-            self._status.value = f"{what}: {msg}"
+            if not ended[0] and self.worker is worker:
+                self._status.value = f"{what}: {msg}"
 
         def errored(exc):
-            self._status.value = f"{what} failed: {exc}"[:200]
+            final(f"{what} failed: {exc}"[:200])
 
-        self.worker = start_step(step, *args, on_done=done, what=what, total=total, on_finish=finish,
-                                 on_message=message, on_error=errored, **kwargs)
-        return self.worker
+        def cancelled():
+            final(f"{what}: cancelled; nothing was added")
+
+        worker = start_step(step, *args, on_done=done, what=what, total=total, on_finish=finish,
+                            on_message=message, on_error=errored, on_cancel=cancelled, **kwargs)
+        self.worker = worker
+        return worker
 
     def _add(self, tuples):
         return add_layer_tuples(self.viewer, tuples)

@@ -9,7 +9,9 @@ progress bar in the activity dock and
   nothing half-made: layers are added on the GUI thread after the generator returned);
 * cancels at the next yield (``worker.quit()``);
 * reports a failure with :func:`napari.utils.notifications.show_error` (the message only,
-  never a traceback dialog) and keeps the viewer alive.
+  never a traceback dialog) and keeps the viewer alive;
+* drops progress messages that reach the GUI thread after the step ended (returned, failed
+  or cancelled), so the final status ("done", "cancelled", the error) is the last one shown.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ def start_step(
     on_finish: Callable | None = None,
     on_message: Callable[[str], None] | None = None,
     on_error: Callable[[BaseException], None] | None = None,
+    on_cancel: Callable[[], None] | None = None,
     **kwargs,
 ):
     """Start ``step(*args, **kwargs)`` in a thread worker and return the (started) worker.
@@ -91,11 +94,19 @@ def start_step(
         Called with each progress message.
     on_error : callable(exception), optional
         Called after the error notification.
+    on_cancel : callable(), optional
+        Called on the GUI thread when the step was cancelled (after the notification).
+
+    Progress messages (``on_message``, the activity dock) that arrive after the step returned,
+    failed or was cancelled are dropped: the final status is always the last one shown.
     """
     progress = {"total": int(total), "desc": what} if total else {"desc": what}
     worker = thread_worker(_guarded, progress=progress, start_thread=False)(step, args, kwargs)
 
+    ended = [False]  # set on the GUI thread when the step returned / was cancelled / finished
+
     def _returned(result):
+        ended[0] = True
         if isinstance(result, StepFailed):
             log.info("%s failed:\n%s", what, result.tb)
             show_error(error_message(result.exc, what))
@@ -111,6 +122,8 @@ def start_step(
                 on_error(exc)
 
     def _yielded(msg):
+        if ended[0]:
+            return  # a late progress message must not overwrite the final status
         pbar = getattr(worker, "pbar", None)
         if isinstance(msg, str):
             if pbar is not None:
@@ -120,8 +133,18 @@ def start_step(
 
     worker.returned.connect(_returned)
     worker.yielded.connect(_yielded)
-    worker.aborted.connect(lambda: show_info(f"{what} cancelled; nothing was added"))
-    if on_finish is not None:
-        worker.finished.connect(on_finish)
+    def _aborted():
+        ended[0] = True
+        show_info(f"{what} cancelled; nothing was added")
+        if on_cancel is not None:
+            on_cancel()
+
+    def _finished():
+        ended[0] = True
+        if on_finish is not None:
+            on_finish()
+
+    worker.aborted.connect(_aborted)
+    worker.finished.connect(_finished)
     worker.start()
     return worker
