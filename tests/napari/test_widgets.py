@@ -409,6 +409,51 @@ def test_final_status_is_the_last_one_shown(make_napari_viewer, wait_widget, err
     assert seen == ["frame 1/1", ("done", 1)]
 
 
+def test_live_shading_notifies_an_error_once(make_napari_viewer, wait_widget, errors, monkeypatch):
+    """Bad input while the offset slider moves: one notification per distinct problem, until the
+    inputs change (or Shade is pressed), not one per slider step."""
+    from napari_tissue_cartography._napari import scripting
+    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography.types import InputError
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    viewer.add_image(np.zeros((8, 9), np.float32), name="flat")  # 2D: not a volume
+    viewer.add_image(np.zeros((7, 9), np.float32), name="flat2")
+    data, kw, _ = mesh_to_surface_tuple(datasets.embryo_mesh(), "embryo mesh")
+    viewer.add_surface(data, **kw)
+    shade_w = w.ShadingWidget(viewer)
+    shade_w.surface.value = viewer.layers["embryo mesh"]
+    shade_w.image.value = viewer.layers["flat"]
+    for k in range(1, 6):  # five slider steps
+        shade_w.offset.value = 0.5 * k
+        wait_widget(shade_w)
+    assert len(errors()) == 1 and "'flat' has 2 dimensions" in errors()[0]
+    assert "has 2 dimensions" in shade_w._status.value
+    shade_w.image.value = viewer.layers["flat2"]  # the inputs changed: the new problem is shown
+    shade_w.offset.value = 3.5
+    shade_w.offset.value = 4.0
+    assert len(errors()) == 2 and "'flat2'" in errors()[1]
+    shade_w.shade()  # pressing Shade reports the problem again
+    assert len(errors()) == 3
+    # an error inside the worker: the same rule
+    vol = datasets.synthetic_embryo()
+    viewer.add_image(vol.data[0], name="membrane", scale=vol.spacing)
+    shade_w.image.value = viewer.layers["membrane"]
+
+    def broken(*args, **kwargs):
+        yield "sampling"
+        raise InputError("sampling: broken")
+
+    monkeypatch.setattr(scripting, "shade_step", broken)
+    for k in range(4):
+        shade_w.offset.value = -1.0 - k
+        wait_widget(shade_w)
+    assert len(errors()) == 4 and "sampling: broken" in errors()[3]
+    assert shade_w._status.value == "Vertex shading failed: sampling: broken"
+    assert "embryo mesh shading" not in [lay.name for lay in viewer.layers]
+
+
 def test_pick_on_surface_and_seam_from_points(make_napari_viewer, wait_widget, errors):
     """Clicking in 3D: the viewing ray meets the surface where the analytic ellipsoid says."""
     from napari_tissue_cartography._napari import scripting

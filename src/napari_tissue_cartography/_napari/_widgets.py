@@ -88,9 +88,13 @@ class _StepWidget(Container):
             b.enabled = not busy
         self._cancel.enabled = busy
 
+    def _show_error(self, msg: str):
+        """Show an error notification (a widget may override it to drop repeats)."""
+        show_error(msg)
+
     def _fail(self, exc: BaseException):
         """Report bad input found on the GUI thread (before a worker starts)."""
-        show_error(error_message(exc, self.what))
+        self._show_error(error_message(exc, self.what))
         self._status.value = f"failed: {exc}"[:200]
 
     def _run(self, step, *args, on_done, total: int = 0, what: str | None = None, **kwargs):
@@ -125,7 +129,8 @@ class _StepWidget(Container):
             final(f"{what}: cancelled; nothing was added")
 
         worker = start_step(step, *args, on_done=done, what=what, total=total, on_finish=finish,
-                            on_message=message, on_error=errored, on_cancel=cancelled, **kwargs)
+                            on_message=message, on_error=errored, on_cancel=cancelled,
+                            notify_error=self._show_error, **kwargs)
         self.worker = worker
         return worker
 
@@ -395,7 +400,12 @@ class ProjectWidget(_StepWidget):
 
 class ShadingWidget(_StepWidget):
     """Intensity at a chosen offset along the normals, shown on the surface (no UV needed);
-    refreshed live while the offset slider moves."""
+    refreshed live while the offset slider moves.
+
+    While the slider moves, an error (bad layers, a failed sampling) is notified once, not
+    once per slider step: a repeat of the last error is shown only in the status line, until
+    the image or surface choice changes, a shading succeeds or Shade is pressed.
+    """
 
     what = "Vertex shading"
 
@@ -409,7 +419,10 @@ class ShadingWidget(_StepWidget):
         self.shade_button = PushButton(text="Shade")
         self.shade_button.changed.connect(self.shade)
         self.offset.changed.connect(self._offset_changed)
+        self.image.changed.connect(self._inputs_changed)
+        self.surface.changed.connect(self._inputs_changed)
         self._pending = False
+        self._last_error: str | None = None  # the error last notified (live repeats are dropped)
         self._busy_buttons = [self.shade_button]
         self.extend([self.image, self.surface, self.offset, self.live, self.shade_button, self._cancel,
                      self._status])
@@ -420,9 +433,22 @@ class ShadingWidget(_StepWidget):
         if self.worker is not None:
             self._pending = True  # rerun with the latest offset when this one finishes
             return
-        self.shade()
+        self.shade(live=True)
 
-    def shade(self, _=None):
+    def _inputs_changed(self, _=None):
+        self._last_error = None  # another problem, if any: notify it again
+
+    def _show_error(self, msg: str):
+        if msg == self._last_error:
+            return  # the same problem as at the last slider step: the status line says it
+        self._last_error = msg
+        show_error(msg)
+
+    def shade(self, _=None, live: bool = False):
+        """Shade at the slider's offset (``live``: from a slider step; repeated errors are
+        not notified again)."""
+        if not live:
+            self._last_error = None  # pressed Shade: report the problem again
         img, lay = self.image.value, self.surface.value
         try:
             vol = layers_to_volume(img)
@@ -430,8 +456,12 @@ class ShadingWidget(_StepWidget):
         except InputError as exc:
             self._fail(exc)
             return None
+        def done(tuples):
+            s.add_shading_layer(self.viewer, tuples, lay)
+            self._last_error = None  # the problem is gone: a new one is notified
+
         w = self._run(s.shade_step, vol, mesh, float(self.offset.value), 0, f"{lay.name} shading",
-                      on_done=lambda tuples: s.add_shading_layer(self.viewer, tuples, lay), total=1)
+                      on_done=done, total=1)
         w.finished.connect(self._after)
         return w
 
@@ -439,7 +469,7 @@ class ShadingWidget(_StepWidget):
         if self._pending:
             self._pending = False
             if self.worker is None:
-                self.shade()
+                self.shade(live=True)
 
 
 # -- save ---------------------------------------------------------------------------------

@@ -74,6 +74,7 @@ def start_step(
     on_message: Callable[[str], None] | None = None,
     on_error: Callable[[BaseException], None] | None = None,
     on_cancel: Callable[[], None] | None = None,
+    notify_error: Callable[[str], None] | None = None,
     **kwargs,
 ):
     """Start ``step(*args, **kwargs)`` in a thread worker and return the (started) worker.
@@ -96,6 +97,9 @@ def start_step(
         Called after the error notification.
     on_cancel : callable(), optional
         Called on the GUI thread when the step was cancelled (after the notification).
+    notify_error : callable(str), optional
+        Shows the one-line error message; default
+        :func:`napari.utils.notifications.show_error` (a widget may drop repeats).
 
     Progress messages (``on_message``, the activity dock) that arrive after the step returned,
     failed or was cancelled are dropped: the final status is always the last one shown.
@@ -103,13 +107,14 @@ def start_step(
     progress = {"total": int(total), "desc": what} if total else {"desc": what}
     worker = thread_worker(_guarded, progress=progress, start_thread=False)(step, args, kwargs)
 
+    notify = show_error if notify_error is None else notify_error
     ended = [False]  # set on the GUI thread when the step returned / was cancelled / finished
 
     def _returned(result):
         ended[0] = True
         if isinstance(result, StepFailed):
             log.info("%s failed:\n%s", what, result.tb)
-            show_error(error_message(result.exc, what))
+            notify(error_message(result.exc, what))
             if on_error is not None:
                 on_error(result.exc)
             return
@@ -117,7 +122,7 @@ def start_step(
             on_done(result)
         except Exception as exc:  # adding layers failed: same treatment as a failed step
             log.info("%s failed while adding layers:\n%s", what, traceback.format_exc())
-            show_error(error_message(exc, what))
+            notify(error_message(exc, what))
             if on_error is not None:
                 on_error(exc)
 
