@@ -201,6 +201,9 @@ def test_ilastik_time_lapse_opens_with_a_time_axis(make_napari_viewer, tmp_path)
     assert vol.shape == (2, 4, 5, 6) and np.allclose(vol.spacing, (2.0, 0.5, 0.25))
     np.testing.assert_array_equal(vol.data[1], probs[2, ..., 1])
     # the load widget's step reads it the same way; without axistags the layout is inferred
+    with pytest.warns(UserWarning, match="no voxel size") as rec:
+        scripting.load_volume(None, tmp_path / "movie_noaxistags.h5")
+    assert len([r for r in rec if "no voxel size" in str(r.message)]) == 1  # once, not per frame
     tuples = scripting.load_volume(None, tmp_path / "movie_noaxistags.h5", spacing=(1.0, 1.0, 1.0))
     assert [t[0].shape for t in tuples] == [(3, 4, 5, 6)] * 2 and tuples[0][1]["scale"] == (1.0, 1.0, 1.0, 1.0)
     np.testing.assert_array_equal(np.asarray(tuples[1][0]), probs[..., 1])

@@ -199,7 +199,9 @@ def read_ilastik_tuples(path, spacing=None, axes: str | None = None, name: str |
     if nt is None:
         tuples = volume_to_layer_tuples(ntc_io.read_ilastik(path, spacing=spacing, axes=axes), name=name)
     else:
-        frames = [ntc_io.read_ilastik(path, spacing=spacing, t=k, axes=axes) for k in range(nt)]
+        first = ntc_io.read_ilastik(path, spacing=spacing, t=0, axes=axes)
+        sp = tuple(float(x) for x in first.spacing)  # warn once (no resolution in the file), not per frame
+        frames = [first] + [ntc_io.read_ilastik(path, spacing=sp, t=k, axes=axes) for k in range(1, nt)]
         tuples = frames_to_layer_tuples(frames, name=name)
     if len(tuples) == 1:
         tuples[0][1]["colormap"] = "inferno"
