@@ -176,7 +176,7 @@ def test_h5_reader_one_layer_per_class(tmp_path):
         np.testing.assert_array_equal(np.asarray(data), probs[..., c])
 
 
-def test_ilastik_time_lapse_opens_with_a_time_axis(make_napari_viewer, tmp_path):
+def test_ilastik_time_lapse_opens_with_a_time_axis(make_napari_viewer, tmp_path, monkeypatch):
     """A (T, Z, Y, X, class) ilastik export: one (T, Z, Y, X) layer per class, time as a slider;
     the single-volume widgets then use the frame the slider shows."""
     import h5py
@@ -207,6 +207,14 @@ def test_ilastik_time_lapse_opens_with_a_time_axis(make_napari_viewer, tmp_path)
     tuples = scripting.load_volume(None, tmp_path / "movie_noaxistags.h5", spacing=(1.0, 1.0, 1.0))
     assert [t[0].shape for t in tuples] == [(3, 4, 5, 6)] * 2 and tuples[0][1]["scale"] == (1.0, 1.0, 1.0, 1.0)
     np.testing.assert_array_equal(np.asarray(tuples[1][0]), probs[..., 1])
+    # a big movie stays lazy (dask): napari reads only the frames it shows
+    from napari_tissue_cartography.io import volume as vio
+
+    monkeypatch.setattr(vio, "MEMMAP_BYTES", 100)
+    tuples = scripting.load_volume(None, tmp_path / "movie.h5")
+    assert [hasattr(t[0], "dask") for t in tuples] == [True, True]
+    np.testing.assert_array_equal(np.asarray(tuples[1][0][2]), probs[2, ..., 1])
+    monkeypatch.undo()
     # a single-volume export opens as before: 3D layers named by class
     _write_ilastik(tmp_path / "one.h5", probs[0])
     assert [lay.data.shape for lay in viewer.open(str(tmp_path / "one.h5"), plugin="napari-tissue-cartography")] \

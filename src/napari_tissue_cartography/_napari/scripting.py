@@ -191,17 +191,27 @@ def read_ilastik_tuples(path, spacing=None, axes: str | None = None, name: str |
 
     A time-lapse export (axes ``tzyxc``) gives one (T, Z, Y, X) layer per class (time as a
     slider, ``scale = (1, *spacing)``, ``metadata["ntc_axes"] = "T, Z, Y, X"``), read frame by
-    frame with :func:`napari_tissue_cartography.read_ilastik` (``t=``).
+    frame with :func:`napari_tissue_cartography.read_ilastik` (``t=``); an export above
+    :data:`~napari_tissue_cartography.io.volume.MEMMAP_BYTES` stays lazy (dask: napari reads
+    the frames it shows; a lazily read label export stays one label channel).
     """
+    import h5py
+
+    from ..io import volume as vio
     from ._layers import frames_to_layer_tuples
 
     nt = ilastik_n_frames(path, axes)
     if nt is None:
         tuples = volume_to_layer_tuples(ntc_io.read_ilastik(path, spacing=spacing, axes=axes), name=name)
     else:
-        first = ntc_io.read_ilastik(path, spacing=spacing, t=0, axes=axes)
+        with h5py.File(path, "r") as f:  # ilastik_n_frames opened it already
+            dset = f["exported_data"]
+            nbytes = int(dset.size) * dset.dtype.itemsize
+        # read_ilastik loads the whole dataset per frame unless lazy: a big movie stays lazy
+        lazy = True if nbytes > vio.MEMMAP_BYTES else None
+        first = ntc_io.read_ilastik(path, spacing=spacing, t=0, axes=axes, lazy=lazy)
         sp = tuple(float(x) for x in first.spacing)  # warn once (no resolution in the file), not per frame
-        frames = [first] + [ntc_io.read_ilastik(path, spacing=sp, t=k, axes=axes) for k in range(1, nt)]
+        frames = [first] + [ntc_io.read_ilastik(path, spacing=sp, t=k, axes=axes, lazy=lazy) for k in range(1, nt)]
         tuples = frames_to_layer_tuples(frames, name=name)
     if len(tuples) == 1:
         tuples[0][1]["colormap"] = "inferno"
