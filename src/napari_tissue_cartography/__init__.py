@@ -36,6 +36,7 @@ from .mesh import (
     vertex_normals,
 )
 from .io import (
+    n_frames,
     read_ilastik,
     read_obj,
     read_projection,
@@ -114,6 +115,7 @@ __all__ = [
     "Projection",
     "read_volume",
     "read_ilastik",
+    "n_frames",
     "read_obj",
     "write_obj",
     "write_projection",

@@ -2,8 +2,8 @@
 
 from ._files import write_table
 from .obj import read_obj, write_obj
-from .volume import read_ilastik, read_volume
+from .volume import n_frames, read_ilastik, read_volume
 from .projection import projection_paths, read_projection, write_projection, write_projection_btc
 
 __all__ = ["read_obj", "write_obj", "read_volume", "read_ilastik", "write_projection", "write_projection_btc",
-    "read_projection", "projection_paths", "write_table"]
+    "read_projection", "projection_paths", "write_table", "n_frames"]
