@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _machine import cpu_model as _cpu
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("NTC_SHARED_DATA", REPO.parent / "shared" / "data")) / "btc"
@@ -83,16 +84,6 @@ def _median(f, n):
         r = f()
         ts.append(time.perf_counter() - t)
     return float(np.median(ts)), r
-
-
-def _cpu() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 def main(argv=None):

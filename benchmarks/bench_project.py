@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -29,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _machine import machine
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("NTC_SHARED_DATA", REPO.parent / "shared" / "data")) / "btc" / "drosophila"
@@ -136,18 +136,6 @@ def _spawn(python, which, size, grid, repeats, volume, save=None) -> dict:
     if r.returncode:
         raise RuntimeError(f"{which} worker failed:\n{r.stderr[-3000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
-
-
-def machine() -> str:
-    cpu = platform.processor()
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} cores (nproc {len(os.sched_getaffinity(0))}), {cpu}, Python {platform.python_version()}"
 
 
 def main() -> None:

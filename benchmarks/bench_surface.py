@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -39,6 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _machine import machine
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("NTC_SHARED_DATA", REPO.parent / "shared" / "data")) / "btc"
@@ -60,18 +60,6 @@ for _ in range(n):
 np.save(sys.argv[3], np.asarray(v, dtype=float)); np.save(sys.argv[4], np.asarray(f, dtype=np.int64))
 print(json.dumps({"t": float(np.median(ts)), "nv": int(len(v))}))
 """
-
-
-def machine() -> str:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"nproc {os.cpu_count()}, {cpu}, Python {platform.python_version()}"
 
 
 CPU = {}

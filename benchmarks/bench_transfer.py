@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -25,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _machine import machine as _machine
 
 HERE = Path(__file__).resolve().parent
 DATA = Path(os.environ.get("NTC_SHARED_DATA", HERE.parent.parent / "shared" / "data")) / "btc" / "midgut"
@@ -60,18 +60,6 @@ for tgt in targets:
 np.savez(out, *verts)
 print(json.dumps({"times": times, "steps": steps}))
 """
-
-
-def _machine():
-    cpu = platform.processor() or ""
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} CPUs ({cpu}), Python {platform.python_version()}"
 
 
 def run_ours(frames, ref, repeats):
