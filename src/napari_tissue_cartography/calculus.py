@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .mesh import boundary_edges
+from .mesh import check_mesh as _check_mesh
 from .measure import _bilinear, _positions_of, pixel_jacobian, uv_to_pixel, vertex_uv
 from .types import InputError, Mesh
 
@@ -45,14 +46,6 @@ __all__ = [
 #: A field passed as tangent whose normal component is more than this fraction of its
 #: magnitude (on average over the vertices) gets a warning.
 TANGENT_TOLERANCE = 0.01
-
-
-def _check_mesh(mesh) -> Mesh:
-    if not isinstance(mesh, Mesh):
-        raise InputError(f"mesh: expected a napari_tissue_cartography.Mesh, got {type(mesh).__name__}")
-    if mesh.n_faces == 0:
-        raise InputError("mesh: has no faces")
-    return mesh
 
 
 def _vertex_field(mesh: Mesh, field, name: str = "field") -> np.ndarray:

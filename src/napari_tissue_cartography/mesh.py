@@ -15,6 +15,7 @@ from scipy.sparse.csgraph import connected_components as _cc
 from .types import InputError, Mesh
 
 __all__ = [
+    "check_mesh",
     "face_normals",
     "face_areas",
     "vertex_normals",
@@ -38,6 +39,16 @@ def _tri(vertices: np.ndarray, faces: np.ndarray):
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     return v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+
+
+def check_mesh(mesh, what: str = "mesh") -> Mesh:
+    """``mesh`` if it is a :class:`Mesh` with at least one face, else an :class:`InputError`
+    naming ``what``."""
+    if not isinstance(mesh, Mesh):
+        raise InputError(f"{what}: expected a napari_tissue_cartography.Mesh, got {type(mesh).__name__}")
+    if mesh.n_faces == 0:
+        raise InputError(f"{what}: the mesh has no faces")
+    return mesh
 
 
 def face_normals(vertices, faces, normalize: bool = True) -> np.ndarray:

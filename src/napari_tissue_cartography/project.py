@@ -41,6 +41,7 @@ import warnings
 import numpy as np
 
 from . import _kernels as K
+from .mesh import check_mesh as _check_mesh
 from .types import InputError, Mesh, Projection, Volume, as_volume
 
 __all__ = ["uv_to_3d", "project", "project_vertices", "MAX_SIZE", "BTC_BAND_D2"]
@@ -100,14 +101,6 @@ def _check_offsets(offsets) -> np.ndarray:
     if not np.all(np.isfinite(o)):
         raise InputError(f"offsets: every offset must be a finite number of µm, got {o.tolist()}")
     return o
-
-
-def _check_mesh(mesh) -> Mesh:
-    if not isinstance(mesh, Mesh):
-        raise InputError(f"mesh: expected a napari_tissue_cartography.Mesh, got {type(mesh).__name__}")
-    if mesh.n_faces == 0:
-        raise InputError("mesh: has no faces")
-    return mesh
 
 
 def _check_order(order) -> int:

@@ -42,7 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import least_squares
 
-from .mesh import boundary_loops, face_normals, vertex_normals
+from .mesh import boundary_loops, face_areas, face_normals, vertex_normals
 from .types import InputError, Mesh
 
 __all__ = [
@@ -82,12 +82,8 @@ def _check_mesh(mesh, name: str) -> Mesh:
     return mesh
 
 
-def _face_areas(v, f):
-    return 0.5 * np.linalg.norm(face_normals(v, f, normalize=False), axis=1)
-
-
 def _vertex_areas(v, f):
-    a = _face_areas(v, f) / 3.0
+    a = face_areas(v, f) / 3.0
     return np.bincount(f.ravel(), weights=np.repeat(a, 3), minlength=len(v))
 
 
@@ -949,8 +945,8 @@ def _distortion(ref_v, v, f):
     s2 = np.sqrt(np.maximum((fro2 - disc) / 2, 0))
     with np.errstate(divide="ignore", invalid="ignore"):
         K = np.where(s2 > 0, s1 / s2, np.inf)
-    ar = _face_areas(ref_v, f)
-    at = _face_areas(v, f)
+    ar = face_areas(ref_v, f)
+    at = face_areas(v, f)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = (at / at.sum()) / (ar / ar.sum())
     return K, ratio

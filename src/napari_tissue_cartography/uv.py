@@ -40,6 +40,7 @@ from scipy.sparse.csgraph import connected_components as _cc
 from scipy.sparse.csgraph import dijkstra
 
 from .mesh import _chain_loops, boundary_loops, face_areas
+from .mesh import check_mesh as _check_mesh
 from .mesh import edge_keys as _edge_key
 from .types import InputError, Mesh
 
@@ -210,14 +211,6 @@ def _fix_mirror(uv: np.ndarray, uv_faces: np.ndarray, per_chart: bool = False) -
         lo, hi = uv[idx, 0].min(), uv[idx, 0].max()
         uv[idx, 0] = lo + hi - uv[idx, 0]
     return uv
-
-
-def _check_mesh(mesh, what: str) -> Mesh:
-    if not isinstance(mesh, Mesh):
-        raise InputError(f"{what}: expected an ntc.Mesh, got {type(mesh).__name__}")
-    if mesh.n_faces == 0:
-        raise InputError(f"{what}: the mesh has no faces")
-    return mesh
 
 
 def _with_uv(mesh: Mesh, uv: np.ndarray, uv_faces: np.ndarray) -> Mesh:
