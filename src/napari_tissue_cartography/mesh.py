@@ -16,6 +16,8 @@ from .types import InputError, Mesh
 
 __all__ = [
     "check_mesh",
+    "compact_faces",
+    "vertex_adjacency",
     "face_normals",
     "face_areas",
     "vertex_normals",
@@ -148,11 +150,33 @@ def remove_unreferenced_vertices(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     return out, old_to_new
 
 
-def _vertex_adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
+def compact_faces(faces, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices ``faces`` use and the faces renumbered onto them.
+
+    Returns
+    -------
+    used : (U,) int64
+        Old indices of the used vertices, ascending.
+    new_faces : (F, 3) int64
+        ``faces`` with ``used[new_faces] == faces``.
+    """
     f = np.asarray(faces, dtype=np.int64)
-    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
-    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
-    return sp.csr_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n_vertices, n_vertices))
+    mask = np.zeros(n_vertices, dtype=bool)
+    mask[f.ravel()] = True
+    used = np.flatnonzero(mask)
+    remap = np.full(n_vertices, -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return used, remap[f]
+
+
+def vertex_adjacency(n_vertices: int, faces) -> sp.csr_matrix:
+    """Symmetric (V, V) 0/1 matrix of the mesh edges."""
+    f = np.asarray(faces, dtype=np.int64)
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    a = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n_vertices, n_vertices))
+    a.data[:] = 1.0  # duplicates summed: back to 0/1
+    return a
 
 
 def connected_components(mesh: Mesh) -> tuple[int, np.ndarray]:
@@ -166,7 +190,7 @@ def connected_components(mesh: Mesh) -> tuple[int, np.ndarray]:
     """
     if mesh.n_faces == 0:
         return 0, np.zeros(0, dtype=np.int64)
-    _, vlab = _cc(_vertex_adjacency(mesh.n_vertices, mesh.faces), directed=False)
+    _, vlab = _cc(vertex_adjacency(mesh.n_vertices, mesh.faces), directed=False)
     flab = vlab[mesh.faces[:, 0]]
     uniq, inv, counts = np.unique(flab, return_inverse=True, return_counts=True)
     order = np.argsort(-counts, kind="stable")

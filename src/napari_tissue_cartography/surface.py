@@ -25,6 +25,7 @@ from scipy import ndimage as ndi
 from .mesh import (
     boundary_edges,
     boundary_loops,
+    compact_faces,
     connected_components,
     face_areas,
     largest_component as _largest_component,
@@ -32,6 +33,7 @@ from .mesh import (
     remove_unreferenced_vertices,
     signed_volume,
     submesh,
+    vertex_adjacency,
     vertex_normals,
 )
 from .segment import _as_real, _channel_array, _check_finite, binary_close, fill_holes, smooth
@@ -391,15 +393,6 @@ def _poisson_shell(shell, filled, sp_, origin, depth) -> Mesh:
 # -- smoothing -----------------------------------------------------------------------------------
 
 
-def _adjacency(n_vertices: int, faces: np.ndarray) -> sp.csr_matrix:
-    f = np.asarray(faces, dtype=np.int64)
-    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    a = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n_vertices, n_vertices))
-    a.data[:] = 1.0  # duplicates summed: back to 0/1
-    return a
-
-
 def _boundary_vertex_mask(n_vertices: int, faces) -> np.ndarray:
     b = np.zeros(n_vertices, dtype=bool)
     if len(faces) == 0:
@@ -445,7 +438,7 @@ def smooth_taubin(
     v = mesh.vertices.copy()
     nv = len(v)
     if weights == "uniform":
-        w = _adjacency(nv, mesh.faces)
+        w = vertex_adjacency(nv, mesh.faces)
     elif weights == "cotan":
         import igl
 
@@ -692,7 +685,7 @@ def _collapse_short(v: np.ndarray, f: np.ndarray, min_len: float, fixed: np.ndar
     idx = np.flatnonzero((ln < min_len) & (cnt == 2) & ~fixed[a] & ~fixed[b])
     if len(idx) == 0:
         return v, f, 0
-    adj = _adjacency(nv, f)
+    adj = vertex_adjacency(nv, f)
     common = np.asarray(adj[a[idx]].multiply(adj[b[idx]]).sum(axis=1)).ravel()
     idx = idx[common == 2]
     if len(idx) == 0:
@@ -756,11 +749,8 @@ def _apply_collapses(v, f, aa, bb):
 
 
 def _compact(v, f):
-    used = np.zeros(len(v), dtype=bool)
-    used[f.ravel()] = True
-    m = np.full(len(v), -1, dtype=np.int64)
-    m[used] = np.arange(used.sum())
-    return v[used], m[f]
+    used, f = compact_faces(f, len(v))
+    return v[used], f
 
 
 def remesh_isotropic(

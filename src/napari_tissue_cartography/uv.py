@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 from scipy.sparse.csgraph import dijkstra
 
-from .mesh import _chain_loops, boundary_loops, face_areas
+from .mesh import _chain_loops, boundary_loops, compact_faces, face_areas
 from .mesh import check_mesh as _check_mesh
 from .mesh import edge_keys as _edge_key
 from .types import InputError, Mesh
@@ -428,13 +428,6 @@ def _normalize(uv: np.ndarray, margin: float = 0.0) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 # disk maps
 # ------------------------------------------------------------------------------------------
-def _compact(faces: np.ndarray, n: int):
-    used = np.unique(faces)
-    remap = np.full(n, -1, np.int64)
-    remap[used] = np.arange(len(used))
-    return used, remap[faces]
-
-
 def _disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter: int, what: str) -> np.ndarray:
     """UV of a compact disk mesh (every vertex used, one boundary loop), raw scale."""
     import igl
@@ -553,7 +546,7 @@ def uv_disk(mesh: Mesh, method: str = "lscm", boundary: str | None = None, n_ite
         raise InputError(f"{what}: boundary must be 'free' or 'circle', got {boundary!r}")
     top = _topology(mesh.faces, mesh.n_vertices, f"{what}: mesh")
     _require_disk(top, f"{what}: mesh")
-    used, fc = _compact(mesh.faces, mesh.n_vertices)
+    used, fc = compact_faces(mesh.faces, mesh.n_vertices)
     uv = _disk_param(mesh.vertices[used], fc, method, boundary, n_iter, what)
     uv = _fix_mirror(uv, fc)
     return _with_uv(mesh, _normalize(uv, margin), fc)
@@ -982,7 +975,7 @@ def uv_tube(
     Vc = V[new_to_old]
     # --- body: harmonic v (along) and u (around)
     Fb = new_faces[body]
-    used_b, Fbc = _compact(Fb, nc)
+    used_b, Fbc = compact_faces(Fb, nc)
     Vb = Vc[used_b]
     old_b = new_to_old[used_b]
     ia = np.flatnonzero(np.isin(old_b, loop_a))
@@ -1028,7 +1021,7 @@ def uv_tube(
                 ct = _topology(Fa[sel], n, f"{what}: cap {k // 2}")
                 if ct["n_components"] != 1 or len(ct["loops"]) != 1 or ct["euler"] != 1:
                     raise InputError(f"{what}: cap {k // 2} is not a disk; try another cap_size or ends")
-                used_c, Fcc = _compact(new_faces[sel], nc)
+                used_c, Fcc = compact_faces(new_faces[sel], nc)
                 uvc = _disk_param(Vc[used_c], Fcc, "harmonic", "circle", 0, what)
                 uvc = _fix_mirror(uvc, Fcc)
                 r = _loop_length(V, lp) / (2 * np.pi)
