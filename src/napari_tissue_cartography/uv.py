@@ -1159,6 +1159,16 @@ def _wrap_uv(mesh: Mesh, u: np.ndarray, v: np.ndarray, polar: np.ndarray, what: 
     return uv, inv.reshape(nf, 3).astype(np.int64)
 
 
+def _axis_coordinates(mesh: Mesh, axis, center, what: str):
+    """Centre ``c``, offsets ``d = v - c`` and the coordinates (x, y, h, rho) of every vertex in
+    the frame of the (aimed) axis: h along it, (x, y) across it, rho = hypot(x, y)."""
+    c, a = _axis_frame(mesh, axis, center, what)
+    e1, e2 = _orthonormal_frame(a)
+    d = mesh.vertices - c
+    x, y, h = d @ e1, d @ e2, d @ a
+    return c, d, x, y, h, np.hypot(x, y)
+
+
 def uv_cylindrical(mesh: Mesh, axis=None, center=None, margin: float = 0.0) -> Mesh:
     """Cylindrical projection: u = angle around the axis, v = height along it.
 
@@ -1186,11 +1196,7 @@ def uv_cylindrical(mesh: Mesh, axis=None, center=None, margin: float = 0.0) -> M
     """
     what = "uv_cylindrical"
     mesh = _check_mesh(mesh, f"{what}: mesh")
-    c, a = _axis_frame(mesh, axis, center, what)
-    e1, e2 = _orthonormal_frame(a)
-    d = mesh.vertices - c
-    x, y, h = d @ e1, d @ e2, d @ a
-    rho = np.hypot(x, y)
+    c, d, x, y, h, rho = _axis_coordinates(mesh, axis, center, what)
     scale = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
     polar = rho <= 1e-9 * scale
     u = np.mod(np.arctan2(y, x) / (2 * np.pi), 1.0)
@@ -1226,11 +1232,7 @@ def uv_spherical(mesh: Mesh, center=None, axis=None, margin: float = 0.0) -> Mes
     """
     what = "uv_spherical"
     mesh = _check_mesh(mesh, f"{what}: mesh")
-    c, a = _axis_frame(mesh, axis, center, what)
-    e1, e2 = _orthonormal_frame(a)
-    d = mesh.vertices - c
-    x, y, h = d @ e1, d @ e2, d @ a
-    rho = np.hypot(x, y)
+    c, d, x, y, h, rho = _axis_coordinates(mesh, axis, center, what)
     r = np.linalg.norm(d, axis=1)
     if np.any(r[np.unique(mesh.faces)] == 0):
         raise InputError(f"{what}: a vertex lies at the centre {c.tolist()}; pass another center")
