@@ -150,7 +150,7 @@ def test_n_frames_from_metadata(tmp_path):
     tifffile.imwrite(tmp_path / "z.tif", a[0], imagej=True, metadata={"axes": "ZCYX"})
     assert n_frames(tmp_path / "t.tif") == 3 and n_frames(tmp_path / "tz.tif") == 3
     assert n_frames(tmp_path / "z.tif") == 1
-    tifffile.imwrite(tmp_path / "plain.tif", a[:, :, 0])  # 4D without axes: not a time axis
+    tifffile.imwrite(tmp_path / "plain.tif", a[:, :, 0], photometric="minisblack")  # 4D without axes: not a time axis
     assert n_frames(tmp_path / "plain.tif") == 1
     assert n_frames(tmp_path / "plain.tif", axes="TZYX") == 3
     tags = json.dumps({"axes": [{"key": k} for k in "tzyxc"]})
