@@ -176,15 +176,19 @@ class MeasureWidget(_StepWidget):
             ]
         )
 
+    def _labels_on_grid(self):
+        """(labels layer, projection geometry, (H, W), the layer's 2D label plane)."""
+        lab_layer = self.labels_box.value
+        if lab_layer is None:
+            raise InputError("labels: no Labels layer chosen")
+        geom = layer_geometry(self.projection_box.value)
+        hw = geom.shape if isinstance(geom, Projection) else geom.shape[1:]
+        return lab_layer, geom, hw, _labels_plane(self.viewer, lab_layer, hw)
+
     def run(self, _=None):
         """Start the measurement in a worker (errors become notifications)."""
         try:
-            lab_layer = self.labels_box.value
-            if lab_layer is None:
-                raise InputError("labels: no Labels layer chosen")
-            geom = layer_geometry(self.projection_box.value)
-            hw = geom.shape if isinstance(geom, Projection) else geom.shape[1:]
-            labels = _labels_plane(self.viewer, lab_layer, hw)
+            lab_layer, geom, hw, labels = self._labels_on_grid()
             if labels.shape != tuple(hw):
                 src = self.projection_box.value
                 raise InputError(
@@ -318,12 +322,7 @@ class MeasureWidget(_StepWidget):
     def labels_to_surface(self, _=None):
         """Add a Surface layer coloured by the label under each vertex (its UV pixel)."""
         try:
-            lab_layer = self.labels_box.value
-            if lab_layer is None:
-                raise InputError("labels: no Labels layer chosen")
-            geom = layer_geometry(self.projection_box.value)
-            hw = geom.shape if isinstance(geom, Projection) else geom.shape[1:]
-            labels = _labels_plane(self.viewer, lab_layer, hw)
+            lab_layer, geom, hw, labels = self._labels_on_grid()
             mesh = surface_to_mesh(self.surface_box.value, require_uv=True)
             import warnings
 

@@ -226,27 +226,28 @@ class MeshWidget(_StepWidget):
         thr = None if self.otsu.value else self.threshold.value
         return self.method.value, thr, self.sigma.value, 0, self.downsample.value
 
-    def preview(self, _=None):
+    def _chosen_volume(self, missing: str):
+        """(layer, Volume) of the chosen layer, or (layer, None) after a notification."""
         lay = self.layer.value
         try:
             if lay is None:
-                raise InputError("image: no Image layer chosen")
-            vol = layers_to_volume(lay)
+                raise InputError(missing)
+            return lay, layers_to_volume(lay)
         except InputError as exc:
             self._fail(exc)
+            return lay, None
+
+    def preview(self, _=None):
+        lay, vol = self._chosen_volume("image: no Image layer chosen")
+        if vol is None:
             return None
         return self._run(s.segment_step, vol, *self._seg_args(), name=f"{lay.name} segmentation",
                          surface=self.surface_kind.value, closing=self.closing.value,
                          on_done=self._add, total=1, what="Segment")
 
     def make_mesh(self, _=None):
-        lay = self.layer.value
-        try:
-            if lay is None:
-                raise InputError("image: no Image or Labels layer chosen")
-            vol = layers_to_volume(lay)
-        except InputError as exc:
-            self._fail(exc)
+        lay, vol = self._chosen_volume("image: no Image or Labels layer chosen")
+        if vol is None:
             return None
         is_mask = layer_kind(lay) == "labels"
         edge = self.edge_length.value or None
