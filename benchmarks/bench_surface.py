@@ -82,7 +82,7 @@ def volumes():
     import tifffile
     from scipy import ndimage as ndi
 
-    from napari_tissue_cartography.segment import segment
+    from napari_tissue_cartography.segmentation import segment
 
     tiny = tifffile.imread(TINY).astype(np.float32)
     factor = np.array(FULL) / np.array(tiny.shape)

@@ -12,7 +12,7 @@ from scipy import special
 import napari_tissue_cartography as ntc
 from napari_tissue_cartography import surface as S
 from napari_tissue_cartography.mesh import signed_volume, surface_area
-from napari_tissue_cartography.segment import downsample, segment
+from napari_tissue_cartography.segmentation import downsample, segment
 
 SPACING = np.array([2.0, 0.7, 0.7])
 

@@ -13,16 +13,8 @@ are µm in (Z, Y, X) order with voxel ``i`` at ``i * spacing``; UVs live in the 
 """
 
 from ._version import __version__
-from .types import (
-    InputError,
-    InputFileNotFoundError,
-    InputWarning,
-    Mesh,
-    OutputExistsError,
-    Projection,
-    TissueCartographyError,
-    Volume,
-)
+from .errors import InputError, InputFileNotFoundError, InputWarning, OutputExistsError, TissueCartographyError
+from .types import Mesh, Projection, Volume
 from .mesh import (
     boundary_loops,
     connected_components,
@@ -46,8 +38,8 @@ from .io import (
     write_projection_btc,
     write_table,
 )
-from . import segment  # the module (ntc.segment.segment, ...): stage functions live there
-from .segment import downsample
+from .segmentation import segment
+from .segmentation import downsample
 from .surface import (
     decimate,
     fill_small_holes,

@@ -26,7 +26,8 @@ import numpy as np
 
 from .io import write_table
 from .transfer import METHODS, _cancelled, plot_qc, propagate_uv, qc_table
-from .types import InputError, Mesh, Projection, Volume, as_volume
+from .errors import InputError
+from .types import Mesh, Projection, Volume, as_volume
 
 __all__ = [
     "expand_paths",
@@ -137,7 +138,7 @@ def _load_volume(item, name, spacing) -> Volume:
 def _mesh_from_recipe(vol: Volume, recipe) -> Mesh:
     """Segment a volume and mesh it: a callable ``recipe(volume) -> Mesh`` or a dict
     ``{"segment": {...}, "marching_cubes": {...}}`` of keyword arguments for
-    :func:`~napari_tissue_cartography.segment.segment` and
+    :func:`~napari_tissue_cartography.segment` and
     :func:`~napari_tissue_cartography.surface.marching_cubes`."""
     if callable(recipe):
         m = recipe(vol)
@@ -149,7 +150,7 @@ def _mesh_from_recipe(vol: Volume, recipe) -> Mesh:
     unknown = set(recipe) - {"segment", "marching_cubes"}
     if unknown:
         raise InputError(f"recipe: unknown keys {sorted(unknown)}; expected 'segment' and 'marching_cubes'")
-    from .segment import segment
+    from .segmentation import segment
     from .surface import marching_cubes
 
     seg = dict(recipe.get("segment", {}))

@@ -31,7 +31,8 @@ import scipy.sparse as sp
 from .mesh import boundary_edges
 from .mesh import check_mesh as _check_mesh
 from .measure import _bilinear, _positions_of, pixel_jacobian, uv_to_pixel, vertex_uv
-from .types import InputError, Mesh
+from .errors import InputError
+from .types import Mesh
 
 __all__ = [
     "tangent_normal_split",

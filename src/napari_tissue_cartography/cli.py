@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .batch import _size_arg as _size  # one parser for N / HxW sizes
-from .types import TissueCartographyError
+from .errors import TissueCartographyError
 
 __all__ = ["main", "build_parser"]
 

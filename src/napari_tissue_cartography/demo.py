@@ -34,7 +34,7 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
         ``summary`` (numbers, also written to ``summary.json``) and ``files``.
     """
     from . import datasets, io, measure, surface, uv
-    from .segment import segment
+    from .segmentation import segment
     from .mesh import surface_area
     from .project import project
 

@@ -27,7 +27,8 @@ from numba import njit
 from scipy import ndimage as ndi
 
 from .project import _check_grid, _check_size
-from .types import InputError, Mesh, Projection
+from .errors import InputError
+from .types import Mesh, Projection
 
 __all__ = [
     "pixel_jacobian",

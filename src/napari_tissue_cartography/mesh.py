@@ -10,9 +10,20 @@ import hashlib
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components as _cc
 
-from .types import InputError, Mesh
+from ._geometry import (  # noqa: F401 -- the array primitives' one home; public here
+    boundary_edges,
+    boundary_loops,
+    compact_faces,
+    edge_keys,
+    face_areas,
+    face_normals,
+    vertex_adjacency,
+    vertex_normals,
+)
+from ._geometry import face_components, triangle_corners
+from .errors import InputError
+from .types import Mesh
 
 __all__ = [
     "check_mesh",
@@ -37,12 +48,6 @@ __all__ = [
 ]
 
 
-def _tri(vertices: np.ndarray, faces: np.ndarray):
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    return v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-
-
 def check_mesh(mesh, what: str = "mesh") -> Mesh:
     """``mesh`` if it is a :class:`Mesh` with at least one face, else an :class:`InputError`
     naming ``what``."""
@@ -53,42 +58,9 @@ def check_mesh(mesh, what: str = "mesh") -> Mesh:
     return mesh
 
 
-def face_normals(vertices, faces, normalize: bool = True) -> np.ndarray:
-    """(F, 3) face normals; unnormalised, their length is twice the face area."""
-    a, b, c = _tri(vertices, faces)
-    n = np.cross(b - a, c - a)
-    if normalize:
-        ln = np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
-    return n
-
-
-def face_areas(vertices, faces) -> np.ndarray:
-    """(F,) triangle areas (µm² for µm vertices)."""
-    return 0.5 * np.linalg.norm(face_normals(vertices, faces, normalize=False), axis=1)
-
-
 def surface_area(mesh: Mesh) -> float:
     """Total area of a mesh, µm²."""
     return float(face_areas(mesh.vertices, mesh.faces).sum())
-
-
-def vertex_normals(vertices, faces, raw_face_normals=None) -> np.ndarray:
-    """(V, 3) area-weighted unit vertex normals (zero for unreferenced vertices).
-
-    ``raw_face_normals``: the unnormalised face normals if the caller has them already.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    # length = 2 * area: area weighting for free
-    fn = face_normals(v, f, normalize=False) if raw_face_normals is None else raw_face_normals
-    # bincount is much faster than np.add.at for scatter-adds
-    n = np.stack(
-        [np.bincount(f.ravel(), weights=np.repeat(fn[:, d], 3), minlength=len(v)) for d in range(3)],
-        axis=1,
-    )
-    ln = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
 
 
 def corner_normals_to_vertex_normals(n_vertices: int, faces, corner_normals, normal_faces) -> np.ndarray:
@@ -150,35 +122,6 @@ def remove_unreferenced_vertices(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     return out, old_to_new
 
 
-def compact_faces(faces, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices ``faces`` use and the faces renumbered onto them.
-
-    Returns
-    -------
-    used : (U,) int64
-        Old indices of the used vertices, ascending.
-    new_faces : (F, 3) int64
-        ``faces`` with ``used[new_faces] == faces``.
-    """
-    f = np.asarray(faces, dtype=np.int64)
-    mask = np.zeros(n_vertices, dtype=bool)
-    mask[f.ravel()] = True
-    used = np.flatnonzero(mask)
-    remap = np.full(n_vertices, -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return used, remap[f]
-
-
-def vertex_adjacency(n_vertices: int, faces) -> sp.csr_matrix:
-    """Symmetric (V, V) 0/1 matrix of the mesh edges."""
-    f = np.asarray(faces, dtype=np.int64)
-    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    a = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n_vertices, n_vertices))
-    a.data[:] = 1.0  # duplicates summed: back to 0/1
-    return a
-
-
 def connected_components(mesh: Mesh) -> tuple[int, np.ndarray]:
     """Connected components by shared vertices.
 
@@ -188,15 +131,7 @@ def connected_components(mesh: Mesh) -> tuple[int, np.ndarray]:
     face_labels : (F,) int64
         Component of each face, 0..n-1, ordered by decreasing face count.
     """
-    if mesh.n_faces == 0:
-        return 0, np.zeros(0, dtype=np.int64)
-    _, vlab = _cc(vertex_adjacency(mesh.n_vertices, mesh.faces), directed=False)
-    flab = vlab[mesh.faces[:, 0]]
-    uniq, inv, counts = np.unique(flab, return_inverse=True, return_counts=True)
-    order = np.argsort(-counts, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return len(uniq), rank[inv].astype(np.int64)
+    return face_components(mesh.faces, mesh.n_vertices)
 
 
 def submesh(mesh: Mesh, face_mask) -> Mesh:
@@ -225,7 +160,7 @@ def largest_component(mesh: Mesh) -> Mesh:
 
 def signed_volume(vertices, faces) -> float:
     """Signed enclosed volume (µm³); positive for outward (counter-clockwise) orientation."""
-    a, b, c = _tri(vertices, faces)
+    a, b, c = triangle_corners(vertices, faces)
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
@@ -320,71 +255,6 @@ def orient_outward(mesh: Mesh) -> Mesh:
     elif mesh.has_file_normals:
         out._normals = None
     return out
-
-
-def edge_keys(a, b, n_vertices: int) -> np.ndarray:
-    """One int64 key per undirected edge (a, b): ``min * n + max``.
-
-    A 1D key makes ``np.unique`` over edges several times faster than ``unique(axis=0)``.
-    """
-    a = np.asarray(a, dtype=np.int64)
-    b = np.asarray(b, dtype=np.int64)
-    return np.minimum(a, b) * n_vertices + np.maximum(a, b)
-
-
-def boundary_edges(faces, return_faces: bool = False):
-    """Directed boundary edges (used by exactly one face), oriented as in their face.
-
-    Returns
-    -------
-    edges : (E, 2) int64
-        In face order (face 0's edges 01, 12, 20 first, then face 1's, ...).
-    faces_of_edges : (E,) int64
-        The face of each edge, with ``return_faces=True``.
-    """
-    f = np.asarray(faces, dtype=np.int64)
-    a = f.ravel()
-    b = f[:, [1, 2, 0]].ravel()
-    n = int(f.max()) + 1 if f.size else 1
-    _, inv, cnt = np.unique(edge_keys(a, b, n), return_inverse=True, return_counts=True)
-    once = cnt[inv.ravel()] == 1
-    edges = np.stack([a[once], b[once]], axis=1)
-    if return_faces:
-        return edges, np.repeat(np.arange(len(f)), 3)[once]
-    return edges
-
-
-def boundary_loops(faces, n_vertices: int | None = None) -> list[np.ndarray]:
-    """Boundary loops as vertex index arrays in face winding order (the surface lies to their
-    left), longest first."""
-    be = boundary_edges(faces)
-    if len(be) == 0:
-        return []
-    n = int(np.asarray(faces).max()) + 1 if n_vertices is None else int(n_vertices)
-    return _chain_loops(be, n)
-
-
-def _chain_loops(be: np.ndarray, n_vertices: int) -> list[np.ndarray]:
-    """Chain directed edges (a -> b) into loops, longest first."""
-    if len(be) == 0:
-        return []
-    nxt = np.full(n_vertices, -1, np.int64)
-    nxt[be[:, 0]] = be[:, 1]
-    seen = np.zeros(n_vertices, bool)
-    loops = []
-    for start in be[:, 0].tolist():
-        if seen[start]:
-            continue
-        loop = [start]
-        seen[start] = True
-        cur = int(nxt[start])
-        while cur != start and cur >= 0 and not seen[cur]:
-            loop.append(cur)
-            seen[cur] = True
-            cur = int(nxt[cur])
-        loops.append(np.asarray(loop, dtype=np.int64))
-    loops.sort(key=len, reverse=True)
-    return loops
 
 
 def split_seams(mesh: Mesh) -> tuple[Mesh, np.ndarray, np.ndarray]:

@@ -42,7 +42,8 @@ import numpy as np
 
 from . import _kernels as K
 from .mesh import check_mesh as _check_mesh
-from .types import InputError, Mesh, Projection, Volume, as_volume
+from .errors import InputError
+from .types import Mesh, Projection, Volume, as_volume
 
 __all__ = ["uv_to_3d", "project", "project_vertices", "MAX_SIZE", "BTC_BAND_D2"]
 

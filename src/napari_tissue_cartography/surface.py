@@ -36,8 +36,9 @@ from .mesh import (
     vertex_adjacency,
     vertex_normals,
 )
-from .segment import _as_real, _channel_array, _check_finite, binary_close, fill_holes, smooth
-from .types import InputError, Mesh
+from .segmentation import _as_real, _channel_array, _check_finite, binary_close, fill_holes, smooth
+from .errors import InputError
+from .types import Mesh
 
 __all__ = [
     "marching_cubes",
@@ -143,7 +144,7 @@ def marching_cubes(
     channel : int or str
         Channel of a multichannel volume.
     origin : (3,) float
-        µm position of voxel 0, e.g. the ``origin_um`` of :func:`~.segment.downsample`:
+        µm position of voxel 0, e.g. the ``origin_um`` of :func:`~.segmentation.downsample`:
         ``vertex = index * spacing + origin``.
     inside : {"auto", "bright", "dark"}
         Which side of the level is the object (see the module docstring). Under "auto", bool

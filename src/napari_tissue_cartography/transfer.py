@@ -43,7 +43,8 @@ import scipy.sparse as sp
 from scipy.optimize import least_squares
 
 from .mesh import boundary_loops, face_areas, face_normals, vertex_normals
-from .types import InputError, Mesh
+from .errors import InputError
+from .types import Mesh
 
 __all__ = [
     "transfer_uv",

@@ -1,6 +1,6 @@
 """The three data types every stage shares: :class:`Mesh`, :class:`Volume`, :class:`Projection`.
 
-One coordinate convention everywhere (see ``CONTRACT.md``):
+One coordinate convention everywhere (``docs/conventions.md``):
 
 * volumes are ``(C, Z, Y, X)``, channel first; ``spacing`` is µm per voxel along (Z, Y, X);
 * mesh vertices are µm in the same (Z, Y, X) order, voxel ``i`` at ``i * spacing``;
@@ -17,6 +17,14 @@ from typing import Any
 
 import numpy as np
 
+from .errors import (  # noqa: F401 -- re-exported: ``from .types import InputError`` keeps working
+    InputError,
+    InputFileNotFoundError,
+    InputWarning,
+    OutputExistsError,
+    TissueCartographyError,
+)
+
 __all__ = [
     "Mesh",
     "Volume",
@@ -27,41 +35,6 @@ __all__ = [
     "OutputExistsError",
     "InputWarning",
 ]
-
-
-class TissueCartographyError(Exception):
-    """Base class of the errors raised by this package."""
-
-
-class InputError(TissueCartographyError, ValueError):
-    """Bad input: a malformed file, array or parameter.
-
-    The message names the file (or argument), the field and what was expected. Subclasses
-    ``ValueError`` so that generic ``except ValueError`` handlers keep working.
-    """
-
-
-class _PathError:
-    """Mixin: an :class:`InputError` that is also an ``OSError``, printed as its message."""
-
-    def __init__(self, message: str, path=None):
-        super().__init__(message)
-        self.filename = None if path is None else str(path)
-
-    def __str__(self) -> str:  # OSError's "[Errno None] ..." form is not wanted here
-        return str(self.args[0]) if self.args else ""
-
-
-class InputFileNotFoundError(_PathError, InputError, FileNotFoundError):
-    """The input path does not exist (an :class:`InputError` and a ``FileNotFoundError``)."""
-
-
-class OutputExistsError(_PathError, InputError, FileExistsError):
-    """A writer refused to replace an existing file (pass ``overwrite=True``)."""
-
-
-class InputWarning(UserWarning):
-    """A recoverable problem in an input file (the message names file and line)."""
 
 
 def _as_float_array(a, name: str, shape_tail: tuple[int, ...], dtype=np.float64) -> np.ndarray:
@@ -232,7 +205,7 @@ class Mesh:
         """(V, 3) unit vertex normals: the file's (btc's averaging rule) or area weighted."""
         if self._normals is None:
             if "normals" not in self._cache:
-                from .mesh import vertex_normals
+                from ._geometry import vertex_normals
 
                 self._cache["normals"] = vertex_normals(self.vertices, self.faces)
             return self._cache["normals"]

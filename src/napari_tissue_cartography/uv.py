@@ -39,10 +39,12 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 from scipy.sparse.csgraph import dijkstra
 
-from .mesh import _chain_loops, boundary_loops, compact_faces, face_areas
+from ._geometry import chain_loops as _chain_loops
+from .mesh import boundary_loops, compact_faces, face_areas
 from .mesh import check_mesh as _check_mesh
 from .mesh import edge_keys as _edge_key
-from .types import InputError, Mesh
+from .errors import InputError
+from .types import Mesh
 
 __all__ = [
     "uv_quality",

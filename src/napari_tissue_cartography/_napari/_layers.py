@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..mesh import split_seams
-from ..types import InputError, Mesh, Projection, Volume
+from ..errors import InputError
+from ..types import Mesh, Projection, Volume
 
 __all__ = [
     "MESH_KEY",

@@ -29,7 +29,8 @@ from ..measure import (
     points_to_3d,
     tracks_to_3d,
 )
-from ..types import InputError, Projection
+from ..errors import InputError
+from ..types import Projection
 from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind, surface_to_mesh
 from ._widgets import _StepWidget
 from ._worker import error_message

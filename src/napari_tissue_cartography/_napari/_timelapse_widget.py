@@ -18,7 +18,7 @@ import numpy as np
 from magicgui.widgets import ComboBox, FileEdit, Label, LineEdit, PushButton, Select, SpinBox, Table
 
 from ..transfer import METHODS
-from ..types import InputError
+from ..errors import InputError
 from ._layers import layer_kind, surface_to_mesh
 from ._widgets import _StepWidget
 

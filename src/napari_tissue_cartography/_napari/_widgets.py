@@ -27,7 +27,7 @@ from magicgui.widgets import (
 )
 from napari.utils.notifications import show_error, show_info
 
-from ..types import InputError
+from ..errors import InputError
 from . import scripting as s
 from ._layers import (
     MESH_KEY,

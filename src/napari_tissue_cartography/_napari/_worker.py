@@ -23,7 +23,7 @@ from collections.abc import Callable, Generator
 from napari.qt.threading import thread_worker
 from napari.utils.notifications import show_error, show_info
 
-from ..types import InputError
+from ..errors import InputError
 
 __all__ = ["drain", "start_step", "error_message", "StepFailed"]
 

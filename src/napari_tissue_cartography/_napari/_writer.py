@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import io as ntc_io
-from ..types import InputError, Mesh, Projection
+from ..errors import InputError
+from ..types import Mesh, Projection
 from ._layers import MESH_KEY, NEW_TO_OLD_KEY, PROJECTION_KEY
 
 __all__ = ["write_surface_obj", "write_projection_tif", "mesh_from_surface_data"]

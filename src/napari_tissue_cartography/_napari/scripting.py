@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import io as ntc_io
-from ..types import InputError, Mesh, Projection, Volume
+from ..errors import InputError
+from ..types import Mesh, Projection, Volume
 from ._layers import (
     MESH_KEY,
     NEW_TO_OLD_KEY,
@@ -289,7 +290,7 @@ def load_volume(viewer, path, spacing=None, channel_axis=None, kind: str = "auto
 
 def _segment_mask(volume: Volume, method: str, threshold, sigma: float, channel: int, downsample: int,
                   fill: bool = True, closing: float = 0.0):
-    from ..segment import segment
+    from ..segmentation import segment
 
     if method not in SEGMENT_METHODS:
         raise InputError(f"method: expected one of {SEGMENT_METHODS}, got {method!r}")

@@ -13,7 +13,7 @@ import os
 import secrets
 from pathlib import Path
 
-from ..types import InputError, InputFileNotFoundError, OutputExistsError
+from ..errors import InputError, InputFileNotFoundError, OutputExistsError
 
 __all__ = ["write_table"]
 

@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from ..mesh import corner_normals_to_vertex_normals, vertex_normals
-from ..types import InputError, InputFileNotFoundError, InputWarning, Mesh, OutputExistsError
+from ..errors import InputError, InputFileNotFoundError, InputWarning, OutputExistsError
+from ..types import Mesh
 from ._files import _atomic_write_bytes, _check_input_path, _check_output_path
 
 __all__ = [

@@ -43,8 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..types import InputError, Projection
-from ..types import OutputExistsError
+from ..errors import InputError
+from ..types import Projection
+from ..errors import OutputExistsError
 from ._files import _move_into_place
 
 __all__ = ["write_projection", "write_projection_btc", "read_projection", "projection_paths"]

@@ -30,8 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..types import InputError, Volume
-from ..types import InputFileNotFoundError, InputWarning
+from ..errors import InputError
+from ..types import Volume
+from ..errors import InputFileNotFoundError, InputWarning
 from ._files import _check_input_path
 
 # The error / warning types of the readers live in .obj (shared with the OBJ reader).

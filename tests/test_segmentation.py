@@ -8,15 +8,17 @@ from scipy import ndimage as ndi
 
 import napari_tissue_cartography as ntc
 
-G = importlib.import_module("napari_tissue_cartography.segment")
+G = importlib.import_module("napari_tissue_cartography.segmentation")
 
 
-def test_module_is_callable():
-    # ntc.segment is the module; calling it runs segment.segment
+def test_segment_is_a_plain_function():
+    # ntc.segment is the function of the segmentation module, not a module made callable
+    import types
+
     a = np.zeros((6, 6, 6), np.float32)
     a[2:4, 2:4, 2:4] = 1.0
-    assert ntc.segment is G
-    assert np.array_equal(ntc.segment(a), G.segment(a)) and ntc.segment(a).sum() == 8
+    assert ntc.segment is G.segment and isinstance(ntc.segment, types.FunctionType)
+    assert ntc.segment(a).sum() == 8
 
 SPACING = np.array([2.0, 0.7, 0.7])
 

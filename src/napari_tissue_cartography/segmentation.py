@@ -21,14 +21,13 @@ origin (``marching_cubes(..., origin=origin)``) overlay the full-resolution volu
 
 from __future__ import annotations
 
-import sys
-import types
 import warnings
 
 import numpy as np
 from scipy import ndimage as ndi
 
-from .types import InputError, Volume, _as_spacing
+from .errors import InputError
+from .types import Volume, _as_spacing
 
 __all__ = [
     "segment",
@@ -481,13 +480,3 @@ def segment(
                 "segment: the object is smaller than one coarse voxel and vanished when mapped back", stacklevel=2
             )
     return mask
-
-
-class _CallableModule(types.ModuleType):
-    """``ntc.segment`` is this module; calling it runs :func:`segment` (``ntc.segment(volume)``)."""
-
-    def __call__(self, *args, **kwargs):
-        return segment(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
