@@ -7,7 +7,6 @@ never moves) once the UV map is carried through the frames.
 
 from __future__ import annotations
 
-import argparse
 import threading
 
 import numpy as np
@@ -220,10 +219,17 @@ def test_recipe_route():
 # command line
 # ----------------------------------------------------------------------------------------
 def _parser():
-    p = argparse.ArgumentParser(prog="ntc")
-    sub = p.add_subparsers(dest="command", required=True)
-    B.register_cli(sub)
-    return p
+    from napari_tissue_cartography.cli import build_parser
+
+    return build_parser()
+
+
+def test_cli_methods_are_the_transfer_methods():
+    # the parser spells the methods itself (no geometry import to build it): they must agree
+    from napari_tissue_cartography import cli
+    from napari_tissue_cartography.transfer import METHODS
+
+    assert tuple(cli._TRANSFER_METHODS) == tuple(METHODS)
 
 
 def test_cli_transfer_and_batch(movie, tmp_path):
@@ -242,7 +248,7 @@ def test_cli_transfer_and_batch(movie, tmp_path):
     p = _parser()
     args = p.parse_args(["transfer", "--reference", str(tmp_path / "ref_uv.obj"), "--targets",
                          str(tmp_path / "meshes" / "*.obj"), "--out", str(tmp_path / "tr"), "--quiet"])
-    assert args.func is B.cli_transfer
+    assert args.func.__name__ == "_cmd_transfer"
     assert args.func(args) == 0
     got = sorted(x.name for x in (tmp_path / "tr").iterdir())
     assert got == ["mesh_1_uv.obj", "mesh_2_uv.obj", "mesh_3_uv.obj", "qc.csv", "qc.svg"]
@@ -253,7 +259,7 @@ def test_cli_transfer_and_batch(movie, tmp_path):
     args = p.parse_args(["batch", "--volumes", str(tmp_path / "frames" / "*.tif"), "--meshes",
                          str(tmp_path / "meshes" / "*.obj"), "--reference", str(tmp_path / "ref_uv.obj"),
                          "--size", "24", "--offsets", "-1", "0", "1", "--out", str(tmp_path / "movie"), "--quiet"])
-    assert args.func is B.cli_batch
+    assert args.func.__name__ == "_cmd_batch"
     assert args.func(args) == 0
     tifs = sorted(x.name for x in (tmp_path / "movie").glob("projection_????.tif"))
     assert tifs == ["projection_0000.tif", "projection_0001.tif", "projection_0002.tif"]

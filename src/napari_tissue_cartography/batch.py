@@ -8,13 +8,12 @@ each frame's volume is read, projected and written (one tif per frame through
 stays bounded by one volume plus the output. Progress is reported through a callback and a
 job can be cancelled (a ``threading.Event`` or a callable).
 
-The command line (``ntc batch``, ``ntc transfer``) is registered by :func:`register_cli`.
+The command line (``ntc batch``, ``ntc transfer``) lives in :mod:`.cli`.
 """
 
 from __future__ import annotations
 
 import glob as _glob
-import json
 import re
 import time
 import warnings
@@ -36,9 +35,6 @@ __all__ = [
     "iter_batch_projection",
     "batch_project",
     "transfer_meshes",
-    "register_cli",
-    "cli_batch",
-    "cli_transfer",
 ]
 
 
@@ -574,167 +570,3 @@ def transfer_meshes(
         files.append(write_table(table, out / "qc.csv", overwrite=True))
         files.append(plot_qc(table, out / "qc.svg"))
     return meshes, table, files
-
-
-# ----------------------------------------------------------------------------------------
-# command line
-# ----------------------------------------------------------------------------------------
-def _size_arg(text: str):
-    import argparse
-
-    parts = text.lower().replace("x", ",").split(",")
-    try:
-        vals = [int(p) for p in parts if p.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size: expected N or HxW, got {text!r}") from None
-    if len(vals) == 1:
-        return vals[0]
-    if len(vals) == 2:
-        return tuple(vals)
-    raise argparse.ArgumentTypeError(f"size: expected N or HxW, got {text!r}")
-
-
-def _cli_progress(quiet):
-    if quiet:
-        return None
-
-    def cb(done, total, message):
-        print(f"[{done}/{total}] {message}", flush=True)
-
-    return cb
-
-
-def _cli_qc_thresholds(args) -> dict | None:
-    """QC limits in µm from ``--max-mean-distance`` / ``--max-hausdorff`` (None: the defaults)."""
-    thr = {}
-    for opt, key in (("max_mean_distance", "max_mean_distance_um"), ("max_hausdorff", "max_hausdorff_um")):
-        val = getattr(args, opt, None)
-        if val is not None:
-            if not val > 0:
-                raise InputError(f"--{opt.replace('_', '-')}: expected a positive distance in µm, got {val}")
-            thr[key] = float(val)
-    return thr or None
-
-
-def _transfer_options(args) -> dict:
-    kw = {}
-    if getattr(args, "max_rigid_distance", None) is not None:
-        kw["max_rigid_distance"] = args.max_rigid_distance
-    if getattr(args, "no_scale", False):
-        kw["scale"] = False
-    return kw
-
-
-def cli_batch(args) -> int:
-    """Handler of ``ntc batch``: project a movie, write one tif per frame + QC."""
-    recipe = None
-    if args.recipe:
-        p = Path(args.recipe)
-        if not p.is_file():
-            raise InputError(f"--recipe: file not found: {p}")
-        try:
-            recipe = json.loads(p.read_text())
-        except json.JSONDecodeError as e:
-            raise InputError(f"--recipe: {p} is not valid JSON ({e})") from e
-    if args.meshes is None and recipe is None:
-        raise InputError("--meshes or --recipe: one of them is required")
-    res = batch_project(
-        args.volumes if len(args.volumes) > 1 else args.volumes[0],
-        None if args.meshes is None else (args.meshes if len(args.meshes) > 1 else args.meshes[0]),
-        args.reference,
-        stack=False,
-        key_frame=args.key_frame,
-        size=args.size,
-        offsets=tuple(args.offsets),
-        grid=args.grid,
-        method=args.method,
-        recipe=recipe,
-        spacing=args.spacing,
-        out_dir=args.out,
-        overwrite=args.overwrite,
-        transfer_options=_transfer_options(args),
-        qc_thresholds=_cli_qc_thresholds(args),
-        progress=_cli_progress(args.quiet),
-    )
-    bad = res.qc[~res.qc["ok"].astype(bool)] if res.qc is not None else []
-    print(f"{len(res.qc)} frames, {len(bad)} flagged; outputs in {args.out} (qc.csv)")
-    for _, r in getattr(bad, "iterrows", lambda: [])():
-        print(f"  frame {int(r['frame'])}: {r['reason']}")
-    return 1 if len(bad) else 0
-
-
-def cli_transfer(args) -> int:
-    """Handler of ``ntc transfer``: reference + targets → transferred OBJs + qc.csv/qc.svg."""
-    targets = args.targets if len(args.targets) > 1 else args.targets[0]
-    kw = _transfer_options(args)
-    meshes, table, files = transfer_meshes(
-        args.reference,
-        targets,
-        key_frame=args.key_frame,
-        mode=args.mode,
-        method=args.method,
-        out_dir=args.out,
-        overwrite=args.overwrite,
-        qc_thresholds=_cli_qc_thresholds(args),
-        progress=None if args.quiet else (lambda d, t, row: print(f"[{d}/{t}] frame {row['frame']}: "
-                                                                  f"{'ok' if row['ok'] else 'FAILED ' + row['reason']}",
-                                                                  flush=True)),
-        **kw,
-    )
-    bad = table[~table["ok"].astype(bool)]
-    print(f"{len(table)} targets, {len(bad)} flagged; {len(files)} files written to {args.out}")
-    return 1 if len(bad) else 0
-
-
-def _add_transfer_args(p) -> None:
-    p.add_argument("--no-scale", action="store_true", help="rigid step without uniform scaling")
-    p.add_argument("--max-rigid-distance", type=float, default=None, help="µm; refuse frames farther after alignment")
-    p.add_argument("--max-mean-distance", type=float, default=None,
-                   help="µm; QC: flag frames whose mean distance to their surface is larger "
-                        "(default: 0.1 x the target's mean edge length)")
-    p.add_argument("--max-hausdorff", type=float, default=None,
-                   help="µm; QC: flag frames whose Hausdorff distance is larger (default: 1 edge length)")
-
-
-def register_cli(subparsers) -> None:
-    """Add the ``batch`` and ``transfer`` subcommands to an argparse subparsers object."""
-    b = subparsers.add_parser(
-        "batch",
-        help="project a time-lapse: carry a reference UV map through the frames, one tif per frame",
-        description="Project a movie frame by frame. Example: ntc batch --volumes 'frames/*.tif' "
-        "--meshes 'meshes/*.obj' --reference ref_uv.obj --size 1024 --offsets -2 0 2 --out outdir",
-    )
-    b.add_argument("--volumes", nargs="+", required=True, help="volume files or a quoted glob, one per frame")
-    b.add_argument("--meshes", nargs="+", default=None, help="mesh files (OBJ, µm) or a quoted glob, one per frame")
-    b.add_argument("--recipe", default=None,
-                   help="JSON file {'segment': {...}, 'marching_cubes': {...}} to mesh each volume")
-    b.add_argument("--reference", default=None,
-                   help="OBJ with the UV map on the key frame (default: each frame's own UV)")
-    b.add_argument("--key-frame", type=int, default=0, help="frame index of the reference (default: %(default)s)")
-    b.add_argument("--size", type=_size_arg, default=1024, help="N or HxW pixels (default: %(default)s)")
-    b.add_argument("--offsets", type=float, nargs="+", default=[0.0], help="µm along the normals")
-    b.add_argument("--grid", choices=["center", "btc"], default="center")
-    b.add_argument("--method", choices=list(METHODS), default="shrinkwrap")
-    b.add_argument("--spacing", type=float, nargs=3, default=None, help="µm per voxel Z Y X (overrides the files)")
-    _add_transfer_args(b)
-    b.add_argument("--out", required=True, help="output folder")
-    b.add_argument("--overwrite", action="store_true")
-    b.add_argument("--quiet", action="store_true")
-    b.set_defaults(func=cli_batch)
-
-    t = subparsers.add_parser(
-        "transfer",
-        help="carry a reference UV mesh onto target meshes: transferred OBJs + qc.csv",
-        description="Example: ntc transfer --reference initial_uv.obj --targets 'meshes/*.obj' --out wrapped",
-    )
-    t.add_argument("--reference", required=True, help="OBJ with the UV map")
-    t.add_argument("--targets", nargs="+", required=True, help="target OBJ files or a quoted glob")
-    t.add_argument("--key-frame", type=int, default=0, help="chain mode: target index the reference lies on")
-    t.add_argument("--mode", choices=["chain", "direct"], default="chain",
-                   help="chain: frame k -> k±1 -> ...; direct: reference onto each target")
-    t.add_argument("--method", choices=list(METHODS), default="shrinkwrap")
-    _add_transfer_args(t)
-    t.add_argument("--out", required=True, help="output folder")
-    t.add_argument("--overwrite", action="store_true")
-    t.add_argument("--quiet", action="store_true")
-    t.set_defaults(func=cli_transfer)

@@ -11,10 +11,23 @@ import os
 import sys
 from pathlib import Path
 
-from .batch import _size_arg as _size  # one parser for N / HxW sizes
-from .errors import TissueCartographyError
+from .errors import InputError, TissueCartographyError
 
 __all__ = ["main", "build_parser"]
+
+
+def _size(text: str):
+    """argparse type of ``--size``: ``N`` or ``HxW`` (also ``H,W``)."""
+    parts = text.lower().replace("x", ",").split(",")
+    try:
+        vals = [int(p) for p in parts if p.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size: expected N or HxW, got {text!r}") from None
+    if len(vals) == 1:
+        return vals[0]
+    if len(vals) == 2:
+        return tuple(vals)
+    raise argparse.ArgumentTypeError(f"size: expected N or HxW, got {text!r}")
 
 
 def _cmd_demo(args) -> int:
@@ -77,6 +90,165 @@ def _cmd_info(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------------
+# movies: ntc batch, ntc transfer
+# ---------------------------------------------------------------------------------------------
+# the transfer methods, spelled here so that building the parser imports no geometry code
+_TRANSFER_METHODS = ("rigid", "shrinkwrap", "conformal")
+
+
+def _cli_progress(quiet):
+    if quiet:
+        return None
+
+    def cb(done, total, message):
+        print(f"[{done}/{total}] {message}", flush=True)
+
+    return cb
+
+
+def _cli_qc_thresholds(args) -> dict | None:
+    """QC limits in µm from ``--max-mean-distance`` / ``--max-hausdorff`` (None: the defaults)."""
+    thr = {}
+    for opt, key in (("max_mean_distance", "max_mean_distance_um"), ("max_hausdorff", "max_hausdorff_um")):
+        val = getattr(args, opt, None)
+        if val is not None:
+            if not val > 0:
+                raise InputError(f"--{opt.replace('_', '-')}: expected a positive distance in µm, got {val}")
+            thr[key] = float(val)
+    return thr or None
+
+
+def _transfer_options(args) -> dict:
+    kw = {}
+    if getattr(args, "max_rigid_distance", None) is not None:
+        kw["max_rigid_distance"] = args.max_rigid_distance
+    if getattr(args, "no_scale", False):
+        kw["scale"] = False
+    return kw
+
+
+def _cmd_batch(args) -> int:
+    """Handler of ``ntc batch``: project a movie, write one tif per frame + QC."""
+    recipe = None
+    if args.recipe:
+        p = Path(args.recipe)
+        if not p.is_file():
+            raise InputError(f"--recipe: file not found: {p}")
+        try:
+            import json
+
+            recipe = json.loads(p.read_text())
+        except json.JSONDecodeError as e:
+            raise InputError(f"--recipe: {p} is not valid JSON ({e})") from e
+    if args.meshes is None and recipe is None:
+        raise InputError("--meshes or --recipe: one of them is required")
+    from .batch import batch_project
+
+    res = batch_project(
+        args.volumes if len(args.volumes) > 1 else args.volumes[0],
+        None if args.meshes is None else (args.meshes if len(args.meshes) > 1 else args.meshes[0]),
+        args.reference,
+        stack=False,
+        key_frame=args.key_frame,
+        size=args.size,
+        offsets=tuple(args.offsets),
+        grid=args.grid,
+        method=args.method,
+        recipe=recipe,
+        spacing=args.spacing,
+        out_dir=args.out,
+        overwrite=args.overwrite,
+        transfer_options=_transfer_options(args),
+        qc_thresholds=_cli_qc_thresholds(args),
+        progress=_cli_progress(args.quiet),
+    )
+    bad = res.qc[~res.qc["ok"].astype(bool)] if res.qc is not None else []
+    print(f"{len(res.qc)} frames, {len(bad)} flagged; outputs in {args.out} (qc.csv)")
+    for _, r in getattr(bad, "iterrows", lambda: [])():
+        print(f"  frame {int(r['frame'])}: {r['reason']}")
+    return 1 if len(bad) else 0
+
+
+def _cmd_transfer(args) -> int:
+    """Handler of ``ntc transfer``: reference + targets → transferred OBJs + qc.csv/qc.svg."""
+    targets = args.targets if len(args.targets) > 1 else args.targets[0]
+    kw = _transfer_options(args)
+    from .batch import transfer_meshes
+
+    meshes, table, files = transfer_meshes(
+        args.reference,
+        targets,
+        key_frame=args.key_frame,
+        mode=args.mode,
+        method=args.method,
+        out_dir=args.out,
+        overwrite=args.overwrite,
+        qc_thresholds=_cli_qc_thresholds(args),
+        progress=None if args.quiet else (lambda d, t, row: print(f"[{d}/{t}] frame {row['frame']}: "
+                                                                  f"{'ok' if row['ok'] else 'FAILED ' + row['reason']}",
+                                                                  flush=True)),
+        **kw,
+    )
+    bad = table[~table["ok"].astype(bool)]
+    print(f"{len(table)} targets, {len(bad)} flagged; {len(files)} files written to {args.out}")
+    return 1 if len(bad) else 0
+
+
+def _add_transfer_args(p) -> None:
+    p.add_argument("--no-scale", action="store_true", help="rigid step without uniform scaling")
+    p.add_argument("--max-rigid-distance", type=float, default=None, help="µm; refuse frames farther after alignment")
+    p.add_argument("--max-mean-distance", type=float, default=None,
+                   help="µm; QC: flag frames whose mean distance to their surface is larger "
+                        "(default: 0.1 x the target's mean edge length)")
+    p.add_argument("--max-hausdorff", type=float, default=None,
+                   help="µm; QC: flag frames whose Hausdorff distance is larger (default: 1 edge length)")
+
+
+def _add_batch_commands(subparsers) -> None:
+    """The ``batch`` and ``transfer`` subcommands."""
+    b = subparsers.add_parser(
+        "batch",
+        help="project a time-lapse: carry a reference UV map through the frames, one tif per frame",
+        description="Project a movie frame by frame. Example: ntc batch --volumes 'frames/*.tif' "
+        "--meshes 'meshes/*.obj' --reference ref_uv.obj --size 1024 --offsets -2 0 2 --out outdir",
+    )
+    b.add_argument("--volumes", nargs="+", required=True, help="volume files or a quoted glob, one per frame")
+    b.add_argument("--meshes", nargs="+", default=None, help="mesh files (OBJ, µm) or a quoted glob, one per frame")
+    b.add_argument("--recipe", default=None,
+                   help="JSON file {'segment': {...}, 'marching_cubes': {...}} to mesh each volume")
+    b.add_argument("--reference", default=None,
+                   help="OBJ with the UV map on the key frame (default: each frame's own UV)")
+    b.add_argument("--key-frame", type=int, default=0, help="frame index of the reference (default: %(default)s)")
+    b.add_argument("--size", type=_size, default=1024, help="N or HxW pixels (default: %(default)s)")
+    b.add_argument("--offsets", type=float, nargs="+", default=[0.0], help="µm along the normals")
+    b.add_argument("--grid", choices=["center", "btc"], default="center")
+    b.add_argument("--method", choices=list(_TRANSFER_METHODS), default="shrinkwrap")
+    b.add_argument("--spacing", type=float, nargs=3, default=None, help="µm per voxel Z Y X (overrides the files)")
+    _add_transfer_args(b)
+    b.add_argument("--out", required=True, help="output folder")
+    b.add_argument("--overwrite", action="store_true")
+    b.add_argument("--quiet", action="store_true")
+    b.set_defaults(func=_cmd_batch)
+
+    t = subparsers.add_parser(
+        "transfer",
+        help="carry a reference UV mesh onto target meshes: transferred OBJs + qc.csv",
+        description="Example: ntc transfer --reference initial_uv.obj --targets 'meshes/*.obj' --out wrapped",
+    )
+    t.add_argument("--reference", required=True, help="OBJ with the UV map")
+    t.add_argument("--targets", nargs="+", required=True, help="target OBJ files or a quoted glob")
+    t.add_argument("--key-frame", type=int, default=0, help="chain mode: target index the reference lies on")
+    t.add_argument("--mode", choices=["chain", "direct"], default="chain",
+                   help="chain: frame k -> k±1 -> ...; direct: reference onto each target")
+    t.add_argument("--method", choices=list(_TRANSFER_METHODS), default="shrinkwrap")
+    _add_transfer_args(t)
+    t.add_argument("--out", required=True, help="output folder")
+    t.add_argument("--overwrite", action="store_true")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=_cmd_transfer)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
@@ -108,19 +280,34 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("path")
     i.set_defaults(func=_cmd_info)
 
-    from .batch import register_cli
-
-    register_cli(sub)
+    _add_batch_commands(sub)
     return p
 
 
+def _one_line(exc: BaseException) -> str:
+    """The message of an expected error as one line (an OSError with its path and reason)."""
+    if isinstance(exc, OSError) and not isinstance(exc, TissueCartographyError):
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        what = exc.strerror or str(exc) or type(exc).__name__
+        return f"{where}{what}"
+    if isinstance(exc, MemoryError):
+        return "not enough memory (" + (str(exc) or "MemoryError") + "); try a smaller size or fewer workers"
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def main(argv=None) -> int:
+    """Run the ``ntc`` command line; returns the exit status.
+
+    0 success; 1 a batch job finished with flagged frames; 2 an error (one line on stderr:
+    bad input, a file problem, a failed computation, not enough memory); 130 interrupted.
+    Anything else is a bug and keeps its traceback.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (TissueCartographyError, FileNotFoundError, FileExistsError) as exc:
-        print(f"ntc {args.command}: error: {exc}", file=sys.stderr)
+    except (TissueCartographyError, OSError, MemoryError) as exc:
+        print(f"ntc {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"ntc {args.command}: interrupted", file=sys.stderr)
