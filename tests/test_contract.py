@@ -134,3 +134,36 @@ def test_transfer_contract_keeps_faces_and_uv(sample):
     np.testing.assert_array_equal(out.faces, mesh.faces)
     np.testing.assert_array_equal(out.uv, mesh.uv)
     np.testing.assert_array_equal(out.uv_faces, mesh.uv_faces)
+
+
+def test_import_is_lazy_and_light():
+    # the package import loads no heavy dependency; the first use of a name loads its stage
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, napari_tissue_cartography as ntc\n"
+        "heavy = ('scipy', 'skimage', 'igl', 'numba', 'trimesh', 'dask', 'pandas', 'h5py', 'tifffile', 'qtpy', 'napari')\n"
+        "print(sorted(k for k in heavy if k in sys.modules))\n"
+        "ntc.uv_to_3d\n"
+        "print('numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == "[]"
+    assert out[1] == "True"
+
+
+def test_every_public_name_resolves_and_stays_a_function():
+    import importlib
+
+    import napari_tissue_cartography as ntc
+
+    for name in ntc.__all__:
+        assert getattr(ntc, name) is not None, name
+    # importing a stage's module must not shadow the public function of the same stage
+    importlib.import_module("napari_tissue_cartography._project")
+    importlib.import_module("napari_tissue_cartography.segmentation")
+    assert callable(ntc.project) and ntc.project.__name__ == "project"
+    assert ntc.segment.__module__ == "napari_tissue_cartography.segmentation"
+    assert issubclass(ntc.ComputationError, ntc.TissueCartographyError) and issubclass(ntc.ComputationError, RuntimeError)
+    assert issubclass(ntc.Cancelled, ntc.TissueCartographyError)

@@ -18,7 +18,7 @@ from napari_tissue_cartography import _kernels as K
 from napari_tissue_cartography.datasets import ellipsoid_mesh
 from napari_tissue_cartography.types import InputError
 
-P = importlib.import_module("napari_tissue_cartography.project")
+P = importlib.import_module("napari_tissue_cartography._project")
 
 
 # -- helpers -------------------------------------------------------------------------------

@@ -30,26 +30,7 @@ __all__ = [
     "sample_reference",
 ]
 
-# A pixel whose barycentrics are all >= -INSIDE_TOL counts as inside the triangle: a small
-# tolerance so that pixels exactly on an edge shared by two triangles are never dropped by
-# rounding on both sides.
-INSIDE_TOL = 1e-10
-# Two triangles overlap at a pixel when it lies inside both by more than this margin
-# (barycentrics > OVERLAP_TOL), which excludes pixels on shared edges and vertices.
-OVERLAP_TOL = 1e-6
-
-
-def grid_affine(h: int, w: int, grid: str) -> tuple[float, float, float, float]:
-    """(au, bu, av, bv) of the UV grid: ``u = au*j + bu``, ``v = av*i + bv``.
-
-    ``"center"``: pixel centres, u = (j + 0.5)/W, v = 1 - (i + 0.5)/H.
-    ``"btc"``: both ends included, u = j/(W-1), v = 1 - i/(H-1) (a single row/column sits at 0 / 1).
-    """
-    if grid == "center":
-        return 1.0 / w, 0.5 / w, -1.0 / h, 1.0 - 0.5 / h
-    au = 1.0 / (w - 1) if w > 1 else 0.0
-    av = -1.0 / (h - 1) if h > 1 else 0.0
-    return au, 0.0, av, 1.0
+from ._grid import INSIDE_TOL, OVERLAP_TOL, grid_affine  # noqa: F401 -- used by the kernels; grid_affine re-exported
 
 
 @njit(cache=True, inline="always")

@@ -286,7 +286,7 @@ def iter_batch_projection(
         In frame order. A failed frame (transfer refused, QC failure with no mesh, a
         projection error) is yielded with ``projection=None`` and the reason in ``qc``.
     """
-    from .project import project
+    from ._project import project
 
     summary = _summary if _summary is not None else {}
     summary.update(cancelled=False, files=[], meshes=[], qc=None)

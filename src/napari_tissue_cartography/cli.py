@@ -58,7 +58,7 @@ def _cmd_demo(args) -> int:
 
 def _cmd_project(args) -> int:
     from . import io
-    from .project import project
+    from ._project import project
 
     vol = io.read_volume(args.volume, spacing=args.spacing)
     mesh = io.read_obj(args.mesh)

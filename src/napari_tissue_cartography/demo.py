@@ -36,7 +36,7 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     from . import datasets, io, measure, surface, uv
     from .segmentation import segment
     from .mesh import surface_area
-    from .project import project
+    from ._project import project
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 from scipy import ndimage as ndi
 
-from .project import _check_grid, _check_size
+from ._project import _check_grid, _check_size
 from .errors import InputError
 from .types import Mesh, Projection
 
@@ -246,7 +246,7 @@ def _rasterize_faces(mesh: Mesh, shape: tuple[int, int], grid: str, where=None) 
     if not mesh.has_uv:
         raise InputError("mesh: every face needs UV coordinates (uv / uv_faces) for the per-face Jacobian")
     from . import _kernels as K
-    from .project import _KERNEL_LOCK  # not `from . import project`: ntc.project is the function
+    from ._project import _KERNEL_LOCK
 
     h, w = shape
     corner_uv = np.ascontiguousarray(mesh.uv[mesh.uv_faces], dtype=np.float64)

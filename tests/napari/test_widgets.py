@@ -13,7 +13,7 @@ pytestmark = pytest.mark.gui
 
 from napari_tissue_cartography import datasets  # noqa: E402
 from napari_tissue_cartography.io import read_obj  # noqa: E402
-from napari_tissue_cartography.project import project_vertices  # noqa: E402
+from napari_tissue_cartography._project import project_vertices  # noqa: E402
 
 
 def _widgets():

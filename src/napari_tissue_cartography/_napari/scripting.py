@@ -650,7 +650,7 @@ def project_step(volume: Volume, mesh: Mesh, size=256, offsets=(0.0,), grid: str
     Surface layer tuple of ``mesh`` with the projection's layer closest to offset 0 as its
     texture (channels ``texture_channels``, default all, composite colours).
     """
-    from ..project import project
+    from .._project import project
 
     if not mesh.has_uv:
         raise InputError(
@@ -732,7 +732,7 @@ def project_to_layers(viewer, image_layers, surface_layer, size=256, offsets=(0.
 
 def shade_step(volume: Volume, mesh: Mesh, offset: float = 0.0, channel: int = 0, name: str = "shading"):
     """Step: intensity at ``offset`` µm along the normals at each vertex → a Surface layer tuple."""
-    from ..project import project_vertices
+    from .._project import project_vertices
 
     yield "sampling"
     vals = np.asarray(project_vertices(volume, mesh, offsets=(float(offset),)))
