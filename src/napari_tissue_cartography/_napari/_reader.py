@@ -96,21 +96,10 @@ def read_obj_layers(path):
 def read_h5_layers(path):
     """Read an ilastik export (one Image layer per class; a time-lapse export gives
     (T, Z, Y, X) layers with a time slider) or an h5 volume."""
-    from ..io.volume import n_frames
-    from .scripting import _is_ilastik, read_ilastik_tuples, read_time_lapse_tuples
+    from .scripting import read_volume_file_tuples
 
     path = _one(path)
-    if _is_ilastik(path):
-        tuples = read_ilastik_tuples(path)
-        if len(tuples) == 1:
-            tuples[0][1]["name"] = path.stem
-        return tuples
-    nt = n_frames(path)
-    if nt > 1:  # an h5 volume with a time axis: (T, Z, Y, X) layers, time as a slider
-        tuples = read_time_lapse_tuples(path, nt)
-        if len(tuples) == 1:
-            tuples[0][1]["name"] = path.stem
-        return tuples
-    vol = ntc_io.read_volume(path)
-    name = None if vol.n_channels > 1 else path.stem
-    return volume_to_layer_tuples(vol, name=name)
+    tuples = read_volume_file_tuples(path)
+    if len(tuples) == 1:
+        tuples[0][1]["name"] = path.stem
+    return tuples

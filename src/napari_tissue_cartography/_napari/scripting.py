@@ -57,9 +57,7 @@ __all__ = [
     "load_sample",
     "load_volume",
     "load_volume_step",
-    "ilastik_n_frames",
-    "read_ilastik_tuples",
-    "read_time_lapse_tuples",
+    "read_volume_file_tuples",
     "segment_preview",
     "segment_step",
     "mesh_volume",
@@ -143,78 +141,24 @@ def load_sample(viewer=None, mesh: bool = False) -> list[tuple]:
     return _add(viewer, tuples)
 
 
-def _is_ilastik(path: Path) -> bool:
-    if path.suffix.lower() not in (".h5", ".hdf5", ".hdf"):
-        return False
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            return "exported_data" in f
-    except OSError:
-        return False
-
-
-def ilastik_n_frames(path, axes: str | None = None) -> int | None:
-    """Number of frames of an ilastik export with a time axis (``t`` in its axistags, or a 5D
-    export without them), or None for a single volume
-    (:func:`napari_tissue_cartography.io.volume.n_frames` of ``exported_data``)."""
-    from ..io.volume import n_frames
-
-    nt = n_frames(path, axes=axes, dataset="exported_data")
-    return nt if nt > 1 else None
-
-
-def read_time_lapse_tuples(path, n: int, spacing=None, axes: str | None = None, name: str | None = None,
-                           lazy: bool | None = None) -> list[tuple]:
-    """(T, Z, Y, X) Image layer tuples (one per channel) of a volume file with a time axis.
-
-    Each frame is read with ``read_volume(path, t=k, lazy=True)`` (a memory map or a dask
-    array: nothing is read yet); a movie of at most :data:`~napari_tissue_cartography.io.volume.MEMMAP_BYTES`
-    (or any with ``lazy=False``) is then loaded into memory, a bigger one stays lazy and napari
-    reads only the frames it shows. Layers have ``scale = (1, *spacing)`` and
-    ``metadata["ntc_axes"] = "T, Z, Y, X"`` as the ilastik time-lapse layers.
-    """
-    from ..io.volume import MEMMAP_BYTES
+def read_volume_file_tuples(path, spacing=None, axes: str | None = None, kind: str = "auto",
+                            name: str | None = None) -> list[tuple]:
+    """Image layer data tuples of a volume file: one layer per channel (class of an ilastik
+    export), ``scale = spacing``; a movie (a time axis) gives (T, Z, Y, X) layers with a time
+    slider (``scale = (1, *spacing)``, ``metadata["ntc_axes"] = "T, Z, Y, X"``), lazy above
+    :data:`~napari_tissue_cartography.io.volume.MEMMAP_BYTES`
+    (:func:`napari_tissue_cartography.io.movie.read_frames`). A one-channel ilastik map gets
+    the ``inferno`` colormap."""
+    from ..io.movie import is_ilastik_export, read_frames
     from ._layers import frames_to_layer_tuples
 
-    first = ntc_io.read_volume(path, spacing=spacing, axes=axes, t=0, lazy=True)
-    sp = tuple(float(x) for x in first.spacing)  # warn once (no spacing in the file), not per frame
-    frames = [first] + [ntc_io.read_volume(path, spacing=sp, axes=axes, t=k, lazy=True) for k in range(1, int(n))]
-    total = sum(int(np.prod(fr.data.shape)) * fr.data.dtype.itemsize for fr in frames)
-    if lazy is False or (lazy is None and total <= MEMMAP_BYTES):
-        frames = [Volume(np.asarray(fr.data), fr.spacing, fr.channel_names, path=fr.path) for fr in frames]
-    return frames_to_layer_tuples(frames, name=name)
-
-
-def read_ilastik_tuples(path, spacing=None, axes: str | None = None, name: str | None = None) -> list[tuple]:
-    """Image layer data tuples of an ilastik export: one layer per class, ``scale = spacing``.
-
-    A time-lapse export (axes ``tzyxc``) gives one (T, Z, Y, X) layer per class (time as a
-    slider, ``scale = (1, *spacing)``, ``metadata["ntc_axes"] = "T, Z, Y, X"``), read frame by
-    frame with :func:`napari_tissue_cartography.read_ilastik` (``t=``); an export above
-    :data:`~napari_tissue_cartography.io.volume.MEMMAP_BYTES` stays lazy (dask: napari reads
-    the frames it shows; a lazily read label export stays one label channel).
-    """
-    import h5py
-
-    from ..io import volume as vio
-    from ._layers import frames_to_layer_tuples
-
-    nt = ilastik_n_frames(path, axes)
-    if nt is None:
-        tuples = volume_to_layer_tuples(ntc_io.read_ilastik(path, spacing=spacing, axes=axes), name=name)
+    ilastik = kind == "ilastik" or (kind == "auto" and is_ilastik_export(path))
+    frames = read_frames(path, spacing=spacing, axes=axes, kind="ilastik" if ilastik else "volume")
+    if len(frames) == 1:
+        tuples = volume_to_layer_tuples(frames[0], name=name)
     else:
-        with h5py.File(path, "r") as f:  # ilastik_n_frames opened it already
-            dset = f["exported_data"]
-            nbytes = int(dset.size) * dset.dtype.itemsize
-        # read_ilastik loads the whole dataset per frame unless lazy: a big movie stays lazy
-        lazy = True if nbytes > vio.MEMMAP_BYTES else None
-        first = ntc_io.read_ilastik(path, spacing=spacing, t=0, axes=axes, lazy=lazy)
-        sp = tuple(float(x) for x in first.spacing)  # warn once (no resolution in the file), not per frame
-        frames = [first] + [ntc_io.read_ilastik(path, spacing=sp, t=k, axes=axes, lazy=lazy) for k in range(1, nt)]
         tuples = frames_to_layer_tuples(frames, name=name)
-    if len(tuples) == 1:
+    if ilastik and len(tuples) == 1:
         tuples[0][1]["colormap"] = "inferno"
     return tuples
 
@@ -242,27 +186,18 @@ def load_volume_step(path, spacing=None, channel_axis=None, kind: str = "auto", 
     yield f"reading {path.name}"
     if kind not in ("auto", "volume", "ilastik"):
         raise InputError(f"kind: expected 'auto', 'volume' or 'ilastik', got {kind!r}")
-    ilastik = kind == "ilastik" or (kind == "auto" and _is_ilastik(path))
+    if kind not in ("auto", "volume", "ilastik"):
+        raise InputError(f"kind: expected 'auto', 'volume' or 'ilastik', got {kind!r}")
     axes = _axes_for_channel_axis(channel_axis)
-    if ilastik:
-        # a time-lapse export becomes (T, Z, Y, X) layers (time slider)
-        tuples = read_ilastik_tuples(path, spacing=spacing, axes=axes, name=name or None)
-        yield "making layers"
-        return tuples
-    from ..io.volume import n_frames
+    from ..io.movie import is_ilastik_export
 
-    nt = n_frames(path, axes=axes)
-    if nt > 1:
-        # a time-lapse (e.g. a TZCYX hyperstack): (T, Z, Y, X) layers with a time slider
-        tuples = read_time_lapse_tuples(path, nt, spacing=spacing, axes=axes, name=name or None)
-        if name is None and len(tuples) == 1:
-            tuples[0][1]["name"] = path.stem
-        yield "making layers"
-        return tuples
-    vol = ntc_io.read_volume(path, spacing=spacing, axes=axes)
+    ilastik = kind == "ilastik" or (kind == "auto" and is_ilastik_export(path))
+    tuples = read_volume_file_tuples(path, spacing=spacing, axes=axes, kind="ilastik" if ilastik else "volume",
+                                     name=name or None)
     yield "making layers"
-    base = name if name else (None if vol.n_channels > 1 else path.stem)
-    return volume_to_layer_tuples(vol, name=base)
+    if not name and len(tuples) == 1 and not ilastik:
+        tuples[0][1]["name"] = path.stem
+    return tuples
 
 
 def _axes_for_channel_axis(channel_axis) -> str | None:
