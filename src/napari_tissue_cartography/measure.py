@@ -13,7 +13,7 @@ that map (or, optionally, from the mesh that made it), so what is measured in 2D
   :func:`labels_to_vertex_values`, :func:`uv_to_pixel`, :func:`pixel_to_uv`.
 
 Pixel coordinates are (row, col) = (i, j), as napari's Points and Shapes store them for a 2D
-image. The UV grid conventions are those of ``CONTRACT.md``: ``grid="center"``: pixel (i, j)
+image. The UV grid conventions (``docs/conventions.md``, :mod:`._grid`): ``grid="center"``: pixel (i, j)
 is u = (j + 0.5) / W, v = 1 - (i + 0.5) / H; ``grid="btc"``: u = j / (W - 1),
 v = 1 - i / (H - 1).
 """

@@ -11,7 +11,7 @@ The building blocks are plain functions over (Z, Y, X) numpy arrays, composed by
 * :func:`downsample` / :func:`upsample_mask`: work on a block-averaged copy and map the result
   back to the full-resolution grid *exactly*.
 
-Coordinates (see ``CONTRACT.md``): voxel ``i`` of a (Z, Y, X) array sits at ``i * spacing`` µm.
+Coordinates (``docs/conventions.md``): voxel ``i`` of a (Z, Y, X) array sits at ``i * spacing`` µm.
 A block mean by an integer factor ``f`` puts coarse voxel ``k`` at the mean of the centres of the
 voxels it covers, ``((k + 0.5) f - 0.5) * spacing`` µm, so a coarse grid has spacing
 ``f * spacing`` and origin ``(f - 1) / 2 * spacing``. Meshes made from coarse data with that
