@@ -105,6 +105,21 @@ def test_array_input_and_failed_frame(movie):
     assert "do not overlap" in frames[1].qc["reason"]
 
 
+def test_bug_in_a_frame_is_not_a_failed_frame(movie, monkeypatch):
+    # expected errors (bad input, files, solvers) fail one frame; anything else is a bug and
+    # must surface with its traceback instead of becoming a "failed frame" row
+    import napari_tissue_cartography._project as P
+
+    ref, meshes, vols = movie
+
+    def broken(*a, **k):
+        raise TypeError("a bug")
+
+    monkeypatch.setattr(P, "project", broken)
+    with pytest.raises(TypeError, match="a bug"):
+        B.batch_project(vols, meshes, ref, size=16)
+
+
 def _thin_tube():
     cyl = trimesh.creation.cylinder(radius=1.5, height=150.0, sections=16)
     return np.asarray(cyl.vertices) + CENTER, np.asarray(cyl.faces)

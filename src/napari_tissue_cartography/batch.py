@@ -25,7 +25,7 @@ import numpy as np
 
 from .io import write_table
 from .transfer import METHODS, _cancelled, plot_qc, propagate_uv, qc_table
-from .errors import InputError
+from .errors import EXPECTED_ERRORS, InputError
 from .types import Mesh, Projection, Volume, as_volume
 
 __all__ = [
@@ -410,7 +410,7 @@ def iter_batch_projection(
                     if write_meshes:
                         (out / "meshes").mkdir(exist_ok=True)
                         files.append(Path(write_obj(m, out / "meshes" / f"frame_{i:04d}.obj", overwrite=overwrite)))
-            except Exception as e:  # noqa: BLE001 -- reported in the frame's QC row
+            except EXPECTED_ERRORS as e:  # bad input, a file problem, a failed solver: this frame fails
                 row["ok"] = False
                 reason = f"projection failed: {type(e).__name__}: {e}"
                 row["reason"] = f"{row['reason']}; {reason}" if row.get("reason") else reason
@@ -548,7 +548,7 @@ def transfer_meshes(
                 row.update(frame=i, source_frame=-1, method=method, rigid_scale=rep["rigid_scale"],
                            rigid_mean_distance=rep["rigid_mean_distance"],
                            inverted_repaired=rep["inverted_found"] - rep["inverted_remaining"])
-            except Exception as e:  # noqa: BLE001 -- reported as a failed frame
+            except EXPECTED_ERRORS as e:  # bad input, a file problem, a failed solver: this frame fails
                 m = None
                 row = {"frame": i, "ok": False, "reason": f"{type(e).__name__}: {e}", "method": method}
             row["seconds"] = time.perf_counter() - t0
