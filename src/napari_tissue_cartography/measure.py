@@ -23,7 +23,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from numba import njit
 from scipy import ndimage as ndi
 
 from ._project import _check_grid, _check_size
@@ -482,63 +481,16 @@ def _unit_normals(projection, pos: np.ndarray, jac: np.ndarray) -> np.ndarray:
         return n / ln
 
 
-@njit(cache=True)
-def _dp_keep(pts, tol):  # pragma: no cover - compiled
-    """Douglas-Peucker: which points of a polyline to keep (distance to the chord segment)."""
-    n = pts.shape[0]
-    keep = np.zeros(n, np.bool_)
-    if n == 0:
-        return keep
-    keep[0] = True
-    keep[n - 1] = True
-    stack = np.empty((n + 1, 2), np.int64)
-    stack[0, 0] = 0
-    stack[0, 1] = n - 1
-    top = 1
-    tol2 = tol * tol
-    while top > 0:
-        top -= 1
-        s = stack[top, 0]
-        e = stack[top, 1]
-        if e <= s + 1:
-            continue
-        ax = pts[s, 0]
-        ay = pts[s, 1]
-        dx = pts[e, 0] - ax
-        dy = pts[e, 1] - ay
-        l2 = dx * dx + dy * dy
-        best = -1.0
-        bi = -1
-        for k in range(s + 1, e):
-            px = pts[k, 0] - ax
-            py = pts[k, 1] - ay
-            t = 0.0
-            if l2 > 0:
-                t = min(max((px * dx + py * dy) / l2, 0.0), 1.0)
-            qx = px - t * dx
-            qy = py - t * dy
-            d = qx * qx + qy * qy
-            if d > best:
-                best = d
-                bi = k
-        if best > tol2:
-            keep[bi] = True
-            stack[top, 0] = s
-            stack[top, 1] = bi
-            stack[top + 1, 0] = bi
-            stack[top + 1, 1] = e
-            top += 2
-    return keep
-
-
 def _contours(mask: np.ndarray, tolerance: float) -> list[np.ndarray]:
     """Closed outlines of a binary mask in pixel (row, col): marching squares at 0.5,
     simplified (Douglas-Peucker, ``tolerance`` px) to remove the pixel staircase."""
     from skimage.measure import find_contours
 
+    from skimage.measure import approximate_polygon
+
     cs = find_contours(np.pad(mask.astype(np.float64), 1), 0.5)
     if tolerance > 0:
-        cs = [c[_dp_keep(np.ascontiguousarray(c), float(tolerance))] for c in cs]
+        cs = [approximate_polygon(c, float(tolerance)) for c in cs]
     return [c - 1 for c in cs]
 
 
