@@ -61,8 +61,8 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     feats = lab.features
     assert list(feats["index"]) == list(range(1, 17))
     np.testing.assert_allclose(feats["area_um2"], df["area_um2"])
-    assert w.table.rowCount() == 16
-    assert "perimeter_um" in [w.table.horizontalHeaderItem(k).text() for k in range(w.table.columnCount())]
+    assert w.table.shape[0] == 16
+    assert "perimeter_um" in w.table.column_headers
     assert "mean_c0_l0" in df.columns
 
     # CSV: written atomically, never overwritten unless ticked

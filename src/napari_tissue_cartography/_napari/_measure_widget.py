@@ -227,28 +227,19 @@ class MeasureWidget(_StepWidget):
         self._status.value = f"{len(df)} labels measured; total area {df['area_um2'].sum():.4g} µm²"
 
     def _fill_table(self, df):
-        from qtpy.QtWidgets import QTableWidget, QTableWidgetItem
+        from magicgui.widgets import Table
 
+        # numbers at 5 significant digits: the CSV export keeps full precision
+        cols = {str(c): [f"{v:.5g}" if isinstance(v, (float, np.floating)) else str(v) for v in df[c].tolist()]
+                for c in df.columns}
         if self.table is None:
-            self.table = QTableWidget()
-            self.table.setObjectName("ntc_measurements_table")
-            self.table.setMinimumHeight(220)
+            self.table = Table(value=cols)
+            self.table.native.setObjectName("ntc_measurements_table")
+            self.table.native.setMinimumHeight(220)
             self.table_dock = self.viewer.window.add_dock_widget(self.table, name="Measurements", area="right")
-        t = self.table
-        t.clear()
-        t.setRowCount(len(df))
-        t.setColumnCount(len(df.columns))
-        t.setHorizontalHeaderLabels([str(c) for c in df.columns])
-        values = df.to_numpy()
-        for i in range(len(df)):
-            for j in range(len(df.columns)):
-                v = values[i, j]
-                if isinstance(v, (float, np.floating)):
-                    text = f"{v:.5g}"
-                else:
-                    text = str(v)
-                t.setItem(i, j, QTableWidgetItem(text))
-        t.resizeColumnsToContents()
+        else:
+            self.table.value = cols
+        self.table.native.resizeColumnsToContents()
 
     def export_csv(self, _=None):
         """Write the last measurement to the CSV path (atomic; refuses to overwrite unless ticked)."""
