@@ -33,7 +33,7 @@ def bumped(unit):
 
 
 def motion(t):
-    R = T._rotvec(np.array([0.05, -0.04, 0.06]) * t)
+    R = T._rigid._rotvec(np.array([0.05, -0.04, 0.06]) * t)
     c = CENTER + np.array([1.5, -1.0, 0.8]) * t
     return R, c
 

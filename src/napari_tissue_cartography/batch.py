@@ -25,7 +25,8 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from .io import write_table
-from .transfer import METHODS, _cancelled, plot_qc, propagate_uv, qc_table
+from .transfer import METHODS, plot_qc, propagate_uv, qc_table
+from .transfer.propagate import _cancelled
 from .errors import InputError
 from .types import Mesh, Projection, Volume, as_volume
 
@@ -514,7 +515,7 @@ def transfer_meshes(
     table : pandas.DataFrame
     files : list of Path
     """
-    from .transfer import transfer_qc, transfer_uv
+    from .transfer import transfer_qc, transfer_with_report
 
     ref = _load_mesh(reference, "reference")
     items = _frame_list(targets, "targets", Mesh)
@@ -547,7 +548,7 @@ def transfer_meshes(
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)
-                    m, rep = transfer_uv(ref, t, method, return_report=True, **options)
+                    m, rep = transfer_with_report(ref, t, method=method, **options)
                 row = transfer_qc(m, t, ref, thresholds=qc_thresholds)
                 row.update(frame=i, source_frame=-1, method=method, rigid_scale=rep["rigid_scale"],
                            rigid_mean_distance=rep["rigid_mean_distance"],

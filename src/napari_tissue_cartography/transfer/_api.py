@@ -1,0 +1,228 @@
+"""The public entry points of one transfer: :func:`transfer_uv` and :func:`transfer_with_report`."""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from .._geometry import face_areas, uniform_laplacian
+from ..errors import ComputationError, InputError
+from ..types import Mesh
+from ._conformal import _conformal
+from ._rigid import _check_overlap, _rigid_align
+from ._shrinkwrap import _inverted_faces, _repair_inversions, _shrinkwrap
+from ._target import _check_count, _check_mesh, _check_real, _Surface
+
+METHODS = ("rigid", "shrinkwrap", "conformal")
+
+_PARAMETERS_DOC = """
+    reference : Mesh
+        The mesh that carries the UV map (µm, Z, Y, X). Its faces, UVs and UV faces are kept.
+    target : Mesh
+        The surface to move onto (any triangulation, any vertex count; winding irrelevant).
+    method : {"shrinkwrap", "rigid", "conformal"}
+        See the package docstring.
+    scale : bool
+        Allow a uniform scale in the rigid step (growth between frames).
+    max_rigid_distance : float, optional
+        µm; after rigid alignment a larger mean surface distance means the frames do not
+        overlap and the transfer is refused (default: 15 % of the target's radius of gyration).
+    n_iter, n_smooth, lamb : int, int, float
+        Shrink-wrap: relaxation rounds (each followed by a projection onto the target: the
+        tangent plane of the face found before, and an exact closest-point query in the last
+        round), Laplacian steps of the displacement per round and their step size (0 < lamb ≤ 1).
+    repair : bool
+        Repair inverted and degenerate triangles (shrink-wrap and conformal) by local
+        relaxation on the target; what cannot be repaired is reported (``inverted_remaining``)
+        and warned about, and fails the QC.
+    seed : int
+        Seed of the ICP / correspondence sampling (results are deterministic).
+    icp_samples : int
+        Vertices sampled per surface in each ICP iteration (≥ 3)."""
+
+
+def _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples) -> dict:
+    """Every parameter checked, named in the InputError, before anything is allocated."""
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    for name, val in (("scale", scale), ("repair", repair)):
+        if not isinstance(val, (bool, np.bool_)):
+            raise InputError(f"{name}: expected True or False, got {val!r}")
+    lamb = _check_real(lamb, "lamb", positive=True)
+    if lamb > 1:
+        raise InputError(f"lamb: expected a step size in (0, 1], got {lamb!r}")
+    return dict(
+        method=method,
+        scale=bool(scale),
+        max_rigid_distance=_check_real(max_rigid_distance, "max_rigid_distance", positive=True, allow_none=True),
+        n_iter=_check_count(n_iter, "n_iter", 0),
+        n_smooth=_check_count(n_smooth, "n_smooth", 0),
+        lamb=lamb,
+        repair=bool(repair),
+        seed=_check_count(seed, "seed", 0),
+        icp_samples=_check_count(icp_samples, "icp_samples", 3),
+    )
+
+
+def _fold_free(x, faces, tgt: _Surface, weights, L, repair: bool, max_attempts: int = 3):
+    """Detect inverted / degenerate faces after the final projection and repair them.
+
+    Counted with the closest-point faces of the final positions (the query :func:`transfer_qc`
+    makes), so the count reported here is the count the QC sees. Returns the positions and the
+    counts ``(found, inverted left, degenerate left)``.
+    """
+    _, I, _ = tgt.closest(x)
+    fl = _inverted_faces(x, faces, tgt, I, weights)
+    n0 = int((fl["flipped"] | fl["degenerate"]).sum())
+    for _ in range(max_attempts if repair else 0):
+        if not (fl["flipped"] | fl["degenerate"]).any():
+            break
+        x, I, _, _ = _repair_inversions(x, faces, tgt, I, weights, L)
+        _, I, _ = tgt.closest(x)
+        fl = _inverted_faces(x, faces, tgt, I, weights)
+    return x, n0, int(fl["flipped"].sum()), int(fl["degenerate"].sum())
+
+
+def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
+    """The one implementation behind :func:`transfer_uv` and :func:`transfer_with_report`."""
+    t0 = time.perf_counter()
+    method = opts["method"]
+    tgt = _Surface(target.vertices, target.faces)
+    rig = _rigid_align(reference, tgt, scale=opts["scale"], seed=opts["seed"], n_samples=opts["icp_samples"])
+    _check_overlap(rig, opts["max_rigid_distance"])
+    report = {
+        "method": method,
+        "rigid_matrix": rig.matrix,
+        "rigid_scale": rig.scale,
+        "rigid_mean_distance": rig.mean_distance,
+        "rigid_det": float(np.linalg.det(rig.rotation)),
+        "mirror_suspected": rig.mirror_suspected,
+        "icp_iterations": rig.iterations,
+        "inverted_found": 0,
+        "inverted_remaining": 0,
+        "degenerate_remaining": 0,
+    }
+    faces = reference.faces
+    if method == "rigid":
+        x = rig.vertices
+    else:
+        L = uniform_laplacian(len(rig.vertices), faces)
+        if method == "shrinkwrap":
+            x, _ = _shrinkwrap(rig.vertices, faces, tgt, n_iter=opts["n_iter"], n_smooth=opts["n_smooth"],
+                               lamb=opts["lamb"], L=L)
+        else:
+            x = _conformal(rig.vertices, faces, tgt, seed=opts["seed"])
+            _, _, x = tgt.closest(x)
+        weights = face_areas(reference.vertices, faces)
+        x, n0, n1, n_deg = _fold_free(x, faces, tgt, weights, L, opts["repair"])
+        report["inverted_found"] = n0
+        report["inverted_remaining"] = n1
+        report["degenerate_remaining"] = n_deg
+        if n1:
+            warnings.warn(
+                f"transfer_uv: {n1} inverted triangle(s) remain after repair (of {n0} found); "
+                f"the QC reports them and fails the frame",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    if not np.isfinite(x).all():
+        raise ComputationError(f"transfer_uv: the {method} transfer produced non-finite vertex positions")
+    out = reference.copy(vertices=x)
+    report["seconds"] = time.perf_counter() - t0
+    return out, report
+
+
+def transfer_with_report(
+    reference: Mesh,
+    target: Mesh,
+    *,
+    method: str = "shrinkwrap",
+    scale: bool = True,
+    max_rigid_distance: float | None = None,
+    n_iter: int = 6,
+    n_smooth: int = 5,
+    lamb: float = 0.5,
+    repair: bool = True,
+    seed: int = 0,
+    icp_samples: int = 2000,
+) -> tuple[Mesh, dict]:
+    """:func:`transfer_uv`, also returning what happened.
+
+    Parameters
+    ----------
+    {params}
+
+    Returns
+    -------
+    mesh : Mesh
+        As :func:`transfer_uv`.
+    report : dict
+        ``method``; the rigid step: ``rigid_matrix`` ((4, 4) µm), ``rigid_scale``,
+        ``rigid_mean_distance`` (µm), ``rigid_det`` (always +1), ``mirror_suspected``,
+        ``icp_iterations``; the inversion repair: ``inverted_found`` (inverted + degenerate
+        faces after the final projection), ``inverted_remaining``, ``degenerate_remaining``
+        (after repair; 0 for ``method="rigid"``, which is not checked); ``seconds``.
+
+    Raises
+    ------
+    InputError
+        Empty or malformed meshes, a bad parameter (named), frames that do not overlap after
+        rigid alignment, a target that is the mirror image of the reference, a topology the
+        conformal method cannot map.
+    ComputationError
+        A solver failed or the result is not finite.
+    """
+    opts = _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples)
+    _check_mesh(reference, "reference")
+    _check_mesh(target, "target")
+    return _transfer(reference, target, opts)
+
+
+def transfer_uv(
+    reference: Mesh,
+    target: Mesh,
+    method: str = "shrinkwrap",
+    *,
+    scale: bool = True,
+    max_rigid_distance: float | None = None,
+    n_iter: int = 6,
+    n_smooth: int = 5,
+    lamb: float = 0.5,
+    repair: bool = True,
+    seed: int = 0,
+    icp_samples: int = 2000,
+) -> Mesh:
+    """Deform the reference mesh (with its UV map) onto the target surface.
+
+    Parameters
+    ----------
+    {params}
+
+    Returns
+    -------
+    Mesh
+        The reference mesh with its vertices on the target surface (same faces, ``uv``,
+        ``uv_faces``). :func:`transfer_with_report` also returns the rigid transform and the
+        inversion counts.
+
+    Raises
+    ------
+    InputError
+        Empty or malformed meshes, a bad parameter (named), frames that do not overlap after
+        rigid alignment, a target that is the mirror image of the reference, a topology the
+        conformal method cannot map.
+    ComputationError
+        A solver failed or the result is not finite.
+    """
+    return transfer_with_report(
+        reference, target, method=method, scale=scale, max_rigid_distance=max_rigid_distance, n_iter=n_iter,
+        n_smooth=n_smooth, lamb=lamb, repair=repair, seed=seed, icp_samples=icp_samples,
+    )[0]
+
+
+for _f in (transfer_with_report, transfer_uv):
+    if _f.__doc__:  # None under python -OO
+        _f.__doc__ = _f.__doc__.replace("    {params}", _PARAMETERS_DOC.strip("\n"))
+del _f

@@ -1,0 +1,187 @@
+"""Carry a UV map through a movie, frame k → k±1 → …, with a QC row per frame."""
+
+from __future__ import annotations
+
+import inspect
+import logging
+import time
+import warnings
+from typing import Callable, Sequence
+
+from ..errors import EXPECTED_ERRORS, Cancelled, InputError
+from ..types import Mesh
+from ._api import METHODS, _check_options, _transfer, transfer_with_report
+from ._target import _check_mesh
+from .qc import _thresholds, qc_table, transfer_qc
+
+__all__ = ["propagate_uv"]
+
+_log = logging.getLogger(__name__)
+
+# the keyword options of transfer_uv that propagate_uv passes on, with their defaults
+_TRANSFER_DEFAULTS = {
+    k: p.default
+    for k, p in inspect.signature(transfer_with_report).parameters.items()
+    if p.kind is p.KEYWORD_ONLY and k != "method"
+}
+_TRANSFER_OPTIONS = tuple(_TRANSFER_DEFAULTS)
+
+
+def _cancelled(cancel) -> bool:
+    """Whether ``cancel`` (None, a threading.Event or a callable returning bool) is set."""
+    if cancel is None:
+        return False
+    if hasattr(cancel, "is_set"):
+        return bool(cancel.is_set())
+    return bool(cancel())
+
+
+def propagate_uv(
+    reference: Mesh,
+    key_frame_index: int,
+    frames: Sequence[Mesh],
+    method: str = "shrinkwrap",
+    *,
+    direction: str = "both",
+    qc_thresholds: dict | None = None,
+    progress: Callable[[int, int, dict], None] | None = None,
+    cancel=None,
+    **options,
+):
+    """Carry the reference UV map through a movie, frame k → k±1 → ….
+
+    Each frame is reached from its neighbour nearer the key frame (the last frame that passed
+    QC, so one bad frame does not poison the rest of the chain). Every frame gets a QC row;
+    a frame whose transfer raised one of the library's expected errors (no overlap, mirror
+    image, bad topology, a solver failure: :data:`~napari_tissue_cartography.errors.EXPECTED_ERRORS`)
+    gets ``ok=False`` with the reason and ``None`` in the mesh list, never a silent pass. Any
+    other exception is a bug: it is logged with its traceback and raised. A
+    :class:`~napari_tissue_cartography.errors.Cancelled` raised inside (by a ``progress``
+    callback, say) is raised too.
+
+    Parameters
+    ----------
+    reference : Mesh
+        The mesh with the UV map, lying on ``frames[key_frame_index]``.
+    key_frame_index : int
+        Frame of the reference (negative indices count from the end).
+    frames : sequence of Mesh
+        The surfaces of all frames, each meshed independently (any vertex count/topology).
+    method : {"shrinkwrap", "rigid", "conformal"}
+    direction : {"both", "forward", "backward"}
+        Frames after the key frame, before it, or both. Frames not visited get ``None`` and
+        a row with ``ok=False``, ``reason="not computed (direction=...)"``.
+    qc_thresholds : dict, optional
+        Passed to :func:`transfer_qc`.
+    progress : callable, optional
+        ``progress(done, total, row)`` after each frame.
+    cancel : threading.Event or callable, optional
+        Checked before each frame; when set, the remaining frames get ``reason="cancelled"``.
+    **options
+        Passed to :func:`transfer_uv` (``scale``, ``max_rigid_distance``, ``n_iter``, ...);
+        checked before the first frame.
+
+    Returns
+    -------
+    meshes : list of Mesh or None
+        One per frame; ``meshes[key_frame_index]`` is the reference itself.
+    table : pandas.DataFrame
+        One QC row per frame (:func:`qc_table`), with ``frame``, ``source_frame``, ``ok``,
+        ``reason`` and the :func:`transfer_qc` columns.
+    """
+    _check_mesh(reference, "reference")
+    frames = list(frames)
+    n = len(frames)
+    if n == 0:
+        raise InputError("frames: the list of frame meshes is empty")
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    unknown = set(options) - set(_TRANSFER_OPTIONS)
+    if unknown:
+        raise InputError(f"options: unknown transfer option(s) {sorted(unknown)}; expected some of {_TRANSFER_OPTIONS}")
+    opts = _check_options(method, **{**_TRANSFER_DEFAULTS, **options})
+    _thresholds(qc_thresholds)
+    if direction not in ("both", "forward", "backward"):
+        raise InputError(f"direction: expected 'both', 'forward' or 'backward', got {direction!r}")
+    k = int(key_frame_index)
+    if k < 0:
+        k += n
+    if not 0 <= k < n:
+        raise InputError(f"key_frame_index: {key_frame_index} is out of range for {n} frames")
+    for i, fr in enumerate(frames):
+        if not isinstance(fr, Mesh):
+            raise InputError(f"frames[{i}]: expected a Mesh, got {type(fr).__name__}")
+
+    meshes: list[Mesh | None] = [None] * n
+    rows: dict[int, dict] = {}
+    order = [k]
+    if direction in ("both", "forward"):
+        order += list(range(k + 1, n))
+    if direction in ("both", "backward"):
+        order += list(range(k - 1, -1, -1))
+    total = len(order)
+
+    def fail_row(i, src, reason):
+        return {"frame": i, "source_frame": src, "method": method, "ok": False, "reason": reason}
+
+    last_ok = {+1: k, -1: k}
+    done = 0
+    for i in order:
+        if _cancelled(cancel):
+            rows[i] = fail_row(i, None, "cancelled")
+            continue
+        t0 = time.perf_counter()
+        side = 0 if i == k else (1 if i > k else -1)
+        if side == 0:
+            src = k
+            meshes[k] = reference
+            try:
+                _check_mesh(frames[k], f"frames[{k}]")
+                row = transfer_qc(reference, frames[k], reference, thresholds=qc_thresholds)
+                row.update(frame=k, source_frame=k, method="reference", inverted_repaired=0)
+            except Cancelled:
+                raise
+            except EXPECTED_ERRORS as e:  # reported as a failed frame
+                row = fail_row(k, k, f"{type(e).__name__}: {e}")
+            except Exception:
+                _log.exception("propagate_uv: unexpected error on the key frame %d", k)
+                raise
+        else:
+            src = last_ok[side]
+            source_mesh = meshes[src]
+            try:
+                _check_mesh(frames[i], f"frames[{i}]")
+                with warnings.catch_warnings():
+                    # what the transfer warns about (remaining inversions) is in the QC row
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    out, rep = _transfer(source_mesh, frames[i], opts)
+                row = transfer_qc(out, frames[i], reference, thresholds=qc_thresholds)
+                row.update(
+                    frame=i,
+                    source_frame=src,
+                    method=method,
+                    inverted_repaired=rep["inverted_found"] - rep["inverted_remaining"],
+                    rigid_scale=rep["rigid_scale"],
+                    rigid_mean_distance=rep["rigid_mean_distance"],
+                )
+                meshes[i] = out
+                if row["ok"]:
+                    last_ok[side] = i
+            except Cancelled:
+                raise
+            except EXPECTED_ERRORS as e:  # reported as a failed frame
+                row = fail_row(i, src, f"{type(e).__name__}: {e}")
+            except Exception:
+                _log.exception("propagate_uv: unexpected error on frame %d (from frame %d)", i, src)
+                raise
+        row["seconds"] = time.perf_counter() - t0
+        if not row["ok"]:
+            warnings.warn(f"propagate_uv: frame {i} failed QC: {row['reason']}", RuntimeWarning, stacklevel=2)
+        rows[i] = row
+        done += 1
+        if progress is not None:
+            progress(done, total, row)
+    for i in range(n):
+        if i not in rows:
+            rows[i] = fail_row(i, None, f"not computed (direction={direction!r})")
+    return meshes, qc_table([rows[i] for i in range(n)])

@@ -1,0 +1,293 @@
+"""Quality control of a transfer: one frame (:func:`transfer_qc`), a table (:func:`qc_table`)
+and a plot (:func:`plot_qc`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .._geometry import map_distortion
+from ..errors import InputError
+from ..types import Mesh
+from ._shrinkwrap import _orientation_measure
+from ._target import _check_mesh, _mean_edge, _referenced, _Surface
+
+__all__ = ["QC_THRESHOLDS", "transfer_qc", "qc_table", "plot_qc"]
+
+#: Default pass/fail thresholds of :func:`transfer_qc`. Distances are in units of the target's
+#: mean edge length ``h`` unless given in µm by the caller (``max_mean_distance_um`` etc.).
+QC_THRESHOLDS = {
+    "max_mean_distance": 0.1,  # × h, transferred → target, mean
+    "max_hausdorff": 1.0,  # × h, max over both directions
+    "max_inverted": 0,  # triangles
+    "max_conformal_p99": 10.0,  # σ1/σ2 of the reference → transferred map, 99th percentile
+}
+_THRESHOLD_KEYS = set(QC_THRESHOLDS) | {"max_mean_distance_um", "max_hausdorff_um"}
+
+
+def _corner_angles(v, f):
+    p = v[f]
+    out = np.empty((len(f), 3))
+    for k in range(3):
+        u = p[:, (k + 1) % 3] - p[:, k]
+        w = p[:, (k + 2) % 3] - p[:, k]
+        c = np.einsum("fi,fi->f", u, w) / np.maximum(
+            np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300
+        )
+        out[:, k] = np.arccos(np.clip(c, -1, 1))
+    return out
+
+
+def _thresholds(thresholds) -> dict:
+    thr = dict(QC_THRESHOLDS)
+    if thresholds is None:
+        return thr
+    if not isinstance(thresholds, dict):
+        raise InputError(f"thresholds: expected a dict, got {type(thresholds).__name__}")
+    for key, val in thresholds.items():
+        if key not in _THRESHOLD_KEYS:
+            raise InputError(f"thresholds: unknown key {key!r}; expected some of {sorted(_THRESHOLD_KEYS)}")
+        try:
+            ok = math.isfinite(float(val)) and float(val) >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(f"thresholds[{key!r}]: expected a finite number >= 0, got {val!r}")
+        thr[key] = float(val)
+    return thr
+
+
+def transfer_qc(
+    transferred: Mesh,
+    target: Mesh,
+    reference: Mesh,
+    *,
+    thresholds: dict | None = None,
+) -> dict:
+    """Quality of a transfer: distances to the target, inversions, distortion, mirror flips.
+
+    Parameters
+    ----------
+    transferred : Mesh
+        The result of :func:`transfer_uv` (the reference's faces, on the target surface).
+    target : Mesh
+        The surface it should lie on.
+    reference : Mesh
+        The mesh it was transferred from (same faces), for the distortion statistics.
+    thresholds : dict, optional
+        Overrides of :data:`QC_THRESHOLDS`; ``max_mean_distance_um`` / ``max_hausdorff_um``
+        give the distance limits in µm instead of target edge lengths.
+
+    Returns
+    -------
+    dict
+        ``mean_distance``, ``max_distance`` (µm, transferred vertices → target surface),
+        ``mean_distance_back``, ``max_distance_back`` (target vertices → transferred
+        surface), ``hausdorff`` (max of both), ``edge_length`` (target mean, µm),
+        ``inverted`` (faces whose normal opposes the target's normal under them, against
+        the area-weighted majority: :func:`~napari_tissue_cartography.mesh.orientation_flips`),
+        ``degenerate`` (faces of zero area), ``mirror`` (the best
+        orthogonal map reference → transferred is a reflection), ``area_ratio_p01``,
+        ``area_ratio_p99``, ``area_ratio_min``, ``area_log_std`` (per-face area ratio
+        normalised by the total), ``conformal_mean``, ``conformal_p99``, ``conformal_max``
+        (σ1/σ2 of the per-face linear map, 1 = angle preserving), ``angle_error_deg``
+        (mean absolute change of the corner angles), ``ok`` and ``reason``.
+    """
+    _check_mesh(transferred, "transferred")
+    _check_mesh(transferred, "transferred")
+    _check_mesh(target, "target")
+    _check_mesh(reference, "reference")
+    if transferred.n_vertices != reference.n_vertices or not np.array_equal(transferred.faces, reference.faces):
+        raise InputError(
+            "transferred: expected the reference's faces and vertex count (a mesh made by transfer_uv), "
+            f"got {transferred.n_vertices} vertices / {transferred.n_faces} faces for a reference with "
+            f"{reference.n_vertices} / {reference.n_faces}"
+        )
+    thr = _thresholds(thresholds)
+    tgt = _Surface(target.vertices, target.faces)
+    x = transferred.vertices
+    f = transferred.faces
+    d2, I, _ = tgt.closest(x)
+    # distances between the surfaces: loose vertices (in no face) are not part of either
+    used = _referenced(f, len(x))
+    d = np.sqrt(d2[used])
+    back = _Surface(x, f)
+    db = np.sqrt(back.closest(target.vertices[_referenced(target.faces, target.n_vertices)])[0])
+    h = _mean_edge(target.vertices, target.faces)
+    # the one definition of distortion and of an inverted face (the orientation measure: the
+    # face normal against the target normal under it), as the transfer's own repair uses it
+    dist = map_distortion(reference.vertices, f, x, signed=_orientation_measure(x, f, tgt, I))
+    K, ratio = dist["conformal"], dist["area_ratio"]
+    fin = np.isfinite(ratio) & (ratio > 0)
+    ang = np.degrees(np.abs(_corner_angles(x, f) - _corner_angles(reference.vertices, f)))
+    # mirror: the best orthogonal map between corresponding vertices is a reflection
+    X = reference.vertices[used] - reference.vertices[used].mean(0)
+    Y = x[used] - x[used].mean(0)
+    U, _, Vt = np.linalg.svd(X.T @ Y)
+    mirror = bool(np.linalg.det(U @ Vt) < 0)
+    Kf = K[np.isfinite(K)]
+    row = {
+        "n_vertices_target": int(target.n_vertices),
+        "mean_distance": float(d.mean()),
+        "max_distance": float(d.max()),
+        "mean_distance_back": float(db.mean()),
+        "max_distance_back": float(db.max()),
+        "hausdorff": float(max(d.max(), db.max())),
+        "edge_length": h,
+        "inverted": int(dist["flipped"].sum()),
+        "degenerate": int(dist["degenerate"].sum()),
+        "mirror": mirror,
+        "area_ratio_min": float(ratio[fin].min()) if fin.any() else float("nan"),
+        "area_ratio_p01": float(np.percentile(ratio[fin], 1)) if fin.any() else float("nan"),
+        "area_ratio_p99": float(np.percentile(ratio[fin], 99)) if fin.any() else float("nan"),
+        "area_log_std": float(np.log(ratio[fin]).std()) if fin.any() else float("nan"),
+        "conformal_mean": float(Kf.mean()) if len(Kf) else float("inf"),
+        "conformal_p99": float(np.percentile(Kf, 99)) if len(Kf) else float("inf"),
+        "conformal_max": float(Kf.max()) if len(Kf) else float("inf"),
+        "angle_error_deg": float(ang.mean()),
+    }
+    lim_mean = thr.get("max_mean_distance_um", thr["max_mean_distance"] * h)
+    lim_h = thr.get("max_hausdorff_um", thr["max_hausdorff"] * h)
+    reasons = []
+    if row["mean_distance"] > lim_mean:
+        reasons.append(f"mean distance {row['mean_distance']:.3g} µm > {lim_mean:.3g} µm")
+    if row["hausdorff"] > lim_h:
+        reasons.append(f"Hausdorff distance {row['hausdorff']:.3g} µm > {lim_h:.3g} µm")
+    if row["inverted"] > thr["max_inverted"]:
+        reasons.append(f"{row['inverted']} inverted triangle(s)")
+    if mirror:
+        reasons.append("mirror flip")
+    if not row["conformal_p99"] <= thr["max_conformal_p99"]:
+        reasons.append(f"conformal distortion p99 {row['conformal_p99']:.3g} > {thr['max_conformal_p99']:.3g}")
+    row["ok"] = not reasons
+    row["reason"] = "; ".join(reasons)
+    return row
+
+
+_QC_COLUMNS = [
+    "frame",
+    "ok",
+    "reason",
+    "source_frame",
+    "method",
+    "mean_distance",
+    "max_distance",
+    "mean_distance_back",
+    "max_distance_back",
+    "hausdorff",
+    "edge_length",
+    "inverted",
+    "degenerate",
+    "inverted_repaired",
+    "mirror",
+    "area_ratio_min",
+    "area_ratio_p01",
+    "area_ratio_p99",
+    "area_log_std",
+    "conformal_mean",
+    "conformal_p99",
+    "conformal_max",
+    "angle_error_deg",
+    "rigid_scale",
+    "rigid_mean_distance",
+    "seconds",
+    "n_vertices_target",
+]
+
+
+def qc_table(rows: Sequence[dict]):
+    """A pandas DataFrame of per-frame QC rows (from :func:`transfer_qc` / :func:`propagate_uv`).
+
+    Known columns come first in a fixed order (``frame``, ``ok``, ``reason``, distances in µm,
+    ``inverted``, distortion statistics, ...), sorted by ``frame`` when present.
+    """
+    import pandas as pd
+
+    df = pd.DataFrame(list(rows))
+    cols = [c for c in _QC_COLUMNS if c in df.columns] + [c for c in df.columns if c not in _QC_COLUMNS]
+    df = df[cols]
+    if "frame" in df.columns and len(df):
+        df = df.sort_values("frame", kind="stable").reset_index(drop=True)
+    return df
+
+
+
+_PLOT_SUFFIXES = (".svg", ".png", ".pdf")
+
+
+def plot_qc(table, path) -> Path:
+    """Plot a QC table (distances, inverted triangles, distortion per frame) to a file.
+
+    Three panels over the frame number; failing frames are shaded red. Drawn with matplotlib
+    (the Agg backend: no display needed); the format follows the file suffix. In an SVG file
+    each curve is a group with id ``qc-line-<panel>-<series>`` and each shaded failing frame
+    one with id ``qc-fail-<panel>-<frame>``, so the figure can be checked or restyled.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame or sequence of dict
+        From :func:`qc_table` / :func:`propagate_uv`.
+    path : str or Path
+        Output file: ``.svg``, ``.png`` or ``.pdf``.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in _PLOT_SUFFIXES:
+        raise InputError(f"path: expected a file ending in one of {_PLOT_SUFFIXES}, got {path.name!r}")
+    if not path.parent.is_dir():
+        raise InputError(f"path: folder {path.parent} does not exist")
+    df = table if hasattr(table, "columns") else qc_table(table)
+    frames = [int(t) for t in df["frame"]] if "frame" in df.columns else list(range(len(df)))
+    fails = [not bool(o) for o in df["ok"]] if "ok" in df.columns else [False] * len(df)
+
+    def col(c):
+        return df[c].to_numpy(float) if c in df.columns else np.full(len(df), np.nan)
+
+    panels = [
+        (
+            "distance to target (µm)",
+            "µm",
+            [
+                ("mean", col("mean_distance"), "#1f77b4"),
+                ("max", col("max_distance"), "#ff7f0e"),
+                ("Hausdorff", col("hausdorff"), "#2ca02c"),
+            ],
+        ),
+        ("inverted triangles", "count", [("inverted", col("inverted"), "#d62728")]),
+        (
+            "distortion vs reference",
+            "ratio",
+            [
+                ("conformal p99", col("conformal_p99"), "#9467bd"),
+                ("area p99", col("area_ratio_p99"), "#8c564b"),
+            ],
+        ),
+    ]
+    # matplotlib is imported here: the package import stays cheap, and the figure is drawn
+    # off-screen (a Figure with its own Agg canvas never touches pyplot's global backend)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 7))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for p, (ax, (title, ylab, series)) in enumerate(zip(axes, panels)):
+        for t, fail in zip(frames, fails):
+            if fail:
+                ax.axvspan(t - 0.4, t + 0.4, color="#f4b6b6", alpha=0.7, gid=f"qc-fail-{p}-{t}")
+        for name, v, color in series:
+            ax.plot(frames, v, "o-", color=color, label=name, ms=3, gid=f"qc-line-{p}-{name.replace(' ', '_')}")
+        ax.set_title(title, fontsize=10)
+        ax.set_ylabel(ylab)
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("frame")
+    fig.tight_layout()
+    fig.savefig(path, format=suffix[1:])
+    return path

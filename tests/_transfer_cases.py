@@ -1,0 +1,174 @@
+"""Shared surfaces of the transfer tests: analytic shapes with known correspondences, and the
+pre-renovation implementations that the library replacements are checked against."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from napari_tissue_cartography.datasets import ellipsoid_mesh
+from napari_tissue_cartography.transfer._rigid import _rotvec
+from napari_tissue_cartography.transfer._target import _Surface
+from napari_tissue_cartography.types import Mesh
+
+trimesh = pytest.importorskip("trimesh")
+
+AXES = np.array([30.0, 20.0, 15.0])
+BUMP = np.array([0.55, 0.5, 0.67]) / np.linalg.norm([0.55, 0.5, 0.67])  # off every symmetry plane
+
+
+def _rot(rv):
+    return _rotvec(np.asarray(rv, float))
+
+
+def bumped(unit, axes=AXES, amp=0.25, width=0.08):
+    """Ellipsoid with one bump (an 'anatomical landmark'): a chiral shape with no symmetry."""
+    r = 1 + amp * np.exp(-(1 - unit @ BUMP) / width)
+    return unit * r[:, None] * axes
+
+
+def uv_sphere_ref(n_lat=32, n_lon=64):
+    m = ellipsoid_mesh((0, 0, 0), (1, 1, 1), n_lat, n_lon)
+    u = m.vertices / np.linalg.norm(m.vertices, axis=1, keepdims=True)
+    return m.copy(vertices=bumped(u))
+
+
+def ico_target(subdiv=4, R=np.eye(3), t=np.zeros(3), s=1.0):
+    ico = trimesh.creation.icosphere(subdiv)
+    v = bumped(np.asarray(ico.vertices))
+    return Mesh(s * v @ R.T + t, np.asarray(ico.faces)), (lambda x: s * x @ R.T + t)
+
+
+
+def surf_dist(mesh_or_v, target):
+    v = mesh_or_v.vertices if isinstance(mesh_or_v, Mesh) else mesh_or_v
+    return np.sqrt(_Surface(target.vertices, target.faces).closest(v)[0])
+
+
+R0 = _rot([0.4, -0.7, 1.1])
+t0 = np.array([12.0, -5.0, 7.0])
+
+
+@pytest.fixture(scope="module")
+def sphere_case():
+    ref = uv_sphere_ref()
+    tgt, f = ico_target(4, R0, t0, 1.1)
+    return ref, tgt, f
+
+
+def tube(n_theta, n_z, radius=10.0, length=60.0, bend=0.0, jitter=0.0, seed=0):
+    """Open tapering tube with a ridge (annulus topology) and a UV map (u = angle, v = height).
+
+    ``bend`` (radians) bends the axis into a circular arc of that total angle in the X-Y
+    plane; material point (θ, s) goes to the same (θ, s) of the bent tube (arc length kept).
+    Returns the mesh and the map (θ, s) → 3D.
+    """
+    rng = np.random.default_rng(seed)
+    th = 2 * np.pi * np.arange(n_theta) / n_theta
+    s = np.linspace(0, length, n_z)
+    TH, S = np.meshgrid(th, s, indexing="ij")
+    if jitter:
+        S = S + jitter * (rng.random(S.shape) - 0.5) * length / n_z
+        S[:, 0], S[:, -1] = 0, length
+        TH = TH + jitter * (rng.random(TH.shape) - 0.5) * 2 * np.pi / n_theta
+
+    def embed(TH, S):
+        TH, S = np.asarray(TH), np.asarray(S)
+        # tapering, with a ridge at θ = 0.5: no rotation maps the tube onto itself
+        rad = radius * (1 - 0.3 * S / length) * (1 + 0.15 * np.exp(-((np.angle(np.exp(1j * (TH - 0.5)))) ** 2) / 0.3))
+        ca, sa = np.cos(TH) * rad, np.sin(TH) * rad
+        if bend == 0:
+            return np.stack([sa, ca, S - length / 2], -1)
+        Rb = length / bend  # bend radius of the axis
+        phi = (S - length / 2) / Rb
+        # axis point on a circle in the (Y=0..) X-Z plane; ca offsets radially, sa along Y
+        ax_x = Rb * (1 - np.cos(phi))
+        ax_z = Rb * np.sin(phi)
+        return np.stack([sa, ax_x * 0 + ca * np.cos(phi) + ax_x, ax_z - ca * np.sin(phi)], -1)
+
+    v = embed(TH, S).reshape(-1, 3)
+    idx = np.arange(n_theta * n_z).reshape(n_theta, n_z)
+    faces = []
+    for i in range(n_theta):
+        i2 = (i + 1) % n_theta
+        a, b = idx[i, :-1], idx[i, 1:]
+        c, d = idx[i2, :-1], idx[i2, 1:]
+        faces += [np.stack([a, c, d], 1), np.stack([a, d, b], 1)]
+    faces = np.concatenate(faces)
+    # UV with a seam at θ = 0: duplicate the first column
+    uv_idx = np.arange((n_theta + 1) * n_z).reshape(n_theta + 1, n_z)
+    uu = np.concatenate([TH, TH[:1] + 2 * np.pi]) / (2 * np.pi)
+    vv = np.concatenate([S, S[:1]]) / length
+    uv = np.stack([uu.ravel(), vv.ravel()], 1)
+    uvf = []
+    for i in range(n_theta):
+        a, b = uv_idx[i, :-1], uv_idx[i, 1:]
+        c, d = uv_idx[i + 1, :-1], uv_idx[i + 1, 1:]
+        uvf += [np.stack([a, c, d], 1), np.stack([a, d, b], 1)]
+    m = Mesh(v, faces, uv=uv, uv_faces=np.concatenate(uvf), name="tube")
+    return m, (TH.ravel(), S.ravel()), embed
+
+
+@pytest.fixture(scope="module")
+def tube_case():
+    ref, (th, s), _ = tube(48, 40)
+    tgt, _, embed_bent = tube(61, 53, bend=np.radians(30), jitter=0.6, seed=3)
+    R = _rot([0.2, 0.3, -0.1])
+    tgt = Mesh(tgt.vertices @ R.T + [3.0, 1.0, -2.0], tgt.faces)
+    expected = embed_bent(th, s) @ R.T + [3.0, 1.0, -2.0]
+    return ref, tgt, expected
+
+
+
+def cap(n_r, n_t, radius=20.0, angle=1.2, rot=np.eye(3), shift=np.zeros(3), squash=1.0):
+    """An asymmetric cap (disk topology) around +Z with a polar UV map; returns mesh and map."""
+    r = np.linspace(0, 1, n_r)[1:]
+    t = 2 * np.pi * np.arange(n_t) / n_t
+    Rr, Tt = np.meshgrid(r, t, indexing="ij")
+    pts_r = np.concatenate([[0.0], Rr.ravel()])
+    pts_t = np.concatenate([[0.0], Tt.ravel()])
+
+    def embed(pr, pt):
+        a = pr * angle
+        p = np.stack([np.sin(a) * np.cos(pt), np.sin(a) * np.sin(pt), np.cos(a) * squash], -1) * radius
+        # elliptic, with a bulge towards θ = 0.7: no rotation maps the cap onto itself
+        bulge = 1 + 0.2 * pr * np.exp(-(np.angle(np.exp(1j * (pt - 0.7))) ** 2) / 0.3)
+        p = p * bulge[:, None] * [1.25, 1.0, 1.0]
+        return p @ rot.T + shift
+
+    v = embed(pts_r, pts_t)
+    faces = []
+    ring = lambda i: 1 + i * n_t + (np.arange(n_t))  # noqa: E731
+    j = np.arange(n_t)
+    faces.append(np.stack([np.zeros(n_t, int), ring(0), ring(0)[(j + 1) % n_t]], 1))
+    for i in range(n_r - 2):
+        a, b = ring(i), ring(i)[(j + 1) % n_t]
+        c, d = ring(i + 1), ring(i + 1)[(j + 1) % n_t]
+        faces += [np.stack([a, c, d], 1), np.stack([a, d, b], 1)]
+    f = np.concatenate(faces)
+    uv = 0.5 + 0.5 * np.stack([pts_r * np.cos(pts_t), pts_r * np.sin(pts_t)], 1)
+    return Mesh(v, f, uv=uv), (pts_r, pts_t), embed
+
+
+
+def _movie(n=5, seed=1):
+    """A growing, turning, drifting bumped ellipsoid, each frame its own triangulation."""
+    frames, maps = [], []
+    for i in range(n):
+        R = _rot([0.04 * i, -0.03 * i, 0.05 * i])
+        tr = np.array([1.5, -0.5, 0.8]) * i
+        s = 1 + 0.03 * i
+        m, f = ico_target(3 + (i % 2), R, tr, s)
+        frames.append(m)
+        maps.append(f)
+    return frames, maps
+
+
+
+def _read(path):
+    from napari_tissue_cartography.io import read_obj
+
+    return read_obj(path)
+
