@@ -172,3 +172,121 @@ def _read(path):
 
     return read_obj(path)
 
+
+
+# ----------------------------------------------------------------------------------------
+# the hand-written originals (before the renovation), kept as references for the library
+# replacements and the shared _geometry primitives
+# ----------------------------------------------------------------------------------------
+def old_rotvec(r):
+    th = np.linalg.norm(r)
+    if th < 1e-15:
+        return np.eye(3)
+    k = r / th
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
+
+
+def old_similarity(P, Q, w=None, scale=True):
+    if w is None:
+        w = np.ones(len(P))
+    w = w / w.sum()
+    mp = w @ P
+    mq = w @ Q
+    X = P - mp
+    Y = Q - mq
+    H = (X * w[:, None]).T @ Y
+    U, S, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
+    D = np.diag([1.0, 1.0, d])
+    R = Vt.T @ D @ U.T
+    var = float(w @ (X**2).sum(1))
+    s = float(np.trace(np.diag(S) @ D) / var) if (scale and var > 0) else 1.0
+    t = mq - s * R @ mp
+    return R, s, t
+
+
+def old_mean_edge(v, f):
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    return float(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).mean())
+
+
+def old_uniform_laplacian(n, f):
+    import scipy.sparse as sp
+
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    A = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+    A.data[:] = 1.0
+    deg = np.asarray(A.sum(1)).ravel()
+    deg[deg == 0] = 1
+    return (sp.diags(1.0 / deg) @ A - sp.eye(n)).tocsr()
+
+
+def _old_local_frames(v, f):
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    e1 = p1 - p0
+    e2 = p2 - p0
+    a = np.linalg.norm(e1, axis=1)
+    ex = e1 / np.maximum(a, 1e-300)[:, None]
+    n = np.cross(e1, e2)
+    nn = np.linalg.norm(n, axis=1)
+    ey = np.cross(n / np.maximum(nn, 1e-300)[:, None], ex)
+    T = np.zeros((len(f), 2, 2))
+    T[:, 0, 0] = a
+    T[:, 0, 1] = np.einsum("fi,fi->f", e2, ex)
+    T[:, 1, 1] = np.einsum("fi,fi->f", e2, ey)
+    return T
+
+
+def old_distortion(ref_v, v, f):
+    """Per-face conformal distortion σ1/σ2 and normalised area ratio reference → ``v``."""
+    from napari_tissue_cartography._geometry import face_areas
+
+    Tr = _old_local_frames(ref_v, f)
+    Tt = _old_local_frames(v, f)
+    det_r = Tr[:, 0, 0] * Tr[:, 1, 1]
+    ok = np.abs(det_r) > 1e-300
+    inv = np.zeros_like(Tr)
+    inv[ok, 0, 0] = 1 / Tr[ok, 0, 0]
+    inv[ok, 1, 1] = 1 / Tr[ok, 1, 1]
+    inv[ok, 0, 1] = -Tr[ok, 0, 1] / det_r[ok]
+    J = Tt @ inv
+    fro2 = (J**2).sum((1, 2))
+    det = np.abs(np.linalg.det(J))
+    disc = np.sqrt(np.maximum(fro2**2 - 4 * det**2, 0))
+    s1 = np.sqrt((fro2 + disc) / 2)
+    s2 = np.sqrt(np.maximum((fro2 - disc) / 2, 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        K = np.where(s2 > 0, s1 / s2, np.inf)
+    ar = face_areas(ref_v, f)
+    at = face_areas(v, f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (at / at.sum()) / (ar / ar.sum())
+    return K, ratio
+
+
+def old_inverted_faces(x, faces, tgt, vertex_faces, orientation=None):
+    from napari_tissue_cartography._geometry import face_normals
+
+    n = face_normals(x, faces, normalize=False)
+    area2 = np.linalg.norm(n, axis=1)
+    tn = tgt.face_normals[vertex_faces][faces].sum(1)
+    dots = np.einsum("fi,fi->f", n, tn)
+    if orientation is None:
+        orientation = 1.0 if dots.sum() >= 0 else -1.0
+    scale = np.median(area2) if len(area2) else 1.0
+    bad = (orientation * dots <= 0) | (area2 <= 1e-12 * max(scale, 1e-300))
+    return bad, orientation
+
+
+def folded(mesh, vertex=0, push=2.5):
+    """``mesh`` with one vertex pushed across its neighbours along the surface: a fold."""
+    surf = _Surface(mesh.vertices, mesh.faces)
+    x = mesh.vertices.copy()
+    f = mesh.faces
+    nb = np.unique(f[(f == vertex).any(1)])
+    nb = nb[nb != vertex]
+    x[vertex] = x[vertex] + push * (x[nb[0]] - x[vertex])
+    _, I, x = surf.closest(x)
+    return x, I, surf

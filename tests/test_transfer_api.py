@@ -7,6 +7,8 @@ import pytest
 
 from _transfer_cases import *  # noqa: F401,F403 -- the shared surfaces and fixtures
 from _transfer_cases import _movie, _read, _rot  # noqa: F401
+from _transfer_cases import old_distortion, old_inverted_faces, old_mean_edge, old_rotvec, old_similarity  # noqa: F401
+from _transfer_cases import folded, old_uniform_laplacian  # noqa: F401
 from napari_tissue_cartography import transfer as T
 from napari_tissue_cartography.errors import ComputationError, InputError
 from napari_tissue_cartography.types import Mesh
@@ -65,3 +67,77 @@ def test_loose_vertices_are_not_part_of_the_surface():
         qc = T.transfer_qc(out, plain, loose_ref)
         assert qc["ok"], (method, qc["reason"])
         assert qc["max_distance"] < 0.5 and not qc["mirror"]
+
+
+def test_transfer_uv_returns_a_mesh_and_with_report_shares_it(sphere_case):
+    import inspect
+
+    ref, tgt, _ = sphere_case
+    out = T.transfer_uv(ref, tgt, "shrinkwrap")
+    assert isinstance(out, Mesh)
+    out2, rep = T.transfer_with_report(ref, tgt, method="shrinkwrap")
+    np.testing.assert_array_equal(out.vertices, out2.vertices)
+    assert rep["method"] == "shrinkwrap" and rep["rigid_det"] == pytest.approx(1.0)
+    assert {"inverted_found", "inverted_remaining", "degenerate_remaining", "seconds"} <= set(rep)
+    assert "return_report" not in inspect.signature(T.transfer_uv).parameters
+    for fn in (T.transfer_uv, T.transfer_with_report, T.rigid_align, T.transfer_qc, T.propagate_uv, T.plot_qc):
+        assert not [p for p in inspect.signature(fn).parameters if p.startswith("_")], fn.__name__
+    assert inspect.signature(T.transfer_with_report).parameters["method"].kind is inspect.Parameter.KEYWORD_ONLY
+
+
+def test_bad_parameters_and_meshes_named(sphere_case):
+    ref, tgt, _ = sphere_case
+    nan = float("nan")
+    for kw, name in [({"icp_samples": 0}, "icp_samples"), ({"icp_samples": -3}, "icp_samples"),
+                     ({"icp_samples": True}, "icp_samples"), ({"lamb": nan}, "lamb"), ({"lamb": 2.0}, "lamb"),
+                     ({"lamb": -0.5}, "lamb"), ({"max_rigid_distance": nan}, "max_rigid_distance"),
+                     ({"max_rigid_distance": -1.0}, "max_rigid_distance"), ({"n_iter": -1}, "n_iter"),
+                     ({"n_smooth": 1.5}, "n_smooth"), ({"scale": "yes"}, "scale"), ({"repair": None}, "repair"),
+                     ({"seed": -1}, "seed")]:
+        with pytest.raises(InputError, match=name):
+            T.transfer_uv(ref, tgt, **kw)
+        with pytest.raises(InputError, match=name):
+            T.transfer_with_report(ref, tgt, **kw)
+    with pytest.raises(InputError, match="icp_samples"):
+        T.propagate_uv(ref, 0, [tgt, tgt], icp_samples=0)
+    with pytest.raises(InputError, match="unknown transfer option"):
+        T.propagate_uv(ref, 0, [tgt, tgt], return_report=True)
+    # no faces; faces out of range (attributes reassigned after construction); NaN vertices
+    nofaces = Mesh(ref.vertices, np.zeros((0, 3), int))
+    with pytest.raises(InputError, match="target: the mesh is empty"):
+        T.transfer_uv(ref, nofaces)
+    broken = tgt.copy()
+    broken.faces = broken.faces.copy()
+    broken.faces[5, 1] = broken.n_vertices + 10
+    with pytest.raises(InputError, match="target: faces index vertices .* out of range"):
+        T.transfer_uv(ref, broken)
+    neg = tgt.copy()
+    neg.faces = neg.faces.copy()
+    neg.faces[0, 0] = -1
+    with pytest.raises(InputError, match="out of range"):
+        T.transfer_qc(neg, neg, neg)
+    nanv = tgt.copy()
+    nanv.vertices = nanv.vertices.copy()
+    nanv.vertices[3] = np.nan
+    with pytest.raises(InputError, match="reference: the vertices contain NaN"):
+        T.transfer_uv(nanv, tgt)
+    with pytest.raises(InputError, match="thresholds"):
+        T.transfer_qc(ref, ref, ref, thresholds={"max_inverted": nan})
+    with pytest.raises(InputError, match="thresholds"):
+        T.transfer_qc(ref, ref, ref, thresholds={"max_invertd": 1})
+
+
+def test_non_finite_results_are_computation_errors(sphere_case, monkeypatch):
+    from napari_tissue_cartography.transfer import _api, _conformal
+
+    ref, tgt, _ = sphere_case
+    # a solver that returns garbage: not an InputError, a ComputationError naming the step
+    with pytest.raises(ComputationError, match="Möbius"):
+        _conformal._least_squares(lambda p: np.full(4, np.nan), np.zeros(2), "sphere Möbius fit")
+
+    def nan_wrap(x0, faces, tgt, **kw):
+        return np.full_like(x0, np.nan), np.zeros(len(x0), np.int64)
+
+    monkeypatch.setattr(_api, "_shrinkwrap", nan_wrap)
+    with pytest.raises(ComputationError, match="non-finite"):
+        T.transfer_uv(ref, tgt)

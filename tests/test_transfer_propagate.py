@@ -9,6 +9,8 @@ import warnings
 
 from _transfer_cases import *  # noqa: F401,F403 -- the shared surfaces and fixtures
 from _transfer_cases import _movie, _read, _rot  # noqa: F401
+from _transfer_cases import old_distortion, old_inverted_faces, old_mean_edge, old_rotvec, old_similarity  # noqa: F401
+from _transfer_cases import folded, old_uniform_laplacian  # noqa: F401
 from napari_tissue_cartography import transfer as T
 from napari_tissue_cartography.errors import ComputationError, InputError
 from napari_tissue_cartography.types import Mesh

@@ -9,6 +9,8 @@ import xml.etree.ElementTree as ET
 
 from _transfer_cases import *  # noqa: F401,F403 -- the shared surfaces and fixtures
 from _transfer_cases import _movie, _read, _rot  # noqa: F401
+from _transfer_cases import old_distortion, old_inverted_faces, old_mean_edge, old_rotvec, old_similarity  # noqa: F401
+from _transfer_cases import folded, old_uniform_laplacian  # noqa: F401
 from napari_tissue_cartography import transfer as T
 from napari_tissue_cartography.errors import ComputationError, InputError
 from napari_tissue_cartography.types import Mesh
@@ -56,3 +58,69 @@ def test_qc_identity_and_flags(sphere_case, tmp_path):
         T.plot_qc(tab, tmp_path / "qc.gif")
     with pytest.raises(InputError, match="does not exist"):
         T.plot_qc(tab, tmp_path / "nowhere" / "qc.svg")
+
+
+# ----------------------------------------------------------------------------------------
+# one definition: the QC's distortion and flips are _geometry's
+# ----------------------------------------------------------------------------------------
+def test_qc_flip_count_is_orientation_flips(sphere_case):
+    from napari_tissue_cartography._geometry import face_areas, face_normals, orientation_flips
+
+    ref, tgt, _ = sphere_case
+    out = T.transfer_uv(ref, tgt, "shrinkwrap")
+    x_fold, _, _ = folded(out, vertex=100, push=2.5)
+    for x in (out.vertices, x_fold):
+        moved = out.copy(vertices=x)
+        qc = T.transfer_qc(moved, tgt, ref)
+        # directly: the face normal against the target normal under it (the sum of the target
+        # face normals closest to its corners), majority weighted by the reference face areas
+        d2, I, _ = igl_closest(x, tgt)
+        tfn = face_normals(tgt.vertices, tgt.faces)
+        s = np.einsum("fi,fi->f", face_normals(x, ref.faces), tfn[I][ref.faces].sum(1))
+        direct = orientation_flips(s, face_areas(ref.vertices, ref.faces))
+        assert qc["inverted"] == int(direct["flipped"].sum())
+        assert qc["degenerate"] == int(direct["degenerate"].sum())
+    assert T.transfer_qc(out, tgt, ref)["inverted"] == 0
+    assert qc["inverted"] > 0 and not qc["ok"] and "inverted" in qc["reason"]
+    # the fold seen by the old hand-written test too (it counted degenerate faces as inverted)
+    surf = T._target._Surface(tgt.vertices, tgt.faces)
+    bad_old, _ = old_inverted_faces(x_fold, ref.faces, surf, surf.closest(x_fold)[1])
+    assert qc["inverted"] + qc["degenerate"] == int(bad_old.sum())
+
+
+def igl_closest(x, mesh):
+    import igl
+
+    return igl.point_mesh_squared_distance(x, mesh.vertices, mesh.faces)
+
+
+def test_qc_distortion_matches_the_original(sphere_case):
+    from napari_tissue_cartography._geometry import map_distortion
+
+    ref, tgt, _ = sphere_case
+    out = T.transfer_uv(ref, tgt, "shrinkwrap")
+    for x in (out.vertices, ref.vertices * [1.5, 1, 1], folded(out, 100)[0]):
+        K_old, ratio_old = old_distortion(ref.vertices, x, ref.faces)
+        d = map_distortion(ref.vertices, ref.faces, x)
+        np.testing.assert_allclose(d["conformal"], K_old, rtol=1e-6)
+        np.testing.assert_allclose(d["area_ratio"], ratio_old, rtol=1e-9)
+        qc = T.transfer_qc(out.copy(vertices=x), Mesh(x, ref.faces), ref)
+        Kf = K_old[np.isfinite(K_old)]
+        assert qc["conformal_p99"] == pytest.approx(np.percentile(Kf, 99), rel=1e-6)
+        assert qc["area_log_std"] == pytest.approx(np.log(ratio_old[ratio_old > 0]).std(), rel=1e-6)
+
+
+def test_mean_edge_is_igl_and_matches_the_original(sphere_case, tube_case):
+    from napari_tissue_cartography._geometry import unique_edges
+
+    ref, tgt, _ = sphere_case
+    tref, _, _ = tube_case
+    for m in (ref, tgt):  # closed: every edge is two half-edges, the old mean exactly
+        assert T._target._mean_edge(m.vertices, m.faces) == pytest.approx(old_mean_edge(m.vertices, m.faces), rel=1e-12)
+    # with a boundary libigl counts each edge once (the old half-edge mean gave boundary edges
+    # half the weight of interior ones): the unique-edge mean, within 0.5 % of the old one
+    e = unique_edges(tref.faces, tref.n_vertices)
+    h = T._target._mean_edge(tref.vertices, tref.faces)
+    assert h == pytest.approx(np.linalg.norm(tref.vertices[e[:, 0]] - tref.vertices[e[:, 1]], axis=1).mean(), rel=1e-12)
+    assert h == pytest.approx(old_mean_edge(tref.vertices, tref.faces), rel=5e-3)
+    assert T.transfer_qc(ref, ref, ref)["edge_length"] == pytest.approx(old_mean_edge(ref.vertices, ref.faces))

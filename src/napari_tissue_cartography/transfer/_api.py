@@ -85,6 +85,11 @@ def _fold_free(x, faces, tgt: _Surface, weights, L, repair: bool, max_attempts: 
     return x, n0, int(fl["flipped"].sum()), int(fl["degenerate"].sum())
 
 
+def _check_finite(x, method):
+    if not np.isfinite(x).all():
+        raise ComputationError(f"transfer_uv: the {method} transfer produced non-finite vertex positions")
+
+
 def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
     """The one implementation behind :func:`transfer_uv` and :func:`transfer_with_report`."""
     t0 = time.perf_counter()
@@ -115,6 +120,7 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
         else:
             x = _conformal(rig.vertices, faces, tgt, seed=opts["seed"])
             _, _, x = tgt.closest(x)
+        _check_finite(x, method)  # before any further AABB query
         weights = face_areas(reference.vertices, faces)
         x, n0, n1, n_deg = _fold_free(x, faces, tgt, weights, L, opts["repair"])
         report["inverted_found"] = n0
@@ -127,8 +133,7 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
                 RuntimeWarning,
                 stacklevel=3,
             )
-    if not np.isfinite(x).all():
-        raise ComputationError(f"transfer_uv: the {method} transfer produced non-finite vertex positions")
+    _check_finite(x, method)
     out = reference.copy(vertices=x)
     report["seconds"] = time.perf_counter() - t0
     return out, report

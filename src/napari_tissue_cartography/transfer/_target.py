@@ -68,7 +68,7 @@ def _referenced(f, n) -> np.ndarray:
 
 
 def _mean_edge(v, f) -> float:
-    """Mean edge length (µm) over the half-edges of the faces (libigl)."""
+    """Mean edge length (µm) over the unique edges of the faces (libigl)."""
     return float(
         igl.avg_edge_length(np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64))
     )
