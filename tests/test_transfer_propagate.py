@@ -112,3 +112,44 @@ def test_midgut_mirror_refused(shared_data):
     assert np.linalg.det(res.rotation) > 0 and np.abs(res.rotation - np.eye(3)).max() < 0.1
 
 
+
+
+# ----------------------------------------------------------------------------------------
+# error handling per frame
+# ----------------------------------------------------------------------------------------
+def test_propagate_expected_errors_become_rows_bugs_are_raised(monkeypatch, caplog):
+    import logging
+
+    from napari_tissue_cartography.errors import Cancelled
+    from napari_tissue_cartography.transfer import propagate as P
+
+    frames, maps = _movie(3)
+    ref0 = uv_sphere_ref(24, 48)
+    ref = ref0.copy(vertices=maps[0](ref0.vertices))
+    real = P._transfer
+
+    def solver_fails(src, tgt, opts):
+        if tgt is frames[1]:
+            raise ComputationError("conformal transfer: the sphere Möbius fit failed (test)")
+        return real(src, tgt, opts)
+
+    monkeypatch.setattr(P, "_transfer", solver_fails)
+    with pytest.warns(RuntimeWarning, match="frame 1 failed"):
+        meshes, tab = T.propagate_uv(ref, 0, frames, direction="forward")
+    assert meshes[1] is None and "ComputationError" in tab.loc[1, "reason"]
+    assert tab.loc[2, "ok"] and tab.loc[2, "source_frame"] == 0
+
+    def bug(src, tgt, opts):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(P, "_transfer", bug)
+    with caplog.at_level(logging.ERROR, logger=P.__name__), pytest.raises(ZeroDivisionError):
+        T.propagate_uv(ref, 0, frames)
+    assert any("unexpected error on frame 1" in r.getMessage() and r.exc_info for r in caplog.records)
+
+    def cancelled(src, tgt, opts):
+        raise Cancelled("stop")
+
+    monkeypatch.setattr(P, "_transfer", cancelled)
+    with pytest.raises(Cancelled):
+        T.propagate_uv(ref, 0, frames)

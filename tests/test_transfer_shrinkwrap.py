@@ -94,3 +94,65 @@ def test_inversion_repair_untangles_fold():
     # the same answer without a precomputed Laplacian
     x3, _, n0b, n1b = _repair_inversions(x, f, surf, I, w)
     assert (n0b, n1b) == (n0, n1) and np.allclose(x3, x2)
+
+
+def test_uniform_laplacian_matches_the_original(sphere_case):
+    ref, _, _ = sphere_case
+    Ln = uniform_laplacian(ref.n_vertices, ref.faces)
+    Lo = old_uniform_laplacian(ref.n_vertices, ref.faces)
+    assert abs(Ln - Lo).max() < 1e-14
+
+
+# ----------------------------------------------------------------------------------------
+# a long chain of a deforming surface: every frame fold-free and on its target
+# ----------------------------------------------------------------------------------------
+def _chain_shape(u, k, amp=0.03):
+    """Ellipsoid with two travelling bumps/dents and a wave, the amplitude growing with k."""
+    a = amp * k
+    d1 = np.array([np.cos(0.3 * k), np.sin(0.3 * k), 0.4])
+    d2 = np.array([0.2, np.cos(0.5 * k + 1), np.sin(0.5 * k + 1)])
+    d1, d2 = d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)
+    r = 1 + a * np.exp(-(1 - u @ d1) / 0.15) - 0.7 * a * np.exp(-(1 - u @ d2) / 0.1)
+    r = r + 0.3 * a * np.sin(3 * u[:, 0] + 0.2 * k) * u[:, 1]
+    return u * r[:, None] * AXES
+
+
+def test_long_deforming_chain_stays_fold_free_and_on_target():
+    from scipy.spatial.transform import Rotation
+
+    n = 32
+    ref0 = ellipsoid_mesh((0, 0, 0), (1, 1, 1), 32, 64)
+    u = ref0.vertices / np.linalg.norm(ref0.vertices, axis=1, keepdims=True)
+    ref = ref0.copy(vertices=_chain_shape(u, 0))
+    frames = []
+    for k in range(n):  # each frame its own triangulation: a randomly turned icosphere, coarse/fine
+        ico = trimesh.creation.icosphere(2 + (k % 2))
+        R = Rotation.random(random_state=np.random.default_rng(100 + k)).as_matrix()
+        frames.append(Mesh(_chain_shape(np.asarray(ico.vertices) @ R.T, k), np.asarray(ico.faces)))
+    cur, found = ref, 0
+    for k in range(1, n):
+        cur, rep = T.transfer_with_report(cur, frames[k], method="shrinkwrap")
+        found += rep["inverted_found"]
+        assert rep["inverted_remaining"] == 0 and rep["degenerate_remaining"] == 0, (k, rep)
+        qc = T.transfer_qc(cur, frames[k], ref)
+        assert qc["inverted"] == 0 and qc["degenerate"] == 0 and not qc["mirror"], (k, qc)
+        # on the target: every vertex on its surface, and the target covered to within ~an edge
+        assert qc["max_distance"] < 1e-9, (k, qc["max_distance"])
+        assert qc["mean_distance_back"] < 0.15 * qc["edge_length"], (k, qc["mean_distance_back"])
+        assert qc["hausdorff"] < 3.0 * qc["edge_length"], (k, qc["hausdorff"], qc["edge_length"])
+    # the chain does fold (the repair had work to do), and nothing was left
+    assert found > 0
+
+
+def test_unrepaired_folds_are_reported_never_silent(sphere_case):
+    from napari_tissue_cartography.transfer._api import _fold_free
+
+    ref, tgt, _ = sphere_case
+    out = T.transfer_uv(ref, tgt, "shrinkwrap")
+    x, _, surf = folded(out, vertex=100)
+    w = face_areas(ref.vertices, ref.faces)
+    _, n0, n1, n_deg = _fold_free(x, ref.faces, surf, w, None, repair=False)
+    assert n0 > 0 and n1 + n_deg == n0  # counted, not repaired
+    x2, m0, m1, m_deg = _fold_free(x, ref.faces, surf, w, uniform_laplacian(ref.n_vertices, ref.faces), repair=True)
+    assert m0 == n0 and m1 == 0 and m_deg == 0
+    assert T.transfer_qc(out.copy(vertices=x2), tgt, ref)["inverted"] == 0
