@@ -149,10 +149,10 @@ def test_unrepaired_folds_are_reported_never_silent(sphere_case):
 
     ref, tgt, _ = sphere_case
     out = T.transfer_uv(ref, tgt, "shrinkwrap")
-    x, _, surf = folded(out, vertex=100)
+    x, I, surf = folded(out, vertex=100)
     w = face_areas(ref.vertices, ref.faces)
-    _, n0, n1, n_deg = _fold_free(x, ref.faces, surf, w, None, repair=False)
+    _, n0, n1, n_deg = _fold_free(x, I, ref.faces, surf, w, None, repair=False)
     assert n0 > 0 and n1 + n_deg == n0  # counted, not repaired
-    x2, m0, m1, m_deg = _fold_free(x, ref.faces, surf, w, uniform_laplacian(ref.n_vertices, ref.faces), repair=True)
+    x2, m0, m1, m_deg = _fold_free(x, I, ref.faces, surf, w, uniform_laplacian(ref.n_vertices, ref.faces), repair=True)
     assert m0 == n0 and m1 == 0 and m_deg == 0
     assert T.transfer_qc(out.copy(vertices=x2), tgt, ref)["inverted"] == 0

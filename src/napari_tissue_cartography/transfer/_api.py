@@ -66,14 +66,15 @@ def _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, re
     )
 
 
-def _fold_free(x, faces, tgt: _Surface, weights, L, repair: bool, max_attempts: int = 3):
+def _fold_free(x, I, faces, tgt: _Surface, weights, L, repair: bool, max_attempts: int = 3):
     """Detect inverted / degenerate faces after the final projection and repair them.
 
-    Counted with the closest-point faces of the final positions (the query :func:`transfer_qc`
-    makes), so the count reported here is the count the QC sees. Returns the positions and the
-    counts ``(found, inverted left, degenerate left)``.
+    ``x`` lie on the target, ``I`` are target faces they lie on (from the final closest-point
+    query; a second query of the same points costs 20 % of a shrink-wrap frame and can only
+    pick the neighbouring face of an edge the point lies on). After each repair the positions
+    are queried again. Returns the positions and the counts ``(found, inverted left,
+    degenerate left)``.
     """
-    _, I, _ = tgt.closest(x)
     fl = _inverted_faces(x, faces, tgt, I, weights)
     n0 = int((fl["flipped"] | fl["degenerate"]).sum())
     for _ in range(max_attempts if repair else 0):
@@ -115,14 +116,14 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
     else:
         L = uniform_laplacian(len(rig.vertices), faces)
         if method == "shrinkwrap":
-            x, _ = _shrinkwrap(rig.vertices, faces, tgt, n_iter=opts["n_iter"], n_smooth=opts["n_smooth"],
+            x, I = _shrinkwrap(rig.vertices, faces, tgt, n_iter=opts["n_iter"], n_smooth=opts["n_smooth"],
                                lamb=opts["lamb"], L=L)
         else:
             x = _conformal(rig.vertices, faces, tgt, seed=opts["seed"])
-            _, _, x = tgt.closest(x)
+            _, I, x = tgt.closest(x)
         _check_finite(x, method)  # before any further AABB query
         weights = face_areas(reference.vertices, faces)
-        x, n0, n1, n_deg = _fold_free(x, faces, tgt, weights, L, opts["repair"])
+        x, n0, n1, n_deg = _fold_free(x, I, faces, tgt, weights, L, opts["repair"])
         report["inverted_found"] = n0
         report["inverted_remaining"] = n1
         report["degenerate_remaining"] = n_deg
