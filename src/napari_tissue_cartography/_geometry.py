@@ -483,6 +483,8 @@ def map_distortion(src_vertices, src_faces, dst, dst_faces=None, signed=None) ->
     src_ok = a_src > 0
     with np.errstate(invalid="ignore", divide="ignore"):
         conformal = np.where(s2 > 0, s1 / s2, np.inf)
+        # a collapsed image (area exactly 0) is inf even where rounding leaves s2 a hair above 0
+        conformal = np.where(a_dst > 0, conformal, np.inf)
         conformal = np.where(src_ok & np.isfinite(s1), conformal, np.nan)
         tot_src = a_src[src_ok].sum()
         tot_dst = a_dst[src_ok].sum()
