@@ -392,8 +392,10 @@ def mesh_distortion(mesh: Mesh) -> dict:
     -------
     dict with
         ``area_factor_face`` (F,): 3D area / UV area, µm² per UV unit²;
-        ``conformal_face`` (F,): σ1/σ2 ≥ 1 of the UV -> 3D Jacobian (1 = conformal);
-        ``flipped_face`` (F,) bool: UV triangle wound against the majority;
+        ``conformal_face`` (F,): σ1/σ2 ≥ 1 of the UV -> 3D Jacobian (1 = conformal; NaN
+        for a degenerate 3D or UV triangle);
+        ``flipped_face`` (F,) bool: UV triangle wound against the majority orientation, the
+        majority weighted by 3D area (the same faces as ``uv_quality``'s ``flipped``);
         ``area_factor_vertex``, ``conformal_vertex`` (V,): averages over the faces around
         each vertex weighted by their 3D area;
         ``area_factor_total``: total 3D area / total UV area;
@@ -401,26 +403,17 @@ def mesh_distortion(mesh: Mesh) -> dict:
     """
     if not mesh.has_uv:
         raise InputError("mesh: mesh_distortion needs UV coordinates on every face")
-    from .mesh import face_areas
+    from ._geometry import map_distortion
 
-    a3 = face_areas(mesh.vertices, mesh.faces)
-    q = mesh.uv[mesh.uv_faces]
-    suv = 0.5 * (
-        (q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
-        - (q[:, 2, 0] - q[:, 0, 0]) * (q[:, 1, 1] - q[:, 0, 1])
-    )
-    auv = np.abs(suv)
-    major = np.sign(suv.sum()) or 1.0
-    flipped = np.sign(suv) == -major
+    # flips and the conformal ratio: the package's one definition (also uv_quality's); the
+    # ratio of the 3D -> UV Jacobian equals that of its inverse, the UV -> 3D map
+    md = map_distortion(mesh.vertices, mesh.faces, mesh.uv, mesh.uv_faces)
+    a3 = md["area_src"]
+    auv = md["area_dst"]
+    flipped = md["flipped"]
     with np.errstate(invalid="ignore", divide="ignore"):
         af = np.where(auv > 0, a3 / auv, np.nan)
-    j = _face_jacobian_uv(mesh)
-    g = np.einsum("fka,fkb->fab", j, j)
-    tr = g[:, 0, 0] + g[:, 1, 1]
-    det = g[:, 0, 0] * g[:, 1, 1] - g[:, 0, 1] ** 2
-    disc = np.sqrt(np.clip(tr**2 / 4 - det, 0, None))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        conf = np.sqrt((tr / 2 + disc) / (tr / 2 - disc))
+    conf = md["conformal"].copy()
     conf[~np.isfinite(conf)] = np.nan
 
     def to_vertices(x):

@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
-import scipy.sparse as sp
 
 from ._geometry import (  # noqa: F401 -- the array primitives' one home; public here
     boundary_edges,
@@ -167,49 +166,36 @@ def signed_volume(vertices, faces) -> float:
 def orient_consistently(mesh: Mesh) -> Mesh:
     """Flip faces so that neighbours agree (each edge used in opposite directions).
 
-    Uses a breadth-first walk over the face adjacency of each component; for a non-orientable
-    component the result is as consistent as the walk can make it.
+    A breadth-first walk over the face adjacency of each component (``igl.bfs_orient``) that
+    keeps the orientation of the component's first face. Faces meeting only across a
+    non-manifold edge are oriented independently; for a non-orientable component the result
+    is as consistent as the walk can make it.
     """
+    import igl
+
     f = mesh.faces
     nf = len(f)
     if nf == 0:
         return mesh
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])  # directed edges, corner order
-    face_of = np.tile(np.arange(nf), 3)
-    key = np.sort(e, axis=1)
-    kid = key[:, 0] * (mesh.n_vertices + 1) + key[:, 1]
-    order = np.argsort(kid, kind="stable")
-    ks = kid[order]
-    same = ks[1:] == ks[:-1]
-    a, b = order[:-1][same], order[1:][same]  # pairs of half-edges on the same edge (manifold)
-    # the two faces agree when the half-edges run in opposite directions
-    agree = e[a, 0] == e[b, 1]
-    fa, fb = face_of[a], face_of[b]
-    g = sp.csr_matrix((np.where(agree, 1, 2).astype(np.int8), (fa, fb)), shape=(nf, nf))
-    g = (g + g.T).tocsr()
-    flip = np.zeros(nf, dtype=bool)
-    seen = np.zeros(nf, dtype=bool)
-    indptr, indices, data = g.indptr, g.indices, g.data
-    from collections import deque
-
-    for start in range(nf):
-        if seen[start]:
-            continue
-        seen[start] = True
-        q = deque([start])
-        while q:
-            x = q.popleft()
-            for k in range(indptr[x], indptr[x + 1]):
-                y = indices[k]
-                if seen[y]:
-                    continue
-                seen[y] = True
-                # data 1: same orientation; 2 (or 3 for both on a non-manifold edge): opposite
-                flip[y] = flip[x] ^ (data[k] >= 2)
-                q.append(y)
+    ff, comp = igl.bfs_orient(np.ascontiguousarray(f, dtype=np.int64))
+    # bfs_orient reverses a face's corner order (c, b, a): compare as sets of directed edges
+    flip = _reversed(f, ff)
+    # keep each component's first face as it is (bfs_orient may reverse a whole component)
+    comp = np.asarray(comp, dtype=np.int64).ravel()
+    first = np.full(int(comp.max()) + 1, nf, dtype=np.int64)
+    np.minimum.at(first, comp, np.arange(nf))
+    flip ^= flip[first][comp]
     if not flip.any():
         return mesh
     return _flip_faces(mesh, flip)
+
+
+def _reversed(f: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """(F,) bool: face ``g`` is ``f`` with its winding reversed (not just rotated)."""
+    same = np.zeros(len(f), dtype=bool)
+    for r in range(3):
+        same |= np.all(np.roll(f, r, axis=1) == g, axis=1)
+    return ~same
 
 
 def _flip_faces(mesh: Mesh, flip: np.ndarray) -> Mesh:

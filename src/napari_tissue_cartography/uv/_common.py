@@ -11,7 +11,7 @@ import numbers
 
 import numpy as np
 
-from .._geometry import face_areas, face_components, signed_uv_area, topology, unique_edges
+from .._geometry import boundary_loops, face_areas, face_components, signed_uv_area, topology, unique_edges
 from ..errors import ComputationError, InputError
 from ..mesh import check_mesh
 from ..types import Mesh
@@ -133,6 +133,20 @@ def require_topology(faces, n_vertices: int, what: str, consistent: bool = True)
             "its two faces); fix it with ntc.mesh.orient_consistently (or ntc.orient_outward) first"
         )
     return top
+
+
+def cut_topology(faces, n_vertices: int) -> dict:
+    """``euler``, ``n_boundary_loops`` and ``n_components`` of a mesh cut from a checked one
+    (manifold and consistent by construction): the part of :func:`.._geometry.topology` a
+    cut needs, without its vertex-manifold test (libigl's, about 5x the rest on 40k faces)."""
+    f = np.asarray(faces, dtype=np.int64)
+    n_edges = len(unique_edges(f, n_vertices))
+    n_used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=n_vertices)))
+    return dict(
+        euler=n_used - n_edges + len(f),
+        n_boundary_loops=len(boundary_loops(f, n_vertices)),
+        n_components=face_components(f, n_vertices)[0],
+    )
 
 
 # ------------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from ._common import (
     as_vertex_indices,
     check_real,
     check_uv_mesh,
+    cut_topology,
     edge_graph,
     fix_mirror,
     normalize,
@@ -244,8 +245,7 @@ def cut_along_path(mesh: Mesh, path_vertices) -> tuple[Mesh, np.ndarray]:
     pk = _path_keys(mesh, path, what)
     new_faces, new_to_old = corner_copies(mesh.faces, mesh.n_vertices, pk)
     cut = Mesh(mesh.vertices[new_to_old], new_faces, name=mesh.name)
-    # the cut keeps the (checked) winding of the mesh
-    ct = require_topology(new_faces, len(new_to_old), f"{what}: cut mesh", consistent=False)
+    ct = cut_topology(new_faces, len(new_to_old))
     if ct["n_components"] != 1 or ct["n_boundary_loops"] != 1 or ct["euler"] != 1:
         raise InputError(
             f"{what}: cutting along the path does not give a disk (Euler characteristic "
