@@ -159,3 +159,52 @@ def test_import_does_not_pull_in_qt_or_napari():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_orient_consistently_on_bfs_orient_matches_the_former_walk(rng):
+    """orient_consistently (igl.bfs_orient, first face kept) gives the faces of the former
+    hand-written breadth-first walk on manifold meshes, random flips, several components."""
+    from collections import deque
+
+    import scipy.sparse as sp
+
+    def former(f):
+        nf = len(f)
+        e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        face_of = np.tile(np.arange(nf), 3)
+        key = np.sort(e, axis=1)
+        kid = key[:, 0] * (f.max() + 2) + key[:, 1]
+        order = np.argsort(kid, kind="stable")
+        ks = kid[order]
+        same = ks[1:] == ks[:-1]
+        a, b = order[:-1][same], order[1:][same]
+        agree = e[a, 0] == e[b, 1]
+        g = sp.csr_matrix((np.where(agree, 1, 2).astype(np.int8), (face_of[a], face_of[b])), shape=(nf, nf))
+        g = (g + g.T).tocsr()
+        flip = np.zeros(nf, bool)
+        seen = np.zeros(nf, bool)
+        for start in range(nf):
+            if seen[start]:
+                continue
+            seen[start] = True
+            q = deque([start])
+            while q:
+                x = q.popleft()
+                for k in range(g.indptr[x], g.indptr[x + 1]):
+                    y = g.indices[k]
+                    if not seen[y]:
+                        seen[y] = True
+                        flip[y] = flip[x] ^ (g.data[k] >= 2)
+                        q.append(y)
+        out = f.copy()
+        out[flip] = out[flip][:, [0, 2, 1]]
+        return out
+
+    e = ntc.datasets.ellipsoid_mesh(n_lat=16, n_lon=32)
+    for p in (0.0, 0.02, 0.5, 0.95):
+        f = e.faces.copy()
+        k = rng.random(len(f)) < p
+        f[k] = f[k][:, [0, 2, 1]]
+        two = np.concatenate([f, f[::-1] + e.n_vertices])
+        m = ntc.Mesh(np.concatenate([e.vertices, e.vertices + 10]), two)
+        np.testing.assert_array_equal(M.orient_consistently(m).faces, former(two))
