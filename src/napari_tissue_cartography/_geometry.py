@@ -233,10 +233,17 @@ def face_components(faces, n_vertices: int) -> tuple[int, np.ndarray]:
     numbered by decreasing face count)."""
     from scipy.sparse.csgraph import connected_components
 
+    import scipy.sparse as sp
+
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     if len(f) == 0:
         return 0, np.zeros(0, np.int64)
-    _, vlab = connected_components(vertex_adjacency(n_vertices, f), directed=False)
+    # two edges per face connect its corners; duplicates are harmless and skipping the
+    # unique-edge pass of vertex_adjacency halves the time
+    i = np.concatenate([f[:, 0], f[:, 1]])
+    j = np.concatenate([f[:, 1], f[:, 2]])
+    g = sp.coo_matrix((np.ones(len(i), np.int8), (i, j)), shape=(n_vertices, n_vertices))
+    _, vlab = connected_components(g, directed=False)
     uniq, inv, counts = np.unique(vlab[f[:, 0]], return_inverse=True, return_counts=True)
     order = np.argsort(-counts, kind="stable")
     rank = np.empty_like(order)
