@@ -11,7 +11,15 @@ import numbers
 
 import numpy as np
 
-from .._geometry import boundary_loops, face_areas, face_components, signed_uv_area, topology, unique_edges
+from .._geometry import (
+    chain_loops,
+    edge_keys,
+    face_areas,
+    face_components,
+    signed_uv_area,
+    topology,
+    unique_edges,
+)
 from ..errors import ComputationError, InputError
 from ..mesh import check_mesh
 from ..types import Mesh
@@ -140,11 +148,13 @@ def cut_topology(faces, n_vertices: int) -> dict:
     (manifold and consistent by construction): the part of :func:`.._geometry.topology` a
     cut needs, without its vertex-manifold test (libigl's, about 5x the rest on 40k faces)."""
     f = np.asarray(faces, dtype=np.int64)
-    n_edges = len(unique_edges(f, n_vertices))
+    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
+    _, inv, cnt = np.unique(edge_keys(a, b, n_vertices), return_inverse=True, return_counts=True)
+    once = cnt[inv.ravel()] == 1
     n_used = int(np.count_nonzero(np.bincount(f.ravel(), minlength=n_vertices)))
     return dict(
-        euler=n_used - n_edges + len(f),
-        n_boundary_loops=len(boundary_loops(f, n_vertices)),
+        euler=n_used - len(cnt) + len(f),
+        n_boundary_loops=len(chain_loops(np.stack([a[once], b[once]], axis=1), n_vertices)),
         n_components=face_components(f, n_vertices)[0],
     )
 
