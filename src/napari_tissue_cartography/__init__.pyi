@@ -70,7 +70,7 @@ from .uv import (
     uv_tube,
 )
 from ._project import project, project_vertices, uv_to_3d
-from .transfer import plot_qc, propagate_uv, qc_table, rigid_align, transfer_qc, transfer_uv
+from .transfer import plot_qc, propagate_uv, qc_table, rigid_align, transfer_qc, transfer_uv, transfer_with_report
 from .measure import (
     angle_distortion,
     area_factor,
@@ -147,6 +147,7 @@ __all__ = [
     "project",
     "project_vertices",
     "transfer_uv",
+    "transfer_with_report",
     "propagate_uv",
     "rigid_align",
     "transfer_qc",
