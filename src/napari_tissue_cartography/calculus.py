@@ -49,13 +49,34 @@ __all__ = [
 TANGENT_TOLERANCE = 0.01
 
 
+def _as_numbers(a, name: str) -> np.ndarray:
+    try:
+        f = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an array of numbers") from None
+    return f
+
+
+def _check_finite(f: np.ndarray, name: str, faces=None) -> None:
+    """Refuse NaN / inf on the vertices the faces use (unreferenced vertices may hold NaN)."""
+    bad_mask = ~np.isfinite(f)
+    if faces is not None and bad_mask.any():
+        used = np.zeros(len(f), bool)
+        used[np.asarray(faces).ravel()] = True
+        bad_mask &= used.reshape((-1,) + (1,) * (f.ndim - 1))
+    if bad_mask.any():
+        bad = np.argwhere(bad_mask)[0]
+        raise InputError(f"{name}: non-finite value (NaN or inf) at index {tuple(bad.tolist())}")
+
+
 def _vertex_field(mesh: Mesh, field, name: str = "field") -> np.ndarray:
-    f = np.asarray(field, dtype=np.float64)
+    f = _as_numbers(field, name)
     if f.shape != (mesh.n_vertices, 3):
         raise InputError(
             f"{name}: expected a per-vertex 3D vector field of shape (V, 3) = ({mesh.n_vertices}, 3) "
             f"(Z, Y, X components), got {f.shape}"
         )
+    _check_finite(f, name, mesh.faces)
     return f
 
 
@@ -110,6 +131,12 @@ def _face_geometry(mesh: Mesh):
         with np.errstate(invalid="ignore", divide="ignore"):
             grads[:, k] = np.cross(nf, e) / dbl[:, None]
     grads[dbl == 0] = 0.0
+    if not np.any(dbl > 0):
+        # every derivative would be 0/0: refuse instead of returning NaN or zeros silently
+        raise InputError(
+            f"mesh: every one of its {len(f)} face(s) is degenerate (zero area); surface derivatives "
+            "are undefined"
+        )
     return 0.5 * dbl, nf, grads
 
 
@@ -150,9 +177,10 @@ def surface_gradient(mesh: Mesh, values, *, normals=None) -> np.ndarray:
     (V, 3) array, (Z, Y, X) components. Unreferenced vertices get 0.
     """
     mesh = _check_mesh(mesh)
-    f = np.asarray(values, dtype=np.float64)
+    f = _as_numbers(values, "values")
     if f.shape != (mesh.n_vertices,):
         raise InputError(f"values: expected one scalar per vertex, shape ({mesh.n_vertices},), got {f.shape}")
+    _check_finite(f, "values", mesh.faces)
     area, _, grads = _face_geometry(mesh)
     gf = np.einsum("fkd,fk->fd", grads, f[mesh.faces])  # (F, 3)
     idx = mesh.faces.ravel()

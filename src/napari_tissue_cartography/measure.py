@@ -140,6 +140,8 @@ def uv_to_pixel(uv, size, grid: str = "center") -> np.ndarray:
     uv = np.asarray(uv, dtype=np.float64)
     if uv.shape[-1] != 2:
         raise InputError(f"uv: expected shape (N, 2) (u, v), got {uv.shape}")
+    if not np.all(np.isfinite(uv)):
+        raise InputError("uv: non-finite UV coordinate (NaN or inf)")
     u, v = uv[..., 0], uv[..., 1]
     if grid == "center":
         return np.stack([(1 - v) * h - 0.5, u * w - 0.5], axis=-1)
@@ -152,6 +154,8 @@ def pixel_to_uv(rc, size, grid: str = "center") -> np.ndarray:
     rc = np.asarray(rc, dtype=np.float64)
     if rc.shape[-1] != 2:
         raise InputError(f"rc: expected shape (N, 2) (row, col), got {rc.shape}")
+    if not np.all(np.isfinite(rc)):
+        raise InputError("rc: non-finite pixel coordinate (NaN or inf)")
     r, c = rc[..., 0], rc[..., 1]
     if grid == "center":
         return np.stack([(c + 0.5) / w, 1 - (r + 0.5) / h], axis=-1)
@@ -311,12 +315,20 @@ def pixel_jacobian(projection, *, mesh: Mesh | None = None, grid: str | None = N
     _fill_isolated(jac, inside)
     if mesh is not None:
         fi = _rasterize_faces(mesh, (h, w), grid, where=inside)
+        hit = fi >= 0
         juv = _face_jacobian_uv(mesh)  # (F, 3, 2)
         su, sv = (w, h) if grid == "center" else (max(w - 1, 1), max(h - 1, 1))
-        hit = fi >= 0
         jf = juv[fi[hit]]
         jac[1][:, hit] = (jf[:, :, 0] / su).T  # ∂P/∂j = ∂P/∂u · du/dj
         jac[0][:, hit] = (-jf[:, :, 1] / sv).T  # ∂P/∂i = ∂P/∂v · dv/di
+    elif min(h, w) == 1 and inside.any():
+        # a single row (column) has no derivative across it, so its area and angles are unknown
+        # from the positions alone: refuse instead of measuring 0 µm²
+        raise InputError(
+            f"projection: a {h}×{w} image has no neighbour across its single "
+            f"{'row' if h == 1 else 'column'}, so the pixel area is undefined; pass mesh= (the mesh "
+            "that made the projection) for the exact per-face Jacobian, or use a larger size"
+        )
     return jac
 
 
@@ -374,6 +386,15 @@ def angle_distortion(projection, *, mesh: Mesh | None = None, grid: str | None =
     the layout and where the map is degenerate (σ2 = 0, e.g. btc-grid pixels on a pole).
     """
     g = metric_tensor(projection, mesh=mesh, grid=grid)
+    if mesh is not None:
+        pos, g_ = _positions_of(projection, grid)
+        if g_ == "btc":
+            # btc's boundary band: its positions are pulled onto the boundary edge, so their
+            # differences are degenerate (σ1/σ2 up to 1e5) and say nothing about the map
+            inside = np.isfinite(pos[0])
+            band = inside & (_rasterize_faces(mesh, pos.shape[1:], g_, where=inside) < 0)
+            g = g.copy()
+            g[:, :, band] = np.nan
     tr = g[0, 0] + g[1, 1]
     det = g[0, 0] * g[1, 1] - g[0, 1] ** 2
     disc = np.sqrt(np.clip(tr**2 / 4 - det, 0, None))
@@ -628,6 +649,9 @@ def measure_labels(
     pos, grid = _positions_of(projection)
     h, w = pos.shape[1:]
     lab = _check_labels(labels, (h, w))
+    from ._checks import nonneg_real
+
+    perimeter_tolerance = nonneg_real(perimeter_tolerance, "perimeter_tolerance", " pixels")
     inside = np.isfinite(pos[0])
     jac = pixel_jacobian(pos, mesh=mesh, grid=grid)
     g = np.einsum("akhw,bkhw->abhw", jac, jac)
@@ -799,9 +823,18 @@ def path_length_3d(projection, path_rc, *, closed: bool = False, step: float = 0
     rc = np.asarray(path_rc, dtype=np.float64)
     if rc.ndim != 2 or rc.shape[1] < 2:
         raise InputError(f"path_rc: expected an (N, 2) polyline of (row, col) pixel coordinates, got {rc.shape}")
-    if step <= 0:
-        raise InputError(f"step: expected a positive number of pixels, got {step}")
-    return _polyline_length_3d(pos, rc[:, -2:], step=step, closed=closed)
+    from ._checks import check_alloc, positive_real
+
+    step = positive_real(step, "step", " pixels")
+    if not np.all(np.isfinite(rc)):
+        raise InputError("path_rc: non-finite coordinate (NaN or inf) in the polyline")
+    rc = rc[:, -2:]
+    seg = np.diff(np.vstack([rc, rc[:1]]) if closed else rc, axis=0)
+    n_samples = float(np.sum(np.ceil(np.sqrt((seg**2).sum(1)) / step))) + len(rc)
+    # about 8 float64 values per sample (the resampled points, the interpolated 3D positions)
+    check_alloc(64.0 * n_samples, "step", f"resampling the path every {step:g} px ({n_samples:.3g} samples)",
+                "use a step of about 0.25 px")
+    return _polyline_length_3d(pos, rc, step=step, closed=closed)
 
 
 def points_to_3d(projection, points_rc) -> np.ndarray:
@@ -818,6 +851,8 @@ def points_to_3d(projection, points_rc) -> np.ndarray:
     if rc.ndim != 2 or rc.shape[1] < 2:
         raise InputError(f"points_rc: expected (N, 2) (row, col) pixel coordinates, got {rc.shape}")
     rc = rc[:, -2:]
+    if not np.all(np.isfinite(rc)):
+        raise InputError(f"points_rc: non-finite coordinate (NaN or inf) at point {int(np.argmax(~np.isfinite(rc).all(1)))}")
     h, w = pos.shape[1:]
     out = _bilinear(pos, rc)
     far = (rc[:, 0] < -0.5) | (rc[:, 0] > h - 0.5) | (rc[:, 1] < -0.5) | (rc[:, 1] > w - 0.5)

@@ -11,15 +11,15 @@ import hashlib
 import numpy as np
 import scipy.sparse as sp
 
+import warnings
+
+from . import _geometry
 from ._geometry import (  # noqa: F401 -- the array primitives' one home; public here
     boundary_edges,
-    boundary_loops,
     compact_faces,
     edge_keys,
-    face_areas,
     face_normals,
     vertex_adjacency,
-    vertex_normals,
 )
 from ._geometry import face_components, triangle_corners
 from .errors import InputError
@@ -56,6 +56,63 @@ def check_mesh(mesh, what: str = "mesh") -> Mesh:
     if mesh.n_faces == 0:
         raise InputError(f"{what}: the mesh has no faces")
     return mesh
+
+
+# -- the public array functions, with their arguments checked (the _geometry primitives trust
+#    their input: a negative index there silently wraps around)
+
+
+def _vertices_faces(vertices, faces):
+    from ._checks import index_array, points
+
+    v = points(vertices, "vertices", 3)
+    return v, index_array(faces, "faces", len(v))
+
+
+def face_areas(vertices, faces) -> np.ndarray:
+    """Triangle areas (µm² for µm vertices), (F,) float64.
+
+    Raises :class:`InputError` for faces that are not (F, 3) integer indices into ``vertices``.
+    """
+    v, f = _vertices_faces(vertices, faces)
+    return _geometry.face_areas(v, f)
+
+
+def vertex_normals(vertices, faces, raw_face_normals=None) -> np.ndarray:
+    """Unit vertex normals, (V, 3): the area-weighted mean of the normals of the faces around.
+
+    A vertex whose faces are all degenerate (zero area) gets a zero normal, with an
+    :class:`~napari_tissue_cartography.errors.InputWarning`; unreferenced vertices get zero.
+    """
+    v, f = _vertices_faces(vertices, faces)
+    n = _geometry.vertex_normals(v, f, raw_face_normals)
+    if len(f):
+        used = np.zeros(len(v), bool)
+        used[f.ravel()] = True
+        zero = used & ~(np.linalg.norm(n, axis=1) > 0)
+        if zero.any():
+            from .errors import InputWarning
+
+            warnings.warn(
+                f"vertex_normals: {int(zero.sum())} vertex(es) lie only on degenerate (zero-area) faces "
+                f"and get a zero normal (first: vertex {int(np.argmax(zero))})",
+                InputWarning,
+                stacklevel=2,
+            )
+    return n
+
+
+def boundary_loops(faces, n_vertices: int | None = None) -> list[np.ndarray]:
+    """Boundary loops of a triangle mesh, each an array of vertex indices in order."""
+    from ._checks import count, index_array
+
+    f = np.asarray(faces)
+    if n_vertices is None:
+        n = int(f.max()) + 1 if f.size and np.issubdtype(f.dtype, np.number) and np.all(np.isfinite(f)) else 0
+    else:
+        n = count(n_vertices, "n_vertices", 0)
+    f = index_array(f, "faces", max(n, 1) if n_vertices is None else n)
+    return _geometry.boundary_loops(f, n if n_vertices is not None else None)
 
 
 def surface_area(mesh: Mesh) -> float:

@@ -154,15 +154,32 @@ def _physical_memory() -> int | None:
         return None
 
 
-def _check_memory(nbytes: int, what: str) -> None:
-    """Refuse a request larger than the machine's RAM: with memory overcommit the allocation
-    would succeed and the process be killed later, instead of a clear error now."""
+def _check_memory(nbytes: int, what: str, name: str = "size") -> None:
+    """Refuse a request larger than the memory left (the smaller of the machine's available
+    memory and this process's address-space limit): with memory overcommit the allocation would
+    succeed and the process be killed later, instead of a clear error now."""
+    from ._checks import check_alloc
+
     total = _physical_memory()
     if total is not None and nbytes > total:
         raise InputError(
-            f"size: {what} needs about {nbytes / 2**30:.1f} GiB, more than this machine's "
+            f"{name}: {what} needs about {nbytes / 2**30:.1f} GiB, more than this machine's "
             f"{total / 2**30:.1f} GiB of memory; use a smaller size"
         )
+    check_alloc(nbytes, name, what, "use a smaller size or fewer offsets / channels")
+
+
+def _check_surface(mesh: Mesh) -> Mesh:
+    """Refuse a mesh without area: its normals are undefined, so every offset layer would be
+    the same surface (a silent wrong result)."""
+    from ._geometry import face_areas
+
+    if not np.any(face_areas(mesh.vertices, mesh.faces) > 0):
+        raise InputError(
+            f"mesh: every one of its {mesh.n_faces} face(s) is degenerate (zero area), so its normals "
+            "are undefined; check the vertices"
+        )
+    return mesh
 
 
 def _uv_corners(mesh: Mesh):
@@ -307,7 +324,7 @@ def uv_to_3d(mesh: Mesh, size, grid: str = "center", dilate: int = 0) -> tuple[n
         Overlapping UV triangles (lowest face index wins), UVs outside the unit square, a
         layout that covers no pixel.
     """
-    mesh = _check_mesh(mesh)
+    mesh = _check_surface(_check_mesh(mesh))
     grid = _check_grid(grid)
     h, w = _check_size(size, grid)
     out, _ = _bake(mesh, h, w, grid, np.float64, _check_dilate(dilate))
@@ -376,7 +393,7 @@ def project(
         :func:`uv_to_3d`.
     """
     vol = as_volume(volume, spacing)
-    mesh = _check_mesh(mesh)
+    mesh = _check_surface(_check_mesh(mesh))
     grid = _check_grid(grid)
     h, w = _check_size(size, grid)
     offs = _check_offsets(offsets)
@@ -384,7 +401,7 @@ def project(
     chans = _channel_indices(vol, channels)
     dil = _check_dilate(dilate)
 
-    _check_memory(h * w * (4 * len(chans) * len(offs) + 36), f"a {len(chans)}×{len(offs)}×{h}×{w} projection")
+    _check_memory(h * w * (4 * len(chans) * len(offs) + 36), f"a {len(chans)}×{len(offs)}×{h}×{w} projection", "size, offsets")
     # float32 bake: half the memory of float64, and float32 is what a Projection stores
     baked, info = _bake(mesh, h, w, grid, np.float32, dil)
     positions, normals = baked[:3], baked[3:]
@@ -470,6 +487,7 @@ def project_vertices(
     order = _check_order(order)
     chans = _channel_indices(vol, channels)
     nv = mesh.n_vertices
+    _check_memory(4 * nv * len(chans) * len(offs), f"{len(chans)}×{len(offs)} values per vertex", "offsets")
     # (3, V, 1): the kernels run in parallel over the first image axis
     pos = np.ascontiguousarray(mesh.vertices.T).reshape(3, nv, 1)
     nrm = np.ascontiguousarray(mesh.normals.T).reshape(3, nv, 1)

@@ -27,6 +27,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import InputError
+from . import _checks
 from .types import Volume, _as_spacing
 
 __all__ = [
@@ -53,11 +54,14 @@ def _channel_array(volume_or_array, channel=0, spacing=None, name="volume"):
     """(Z, Y, X) numpy array and (3,) spacing from a Volume, a 3D array or a (C, Z, Y, X) array."""
     if isinstance(volume_or_array, Volume):
         sp = volume_or_array.spacing if spacing is None else _as_spacing(spacing)
+        _checks.volume_array(volume_or_array.data, name)
         data = volume_or_array.channel(channel)
         return data, sp
     if not hasattr(volume_or_array, "ndim"):
         volume_or_array = np.asarray(volume_or_array)
     nd = volume_or_array.ndim
+    if nd in (3, 4):
+        _checks.volume_array(volume_or_array, name)
     if nd == 2:
         raise InputError(
             f"{name}: got a 2D array of shape {tuple(volume_or_array.shape)}; a 3D volume (Z, Y, X) "
@@ -91,13 +95,56 @@ def _check_finite(data, name="volume"):
             raise InputError(f"{name}: contains infinite values")
 
 
-def _factors(factor) -> np.ndarray:
-    f = np.asarray(factor).reshape(-1)
+def _factors(factor, shape=None, name: str = "downsample") -> np.ndarray:
+    msg = f"{name}: expected a positive integer factor or three of them (Z, Y, X), got {factor!r}"
+    try:
+        f = np.asarray(factor, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(msg) from None
     if f.size == 1:
         f = np.repeat(f, 3)
-    if f.shape != (3,) or not np.all(np.mod(f, 1) == 0) or np.any(f < 1):
-        raise InputError(f"downsample: expected a positive integer factor or three of them (Z, Y, X), got {factor!r}")
-    return f.astype(np.int64)
+    if f.shape != (3,) or not np.all(np.isfinite(f)) or not np.all(np.mod(f, 1) == 0) or np.any(f < 1):
+        raise InputError(msg)
+    f = f.astype(np.int64)
+    if shape is not None and np.any(f > np.asarray(shape[-3:])):
+        raise InputError(f"{name}: factor {f.tolist()} is larger than the volume (shape {tuple(shape[-3:])})")
+    return f
+
+
+def _sigma_um(sigma) -> np.ndarray:
+    try:
+        s = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (3,))
+    except (TypeError, ValueError):
+        raise InputError(f"sigma: expected non-negative µm values (one or three), got {sigma!r}") from None
+    if isinstance(sigma, (str, bytes)) or np.any(s < 0) or not np.all(np.isfinite(s)):
+        raise InputError(f"sigma: expected non-negative µm values (one or three), got {sigma!r}")
+    return s
+
+
+def _check_sigma(sigma, shape, spacing, name: str = "sigma") -> np.ndarray:
+    """σ (µm) as (3,), refused where its Gaussian kernel is larger than the volume."""
+    s = _sigma_um(sigma)
+    extent = np.asarray(shape[-3:], float) * np.asarray(spacing, float)
+    if np.any(s > extent):
+        raise InputError(
+            f"{name}: {np.asarray(sigma).tolist()} µm is larger than the volume (extent "
+            f"{np.round(extent, 3).tolist()} µm, Z Y X); expected a σ of a few voxels"
+        )
+    return s
+
+
+def _check_radius(radius, name: str, shape, spacing) -> float:
+    """A structuring-element radius (µm), refused if negative or larger than the volume."""
+    r = _checks.nonneg_real(radius, name, " µm")
+    extent = np.asarray(shape[-3:], float) * np.asarray(spacing, float)
+    if r > extent.max():
+        raise InputError(
+            f"{name}: radius {r:g} µm is larger than the volume (extent {np.round(extent, 3).tolist()} µm, Z Y X)"
+        )
+    n = 2 * np.floor(r / np.asarray(spacing, float)) + 1
+    # the footprint's float64 distance grid plus the padded volume
+    _checks.check_alloc(8.0 * np.prod(n) + np.prod(np.asarray(shape[-3:]) + n), name, "the structuring element")
+    return r
 
 
 # -- building blocks -----------------------------------------------------------------------------
@@ -119,9 +166,7 @@ def smooth(data, sigma, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
     (Z, Y, X) float32
     """
     sp = _as_spacing(spacing)
-    s = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (3,))
-    if np.any(s < 0) or not np.all(np.isfinite(s)):
-        raise InputError(f"sigma: expected non-negative µm values, got {sigma!r}")
+    s = _check_sigma(sigma, np.shape(data), sp)
     out = np.asarray(data, dtype=np.float32)
     if np.all(s == 0):
         return out.copy()
@@ -180,7 +225,8 @@ def ellipsoid_footprint(radius, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
     return np.asarray(d <= 1.0 + 1e-9)
 
 
-def _padded_morphology(op, mask, radius, spacing):
+def _padded_morphology(op, mask, radius, spacing, name="radius"):
+    _check_radius(radius, name, np.shape(mask), _as_spacing(spacing))
     fp = ellipsoid_footprint(radius, spacing)
     if fp.sum() <= 1:
         return np.asarray(mask, dtype=bool).copy()
@@ -191,14 +237,14 @@ def _padded_morphology(op, mask, radius, spacing):
     return out[tuple(slice(p[0], p[0] + s) for p, s in zip(pad, mask.shape))]
 
 
-def binary_open(mask, radius, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
+def binary_open(mask, radius, spacing=(1.0, 1.0, 1.0), *, name: str = "opening") -> np.ndarray:
     """Morphological opening (removes protrusions thinner than ``2 * radius`` µm)."""
-    return _padded_morphology(ndi.binary_opening, mask, radius, spacing)
+    return _padded_morphology(ndi.binary_opening, mask, radius, spacing, name)
 
 
-def binary_close(mask, radius, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
+def binary_close(mask, radius, spacing=(1.0, 1.0, 1.0), *, name: str = "closing") -> np.ndarray:
     """Morphological closing (bridges gaps narrower than ``2 * radius`` µm)."""
-    return _padded_morphology(ndi.binary_closing, mask, radius, spacing)
+    return _padded_morphology(ndi.binary_closing, mask, radius, spacing, name)
 
 
 def fill_holes(mask) -> np.ndarray:
@@ -312,7 +358,8 @@ def downsample(volume, factor, spacing=None):
         arr = np.asarray(arr)
     if arr.ndim not in (3, 4):
         raise InputError(f"downsample: expected a (Z, Y, X) or (C, Z, Y, X) array, got shape {tuple(arr.shape)}")
-    f = _factors(factor)
+    _checks.volume_array(arr, "volume")
+    f = _factors(factor, arr.shape, "factor")
     if arr.ndim == 4:
         data = np.stack([_block_mean(np.asarray(arr[c]), f) for c in range(arr.shape[0])])
     else:
@@ -447,9 +494,15 @@ def segment(
         Full resolution, same grid as the input.
     """
     data, sp = _channel_array(volume_or_array, channel, spacing)
+    # every size-setting parameter is checked before the first allocation
+    f = _factors(downsample, data.shape)
+    _check_sigma(sigma, data.shape, sp)
+    opening = _check_radius(opening, "opening", data.shape, sp)
+    closing = _check_radius(closing, "closing", data.shape, sp)
+    if method != "threshold":
+        iterations = _checks.count(iterations, "iterations", 0, 100_000)
     _check_finite(data)
     full_shape = data.shape
-    f = _factors(downsample)
     work_sp = sp
     if np.any(f > 1):
         data, work_sp, _ = _downsample(data, f, sp)

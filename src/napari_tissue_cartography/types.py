@@ -38,7 +38,10 @@ __all__ = [
 
 
 def _as_float_array(a, name: str, shape_tail: tuple[int, ...], dtype=np.float64) -> np.ndarray:
-    arr = np.asarray(a, dtype=dtype)
+    try:
+        arr = np.asarray(a, dtype=dtype)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an array of numbers of shape (N, {', '.join(map(str, shape_tail))})") from None
     if arr.ndim != 1 + len(shape_tail) or tuple(arr.shape[1:]) != shape_tail:
         raise InputError(f"{name}: expected shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}")
     return arr
@@ -258,7 +261,15 @@ class Mesh:
 
 
 def _as_spacing(spacing, name: str = "spacing") -> np.ndarray:
-    s = np.asarray(spacing, dtype=np.float64).reshape(-1)
+    msg = f"{name}: expected 3 positive µm per voxel values (Z, Y, X), got {spacing!r}"
+    if isinstance(spacing, (str, bytes)) or (
+        isinstance(spacing, (list, tuple)) and any(isinstance(x, (str, bytes)) for x in spacing)
+    ):
+        raise InputError(msg + " (numbers, not text)")
+    try:
+        s = np.asarray(spacing, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(msg) from None
     if s.size == 1:
         s = np.repeat(s, 3)
     if s.shape != (3,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
@@ -287,6 +298,9 @@ class Volume:
             data = data[None]
         if data.ndim != 4:
             raise InputError(f"volume data: expected (C, Z, Y, X) or (Z, Y, X), got shape {tuple(data.shape)}")
+        from ._checks import volume_array
+
+        volume_array(data, "volume data")
         self.data = data
         self.spacing = _as_spacing(spacing)
         if channel_names is None:
@@ -376,6 +390,10 @@ class Projection:
         if self.data.ndim != 4:
             raise InputError(f"projection data: expected (C, L, H, W), got shape {self.data.shape}")
         c, nl, h, w = self.data.shape
+        if min(c, nl, h, w) == 0:
+            raise InputError(
+                f"projection data: expected at least one channel, layer and pixel, got shape {self.data.shape}"
+            )
         self.positions = np.asarray(self.positions, dtype=np.float32)
         self.normals = np.asarray(self.normals, dtype=np.float32)
         for nm, a in (("positions", self.positions), ("normals", self.normals)):

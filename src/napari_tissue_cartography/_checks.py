@@ -1,0 +1,162 @@
+"""Shared argument checks: sizes against the data and the memory, numbers, index arrays.
+
+Every check raises :class:`~napari_tissue_cartography.errors.InputError` naming the argument
+and what was expected, before anything large is allocated. A parameter that sets the size of
+an allocation (a smoothing σ, a structuring-element radius, a pixel count, a sampling step) is
+checked with :func:`check_alloc` against the memory this process may still use: the smaller of
+the system's available memory and the address-space limit (``RLIMIT_AS``) left.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "available_bytes",
+    "check_alloc",
+    "real",
+    "nonneg_real",
+    "positive_real",
+    "count",
+    "volume_array",
+    "index_array",
+    "points",
+]
+
+# a single request may use at most this share of what is available (numpy and scipy make
+# temporaries of the same size)
+_MEMORY_SHARE = 0.5
+
+
+def available_bytes() -> int:
+    """Bytes this process may still allocate (system memory available, RLIMIT_AS left)."""
+    avail = None
+    try:
+        import psutil
+
+        avail = int(psutil.virtual_memory().available)
+    except Exception:  # noqa: BLE001 - psutil missing or unsupported platform: fall back
+        try:
+            import os
+
+            avail = int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            avail = 2**34
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/statm") as f:
+                used = int(f.read().split()[0]) * resource.getpagesize()
+            avail = min(avail, max(soft - used, 0))
+    except (ImportError, OSError, ValueError):
+        pass
+    return avail
+
+
+def _fmt(n: float) -> str:
+    for unit, k in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if n >= k:
+            return f"{n / k:.1f} {unit}"
+    return f"{n:.0f} bytes"
+
+
+def check_alloc(nbytes: float, name: str, what: str, hint: str = "") -> None:
+    """Refuse (InputError naming ``name``) a request of ``nbytes`` that does not fit in memory."""
+    limit = _MEMORY_SHARE * available_bytes()
+    if not np.isfinite(nbytes) or nbytes > limit:
+        msg = f"{name}: {what} would need about {_fmt(float(nbytes))}, more than the {_fmt(limit)} available"
+        raise InputError(msg + (f"; {hint}" if hint else ""))
+
+
+def real(x, name: str, expected: str = "a finite number") -> float:
+    """``x`` as a finite float (not a bool, a string or a complex), or an InputError."""
+    if isinstance(x, (bool, np.bool_, str, bytes)) or np.ndim(x) != 0 or np.iscomplexobj(x):
+        raise InputError(f"{name}: expected {expected}, got {x!r}")
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected {expected}, got {x!r}") from None
+    if not np.isfinite(v):
+        raise InputError(f"{name}: expected {expected}, got {x!r}")
+    return v
+
+
+def nonneg_real(x, name: str, unit: str = "") -> float:
+    v = real(x, name, f"a finite number >= 0{unit}")
+    if v < 0:
+        raise InputError(f"{name}: expected a finite number >= 0{unit}, got {x!r}")
+    return v
+
+
+def positive_real(x, name: str, unit: str = "") -> float:
+    v = real(x, name, f"a finite number > 0{unit}")
+    if v <= 0:
+        raise InputError(f"{name}: expected a finite number > 0{unit}, got {x!r}")
+    return v
+
+
+def count(x, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """``x`` as an int in [minimum, maximum] (integral floats accepted), or an InputError."""
+    rng = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+    ok = isinstance(x, numbers.Integral) and not isinstance(x, (bool, np.bool_))
+    if not ok and isinstance(x, (float, np.floating)) and np.isfinite(x) and float(x).is_integer():
+        ok = True
+    if not ok:
+        raise InputError(f"{name}: expected an integer {rng}, got {x!r}")
+    v = int(x)
+    if v < minimum or (maximum is not None and v > maximum):
+        raise InputError(f"{name}: expected an integer {rng}, got {x!r}")
+    return v
+
+
+def volume_array(data, name: str = "volume") -> None:
+    """Refuse empty, complex, non-numeric and 0-channel volume data (shape and dtype only)."""
+    shape = tuple(getattr(data, "shape", ()))
+    dtype = getattr(data, "dtype", None)
+    if dtype is not None and (np.issubdtype(dtype, np.complexfloating)):
+        raise InputError(f"{name}: complex data ({dtype}); expected real-valued data (take np.abs() or .real first)")
+    if dtype is not None and not (np.issubdtype(dtype, np.number) or np.issubdtype(dtype, np.bool_)):
+        raise InputError(f"{name}: expected numeric data, got dtype {dtype}")
+    if len(shape) == 4 and shape[0] == 0:
+        raise InputError(f"{name}: the volume has no channels (shape {shape})")
+    if any(s == 0 for s in shape):
+        raise InputError(f"{name}: empty data (shape {shape}); expected at least one voxel per axis")
+
+
+def index_array(faces, name: str, n_targets: int) -> np.ndarray:
+    """(F, 3) integer indices into ``n_targets`` items, or an InputError (no wrap-around)."""
+    arr = np.asarray(faces)
+    if arr.size == 0:
+        return np.zeros((0, 3), np.int64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{name}: expected shape (F, 3), got {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        if not np.issubdtype(arr.dtype, np.number) or not np.all(np.isfinite(arr)) or not np.all(np.mod(arr, 1) == 0):
+            raise InputError(f"{name}: expected integer indices, got dtype {arr.dtype}")
+    arr = arr.astype(np.int64, copy=False)
+    lo, hi = int(arr.min()), int(arr.max())
+    if lo < 0 or hi >= n_targets:
+        bad = np.argwhere((arr < 0) | (arr >= n_targets))[0]
+        raise InputError(f"{name}: index {arr[tuple(bad)]} at face {bad[0]} is out of range [0, {n_targets})")
+    return arr
+
+
+def points(a, name: str, dim: int) -> np.ndarray:
+    """(N, dim) finite float array, or an InputError."""
+    try:
+        arr = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an (N, {dim}) array of numbers") from None
+    if arr.ndim == 1 and arr.size == dim:
+        arr = arr[None]
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise InputError(f"{name}: expected shape (N, {dim}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: non-finite value (NaN or inf) at row {int(np.argmax(~np.isfinite(arr).all(1)))}")
+    return arr
