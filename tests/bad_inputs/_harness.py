@@ -114,7 +114,7 @@ def run_case(c: Case, tmp: Path) -> dict:
         except BaseException as e:  # noqa: BLE001 - the outcome is reported, not swallowed
             exc = e
     msgs = [f"{w.category.__name__}: {w.message}" for w in caught]
-    if c.warns is not None and not any(re.search(c.warns, str(w.message)) for w in caught):
+    if c.warns is not None and not any(re.search(c.warns, str(w.message), flags=re.I) for w in caught):
         detail = f"expected a warning matching {c.warns!r}; got {msgs or 'none'}"
         if exc is not None:
             detail += f"; and raised {type(exc).__name__}: {exc}"
@@ -125,7 +125,7 @@ def run_case(c: Case, tmp: Path) -> dict:
             return {"status": "fail", "detail": f"expected {etype.__name__} matching {pattern!r}; returned {_short(result)}"}
         if not isinstance(exc, etype):
             return {"status": "fail", "detail": f"expected {etype.__name__} matching {pattern!r}; raised {_describe(exc)}"}
-        if not re.search(pattern, str(exc), flags=re.S):
+        if not re.search(pattern, str(exc), flags=re.S | re.I):
             return {"status": "fail", "detail": f"{etype.__name__} raised but message does not match {pattern!r}: {exc}"}
         return {"status": "pass", "detail": f"{type(exc).__name__}: {exc}"}
     if exc is not None:

@@ -18,7 +18,7 @@ def batch_no_volumes():
     ntc.batch_project([], reference=sphere())
 
 
-@case("batch", raises=(InputFileNotFoundError, r"nothing.*\.tif|volumes"))
+@case("batch", raises=(InputError, r"volumes: the pattern .*nothing\*\.tif.* match"))
 def batch_glob_matches_nothing(tmp):
     ntc.batch_project(str(tmp / "nothing*.tif"), reference=sphere())
 
@@ -83,8 +83,8 @@ def batch_recipe_not_a_dict():
     ntc.batch_project([v], recipe=[1, 2], size=8)
 
 
-@case("batch", raises=(InputFileNotFoundError, r"recipe\.json"))
-def batch_recipe_missing_file(tmp):
+@case("batch", raises=(InputError, r"recipe: expected a dict or a callable"))
+def batch_recipe_path_not_supported(tmp):
     v, _ = _vm()
     ntc.batch_project([v], recipe=tmp / "recipe.json", size=8)
 
@@ -103,20 +103,12 @@ def batch_out_dir_is_a_file(tmp):
         ntc.batch_project([v], meshes=[m], size=8, out_dir=tmp / "out")
 
 
-@case("batch", ok=True)
+@case("batch", raises=(InputError, r"out_dir: .* already holds outputs .*overwrite=True"))
 def batch_existing_outputs_kept(tmp):
     v, m = _vm()
     ntc.batch_project([v], meshes=[m], size=8, out_dir=tmp / "out")
-    before = {p: p.read_bytes() for p in (tmp / "out").rglob("*") if p.is_file()}
-    try:
+    with unchanged(tmp):
         ntc.batch_project([v], meshes=[m], size=8, out_dir=tmp / "out")
-    except OutputExistsError:
-        pass
-    else:
-        res = None  # a batch may record the refusal per frame instead of raising
-        del res
-    after = {p: p.read_bytes() for p in (tmp / "out").rglob("*") if p.is_file()}
-    assert before == after
 
 
 @case("batch", ok=True)

@@ -98,7 +98,7 @@ def uv_field_to_3d_wrong_shape():
 
 @case("calculus", raises=(InputError, r"order"))
 def uv_field_to_3d_order_unknown():
-    ntc.uv_field_to_3d(projection(8), np.zeros((2, 8, 8)), order="xy")
+    ntc.uv_field_to_3d(projection(8), np.zeros((2, 8, 8)), order="zz")
 
 
 @case("calculus", raises=(InputError, r"field"))

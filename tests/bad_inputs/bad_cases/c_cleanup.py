@@ -230,7 +230,6 @@ def triangle_quality_degenerate_is_zero():
     assert q.shape == (1,) and q[0] == 0
 
 
-@case("cleanup", ok=True)
+@case("cleanup", raises=(InputError, r"target_faces: expected at least 4"))
 def decimate_single_triangle():
-    out = ntc.decimate(one_triangle(), 1)
-    assert out.n_faces == 1
+    ntc.decimate(one_triangle(), 1)

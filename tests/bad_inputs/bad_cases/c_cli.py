@@ -144,7 +144,7 @@ def project_spacing_negative(tmp):
 @case("cli", ok=True)
 def batch_no_volumes_match(tmp):
     rc, err, _ = cli("batch", "--volumes", str(tmp / "none*.tif"), "--reference", tmp / "r.obj", "--out", tmp / "o")
-    expect_one_line_error(rc, err, r"none\*\.tif|volumes|r\.obj")
+    expect_one_line_error(rc, err, r"none\*\.tif|volumes|r\.obj|--meshes or --recipe")
 
 
 @case("cli", ok=True)

@@ -8,7 +8,7 @@ import numpy as np
 
 from _harness import case
 
-from ._common import InputError, finite, ntc, projection, sheet, sheet_projection, sphere
+from ._common import InputError, ball_volume, finite, ntc, projection, sheet, sheet_projection, sphere
 
 
 def _one_row_projection(shape):
@@ -17,26 +17,32 @@ def _one_row_projection(shape):
     return m, ntc.project(vol, m, shape)
 
 
+@case("measurement", raises=(InputError, r"projection: a 1×8 image .*pass mesh="))
+def area_factor_one_row_without_mesh_refused():
+    _, p = _one_row_projection((1, 8))
+    ntc.area_factor(p)
+
+
 @case("measurement", ok=True)
 def area_factor_one_row_finite():
-    _, p = _one_row_projection((1, 8))
-    a = ntc.area_factor(p)
+    m, p = _one_row_projection((1, 8))
+    a = ntc.area_factor(p, mesh=m)
     assert np.all(np.isfinite(a[p.mask])) and np.all(a[p.mask] > 0), a
 
 
 @case("measurement", ok=True)
 def area_factor_one_column_finite():
-    _, p = _one_row_projection((8, 1))
-    a = ntc.area_factor(p)
+    m, p = _one_row_projection((8, 1))
+    a = ntc.area_factor(p, mesh=m)
     assert np.all(np.isfinite(a[p.mask])) and np.all(a[p.mask] > 0), a
 
 
 @case("measurement", ok=True)
 def measure_labels_one_row_nonzero_area():
-    _, p = _one_row_projection((1, 8))
+    m, p = _one_row_projection((1, 8))
     lab = np.zeros((1, 8), int)
     lab[0, 2:6] = 1
-    t = ntc.measure_labels(p, lab)
+    t = ntc.measure_labels(p, lab, mesh=m)
     area = np.asarray(t["area_um2"] if "area_um2" in t else t["area"])
     assert area[0] > 0, t
 
@@ -67,8 +73,10 @@ def pixel_jacobian_btc_grid_band_bounded():
 
 @case("measurement", ok=True)
 def angle_distortion_sphere_btc_finite_or_nan():
-    p = projection(32, grid="btc")
-    ad = ntc.angle_distortion(p)
+    vol = ball_volume(24, 9.0)
+    m = sphere(r=5.0, center=(11.5, 11.5, 11.5))
+    p = ntc.project(vol, m, 32, grid="btc")
+    ad = ntc.angle_distortion(p, mesh=m)
     good = ad[np.isfinite(ad)]
     assert good.size and np.percentile(good, 99.9) < 50, np.nanmax(ad)
 
@@ -153,7 +161,7 @@ def path_length_sheet_straight_line():
 
 @case("measurement", raises=(InputError, r"points_rc"))
 def points_to_3d_wrong_shape():
-    ntc.points_to_3d(projection(8), np.zeros((2, 3)))
+    ntc.points_to_3d(projection(8), np.zeros((2, 1)))
 
 
 @case("measurement", raises=(InputError, r"points_rc"))

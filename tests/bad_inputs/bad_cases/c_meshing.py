@@ -11,6 +11,10 @@ from ._common import InputError, ball_volume, ntc
 XF = stage_xfail("surface")
 
 
+def _shell():
+    return (ball_volume(16, 6.5)[0] > 0.5) & ~(ball_volume(16, 4.5)[0] > 0.5)
+
+
 def _vol():
     return ball_volume(16, 5.0)
 
@@ -172,17 +176,17 @@ def thin_shell_all_false():
 
 @case("meshing", raises=(InputError, r"surface"))
 def thin_shell_surface_unknown():
-    ntc.mesh_thin_shell(ball_volume(16, 6.0)[0] > 0.5, surface="middle")
+    ntc.mesh_thin_shell(_shell(), surface="middle")
 
 
 @case("meshing", raises=(InputError, r"method"))
 def thin_shell_method_unknown():
-    ntc.mesh_thin_shell(ball_volume(16, 6.0)[0] > 0.5, method="glue")
+    ntc.mesh_thin_shell(_shell(), method="glue")
 
 
 @case("meshing", raises=(InputError, r"poisson_depth"), xfail=XF)
 def thin_shell_poisson_depth_huge():
-    ntc.mesh_thin_shell(ball_volume(16, 6.0)[0] > 0.5, method="poisson", poisson_depth=40)
+    ntc.mesh_thin_shell(_shell(), method="poisson", poisson_depth=40)
 
 
 @case("meshing", raises=(InputError, r"(shell_mask|mask).*(shape|dimension)"))

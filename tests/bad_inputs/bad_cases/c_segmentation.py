@@ -75,12 +75,11 @@ def nan_volume():
     ntc.segment(v)
 
 
-@case("segmentation", ok=True, warns=r"NaN|non-finite")
+@case("segmentation", raises=(InputError, r"volume: 16 NaN value.*nan_to_num"))
 def partly_nan_volume():
     v = _vol()
     v[0, 0, 0, :] = np.nan
-    m = ntc.segment(v)
-    assert m.shape == (16, 16, 16) and m.any()
+    ntc.segment(v)
 
 
 @case("segmentation", raises=(InputError, r"(volume|data|constant|threshold)"))

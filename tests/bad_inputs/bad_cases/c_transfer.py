@@ -112,7 +112,7 @@ def qc_table_rows_not_dicts():
 
 @case("transfer", raises=(InputError, r"table"))
 def plot_qc_empty_table(tmp):
-    ntc.plot_qc(ntc.qc_table([]), tmp / "qc.png")
+    ntc.plot_qc(ntc.qc_table([]), tmp / "qc.svg")
 
 
 @case("transfer", ok=True)

@@ -151,10 +151,9 @@ def normalize_uv_margin_half():
     ntc.normalize_uv(np.array([[0, 0], [1, 0], [0, 1.0]]), margin=0.5)
 
 
-@case("uv", ok=True)
+@case("uv", raises=(InputError, r"normalize_uv: all UV coordinates coincide"))
 def normalize_uv_single_point():
-    out = ntc.normalize_uv(np.array([[0.3, 0.3]]))
-    assert finite(out) and out.min() >= 0 and out.max() <= 1
+    ntc.normalize_uv(np.array([[0.3, 0.3]]))
 
 
 @case("uv", raises=(InputError, r"per_face"))

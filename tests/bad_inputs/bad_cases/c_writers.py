@@ -43,7 +43,7 @@ def write_obj_target_is_directory(tmp):
         ntc.write_obj(tetra(), tmp / "d.obj", overwrite=True)
 
 
-@case("writers", raises=(InputFileNotFoundError := __import__("napari_tissue_cartography").InputFileNotFoundError, r"no_such_dir"))
+@case("writers", raises=(InputError, r"no_such_dir.*(folder|directory)"))
 def write_obj_parent_missing(tmp):
     with unchanged(tmp):
         ntc.write_obj(tetra(), tmp / "no_such_dir" / "t.obj")
