@@ -27,6 +27,9 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import InputError
+from ._validate import as_real as _as_real
+from ._validate import channel_array as _channel_array
+from ._validate import check_finite as _check_finite
 from .types import Volume, _as_spacing
 
 __all__ = [
@@ -47,48 +50,6 @@ __all__ = [
 
 
 # -- input handling ------------------------------------------------------------------------------
-
-
-def _channel_array(volume_or_array, channel=0, spacing=None, name="volume"):
-    """(Z, Y, X) numpy array and (3,) spacing from a Volume, a 3D array or a (C, Z, Y, X) array."""
-    if isinstance(volume_or_array, Volume):
-        sp = volume_or_array.spacing if spacing is None else _as_spacing(spacing)
-        data = volume_or_array.channel(channel)
-        return data, sp
-    if not hasattr(volume_or_array, "ndim"):
-        volume_or_array = np.asarray(volume_or_array)
-    nd = volume_or_array.ndim
-    if nd == 2:
-        raise InputError(
-            f"{name}: got a 2D array of shape {tuple(volume_or_array.shape)}; a 3D volume (Z, Y, X) "
-            "or (C, Z, Y, X) is needed (for a single slice add an axis: a[None])"
-        )
-    if nd == 4:
-        c = channel
-        if isinstance(c, str) or not -volume_or_array.shape[0] <= c < volume_or_array.shape[0]:
-            raise InputError(
-                f"channel: {c!r} is not a channel index of a (C, Z, Y, X) array with "
-                f"{volume_or_array.shape[0]} channels"
-            )
-        data = np.asarray(volume_or_array[c])
-    elif nd == 3:
-        data = np.asarray(volume_or_array)
-    else:
-        raise InputError(f"{name}: expected a (Z, Y, X) or (C, Z, Y, X) array, got shape {tuple(volume_or_array.shape)}")
-    sp = _as_spacing((1.0, 1.0, 1.0) if spacing is None else spacing)
-    return data, sp
-
-
-def _check_finite(data, name="volume"):
-    if data.dtype.kind == "f":
-        bad = np.isnan(data)
-        if bad.any():
-            raise InputError(
-                f"{name}: {int(bad.sum())} NaN value(s) (first at voxel {tuple(np.argwhere(bad)[0].tolist())}); "
-                "replace them first, e.g. np.nan_to_num(data, nan=0.0)"
-            )
-        if np.isinf(data).any():
-            raise InputError(f"{name}: contains infinite values")
 
 
 def _factors(factor) -> np.ndarray:
@@ -126,18 +87,6 @@ def smooth(data, sigma, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
     if np.all(s == 0):
         return out.copy()
     return ndi.gaussian_filter(out, sigma=s / sp, mode="nearest")
-
-
-def _as_real(x, name: str, expected: str) -> float:
-    """``x`` as a float, or an InputError naming the argument (not numpy's bare TypeError)."""
-    if isinstance(x, (bool, np.bool_)) or np.ndim(x) != 0:
-        raise InputError(f"{name}: expected {expected}, got {x!r}")
-    try:
-        if np.iscomplexobj(x):
-            raise TypeError
-        return float(x)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected {expected}, got {x!r}") from None
 
 
 def threshold_value(data, threshold="otsu") -> float:
