@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 
-from .._validate import as_origin, as_real, channel_array, check_finite
+from .._validate import as_int, as_origin, as_real, channel_array, check_finite
 from ..errors import InputError
 from ..mesh import largest_component as _largest_component
 from ..mesh import remove_unreferenced_vertices
@@ -133,12 +133,11 @@ def marching_cubes(
     Raises
     ------
     InputError
-        2D input, NaN values, a constant (empty or full) volume, a level outside the range.
+        2D input, NaN values, a constant (empty or full) volume, a level outside the range, a
+        ``step_size`` that is not a positive integer smaller than every side of the volume.
     """
     data, sp_ = channel_array(volume_or_array, channel, spacing)
-    org = np.asarray(origin, dtype=np.float64).reshape(-1)
-    if org.shape != (3,) or not np.all(np.isfinite(org)):
-        raise InputError(f"origin: expected 3 finite µm values (Z, Y, X), got {origin!r}")
+    org = as_origin(origin)
     is_bool = data.dtype == bool
     if is_bool:
         data = data.view(np.uint8)
@@ -178,9 +177,12 @@ def marching_cubes(
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != data.shape:
             raise InputError(f"mask: shape {mask.shape} differs from the volume's {data.shape}")
-    step_size = int(step_size)
-    if step_size < 1:
-        raise InputError(f"step_size: expected a positive integer, got {step_size}")
+    step_size = as_int(step_size, "step_size", lo=1, expected="a positive integer number of voxels")
+    if step_size >= min(data.shape):
+        raise InputError(
+            f"step_size: {step_size} voxels is not smaller than the volume {tuple(data.shape)} (Z, Y, X); "
+            f"marching cubes needs at least two samples per axis: use at most {min(data.shape) - 1}"
+        )
 
     # Crop to the object's bounding box (+1 voxel so every crossing edge stays) and pad only
     # the sides the object touches: one copy of the data, less work for marching cubes.
@@ -223,14 +225,20 @@ def marching_cubes(
 
     from skimage.measure import marching_cubes as _sk_mc
 
-    verts, faces, _, _ = _sk_mc(
-        work,
-        level,
-        step_size=step_size,
-        allow_degenerate=True,  # zero-area faces are removed below, more cheaply
-        gradient_direction="descent" if dark else "ascent",  # counter-clockwise seen from outside
-        mask=wmask,
-    )
+    try:
+        verts, faces, _, _ = _sk_mc(
+            work,
+            level,
+            step_size=step_size,
+            allow_degenerate=True,  # zero-area faces are removed below, more cheaply
+            gradient_direction="descent" if dark else "ascent",  # counter-clockwise seen from outside
+            mask=wmask,
+        )
+    except RuntimeError as e:  # scikit-image: "No surface found at the given iso value."
+        raise InputError(
+            f"level/step_size: no surface at level {level} with step_size={step_size} (range ({lo}, {hi})); "
+            "the object is thinner than the step: lower step_size"
+        ) from e
     if not allow_degenerate:
         verts, faces = _merge_corner_vertices(verts, faces)
     v = verts.astype(np.float64)

@@ -8,12 +8,18 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
-from .._geometry import compact_faces, face_areas, vertex_adjacency, vertex_normals
-from ..errors import InputError
+from .._geometry import compact_faces, face_areas, vertex_normals
+from .._validate import as_finite_real, as_int
+from ..errors import ComputationError, InputError
 from ..mesh import signed_volume
 from ..types import Mesh
 from ._cleanup import _boundary_vertex_mask
 from ._decimate import decimate
+
+# Fewest faces a remeshed surface may have: below this the target edge is comparable to the
+# whole mesh (a sphere with an edge as long as its diameter becomes 2 faces).
+MIN_FACES = 20
+MAX_ITERATIONS = 100
 
 
 def _edge_structure(f: np.ndarray, nv: int):
@@ -150,6 +156,20 @@ def _split_long(v: np.ndarray, f: np.ndarray, max_len: float):
     return v, np.concatenate([f, extra]), len(s_)
 
 
+def _adjacency(nv: int, f: np.ndarray) -> sp.csr_matrix:
+    """(V, V) 0/1 edge matrix, CSR: libigl's (2-3x faster than building it in scipy, same entries).
+
+    libigl returns CSC; the matrix is symmetric, so its arrays are also its CSR form.
+    """
+    import igl
+
+    a = igl.adjacency_matrix(np.asarray(f, dtype=np.int64))
+    indptr = a.indptr
+    if a.shape[0] < nv:  # trailing unreferenced vertices: empty rows
+        indptr = np.concatenate([indptr, np.full(nv - a.shape[0], indptr[-1], dtype=indptr.dtype)])
+    return sp.csr_matrix((a.data, a.indices, indptr), shape=(nv, nv))
+
+
 def _ring_max(adj: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
     """Per vertex, the max of ``x`` over the vertex and its one-ring."""
     vals = x[adj.indices]
@@ -174,7 +194,7 @@ def _collapse_short(v: np.ndarray, f: np.ndarray, min_len: float, fixed: np.ndar
     idx = np.flatnonzero((ln < min_len) & (cnt == 2) & ~fixed[a] & ~fixed[b])
     if len(idx) == 0:
         return v, f, 0
-    adj = vertex_adjacency(nv, f)
+    adj = _adjacency(nv, f)
     common = np.asarray(adj[a[idx]].multiply(adj[b[idx]]).sum(axis=1)).ravel()
     idx = idx[common == 2]
     if len(idx) == 0:
@@ -287,10 +307,22 @@ def remesh_isotropic(
     Mesh
         Oriented like the input (an inward-wound file mesh stays inward; see
         :func:`~napari_tissue_cartography.orient_outward`).
+
+    Raises
+    ------
+    InputError
+        A target that is not a positive finite µm value; one so short that the mesh would
+        exceed 2e7 faces, or so long that it would keep fewer than 20 faces (the message gives
+        the mesh's area, extent and the longest usable edge); ``iterations`` outside 0..100;
+        (builtin) a non-manifold mesh or a face folded back flat onto its neighbour.
+    ComputationError
+        The builtin remesher grows past four times the expected face count (it stops rather
+        than run out of memory), or a back-end returns non-finite vertices.
     """
-    L = float(target_edge_length)
-    if not np.isfinite(L) or L <= 0:
-        raise InputError(f"target_edge_length: expected a positive µm value, got {target_edge_length!r}")
+    L = as_finite_real(target_edge_length, "target_edge_length", "a positive µm value", lo=0.0, lo_open=True)
+    iterations = as_int(iterations, "iterations", lo=0, hi=MAX_ITERATIONS)
+    if method not in ("builtin", "pymeshlab", "gpytoolbox"):
+        raise InputError(f"method: expected 'builtin', 'pymeshlab' or 'gpytoolbox', got {method!r}")
     if mesh.n_faces == 0:
         raise InputError("mesh: no faces to remesh")
     if mesh.uv is not None:
@@ -302,16 +334,28 @@ def remesh_isotropic(
             f"target_edge_length: {L} µm would give about {n_target:.3g} faces for {area:.4g} µm²; "
             "pick a longer edge"
         )
+    if n_target < MIN_FACES:
+        ext = np.ptp(mesh.vertices[np.unique(mesh.faces)], axis=0)
+        l_max = np.sqrt(area / (MIN_FACES * np.sqrt(3) / 4))
+        raise InputError(
+            f"target_edge_length: {L:.4g} µm is too long for this mesh (area {area:.4g} µm², extent "
+            f"{' x '.join(f'{e:.4g}' for e in ext)} µm (Z, Y, X)): it would leave about {n_target:.2g} faces; "
+            f"pick at most {l_max:.3g} µm ({MIN_FACES} faces)"
+        )
+    if method == "builtin":
+        from ._decimate import _check_collapsible
+
+        _check_collapsible(mesh.vertices, mesh.faces)  # the coarsening step is libigl's
     closed = not _boundary_vertex_mask(mesh.n_vertices, mesh.faces).any()
     sv_in = signed_volume(mesh.vertices, mesh.faces)
     if method == "pymeshlab":
         out = _remesh_pymeshlab(mesh, L, iterations)
     elif method == "gpytoolbox":
         out = _remesh_gpytoolbox(mesh, L, iterations)
-    elif method == "builtin":
-        out = _remesh_builtin(mesh, L, iterations, project, seed, decimator)
     else:
-        raise InputError(f"method: expected 'builtin', 'pymeshlab' or 'gpytoolbox', got {method!r}")
+        out = _remesh_builtin(mesh, L, iterations, project, seed, decimator)
+    if not np.all(np.isfinite(out.vertices)):
+        raise ComputationError(f"remesh_isotropic: the {method} remesher returned non-finite vertices")
     if closed and sv_in * signed_volume(out.vertices, out.faces) < 0:
         out = Mesh(out.vertices, out.faces[:, ::-1], name=mesh.name)
     return out
@@ -326,8 +370,7 @@ def _remesh_builtin(mesh: Mesh, L: float, iterations: int, project: bool, seed: 
     area = float(face_areas(v0, f0).sum())
     target_faces = max(int(round(area / (np.sqrt(3) / 4 * L * L))), 8)
     v, f = v0, f0
-    e = v[f[:, [1, 2, 0]]] - v[f]
-    mean_edge = float(np.linalg.norm(e, axis=2).mean())
+    mean_edge = float(igl.avg_edge_length(v, f))  # the mean over half-edges
     # refine: midpoint subdivision keeps the geometry, each step halves the edges
     while mean_edge > 1.25 * L or len(f) < target_faces:
         v, f = igl.upsample(v, f, 1)
@@ -339,16 +382,30 @@ def _remesh_builtin(mesh: Mesh, L: float, iterations: int, project: bool, seed: 
     if project:
         tree = igl.AABB()
         tree.init(v0, f0)
-    for _ in range(int(iterations)):
-        v, f, _n = _split_long(v, f, 4.0 / 3.0 * L)
+    # Each round splits at most one edge per face, so it can at most double the faces; a
+    # surface that keeps growing past the equilateral count is not converging (e.g. folded
+    # geometry that every split reproduces): stop with an error rather than exhaust memory.
+    max_faces = 4 * max(target_faces, len(f0)) + 1000
+    for _ in range(iterations):
+        v, f, n_split = _split_long(v, f, 4.0 / 3.0 * L)
         fixed = _boundary_vertex_mask(len(v), f)
-        v, f, _n = _collapse_short(v, f, 0.8 * L, fixed, max_new=4.0 / 3.0 * L)
+        v, f, n_coll = _collapse_short(v, f, 0.8 * L, fixed, max_new=4.0 / 3.0 * L)
         fixed = np.concatenate([fixed, np.zeros(len(v) - len(fixed), dtype=bool)])
+        n_flip = 0
         for _k in range(2):
             f, _n = _flip_pass(v, f, rng, "valence")
+            n_flip += _n
+        v_before = v
         v = _tangential_relax(v, f, fixed)
         if tree is not None:
             _, _, v = tree.squared_distance(v0, f0, v)
+        if len(f) > max_faces:
+            raise ComputationError(
+                f"remesh_isotropic: the mesh grew to {len(f)} faces (about {target_faces} expected for "
+                f"target_edge_length={L:.4g} µm); the remesher does not converge on this mesh"
+            )
+        if n_split == 0 and n_coll == 0 and n_flip == 0 and np.array_equal(v, v_before):
+            break  # converged: further rounds change nothing
     for _k in range(2):
         f, _n = _flip_pass(v, f, rng, "delaunay")
     v, f = _compact(v, f)
