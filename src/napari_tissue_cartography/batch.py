@@ -135,29 +135,59 @@ def _load_volume(item, name, spacing) -> Volume:
     return as_volume(np.asarray(item) if not hasattr(item, "ndim") else item, spacing)
 
 
+# keys of the old recipe form {"segment": {...}, "marching_cubes": {...}} -> MeshRecipe fields
+_OLD_SEGMENT_KEYS = {"channel": "channel", "threshold": "threshold", "sigma": "sigma", "inside": "inside",
+                     "fill_holes": "fill_holes", "largest_component": "largest_component", "opening": "opening",
+                     "closing": "closing", "method": "method", "iterations": "level_set_iterations",
+                     "smoothing": "level_set_smoothing", "balloon": "balloon", "downsample": "downsample"}
+_OLD_MC_KEYS = {"level": "level", "step_size": "step_size", "largest_component": "largest_mesh_component"}
+
+
+def _recipe_from_old_form(recipe: dict):
+    """The MeshRecipe of the old form: :func:`~napari_tissue_cartography.segment`'s and
+    :func:`~napari_tissue_cartography.surface.marching_cubes`' own defaults (no smoothing
+    sigma, no Taubin, no remeshing, the largest mesh component), as that form always meant."""
+    from .pipeline import MeshRecipe
+
+    unknown = set(recipe) - {"segment", "marching_cubes"}
+    if unknown:
+        raise InputError(f"recipe: unknown keys {sorted(unknown)}; expected 'segment' and 'marching_cubes'")
+    kw = dict(sigma=0.0, smooth_iterations=0, target_edge_length=None, largest_mesh_component=True)
+    for part, keys in (("segment", _OLD_SEGMENT_KEYS), ("marching_cubes", _OLD_MC_KEYS)):
+        sub = recipe.get(part, {})
+        if not isinstance(sub, dict):
+            raise InputError(f"recipe[{part!r}]: expected a dict of keyword arguments, got {type(sub).__name__}")
+        bad = sorted(set(sub) - set(keys))
+        if bad:
+            raise InputError(f"recipe[{part!r}]: unsupported keys {bad}; supported: {sorted(keys)} "
+                             "(or give a MeshRecipe dict, or a callable)")
+        kw.update({keys[k]: v for k, v in sub.items()})
+    if kw.get("level") is None:
+        kw.pop("level", None)
+    return MeshRecipe(**kw)
+
+
 def _mesh_from_recipe(vol: Volume, recipe) -> Mesh:
-    """Segment a volume and mesh it: a callable ``recipe(volume) -> Mesh`` or a dict
-    ``{"segment": {...}, "marching_cubes": {...}}`` of keyword arguments for
-    :func:`~napari_tissue_cartography.segment` and
-    :func:`~napari_tissue_cartography.surface.marching_cubes`."""
-    if callable(recipe):
+    """Segment a volume and mesh it with :func:`~napari_tissue_cartography.pipeline.mesh_from_volume`.
+
+    ``recipe``: a :class:`~napari_tissue_cartography.pipeline.MeshRecipe` or its dict
+    (:meth:`~napari_tissue_cartography.pipeline.MeshRecipe.to_dict`, the napari widget's
+    defaults for missing keys), the old form ``{"segment": {...}, "marching_cubes": {...}}``
+    (keyword arguments of :func:`~napari_tissue_cartography.segment` and
+    :func:`~napari_tissue_cartography.surface.marching_cubes`, read with their own defaults),
+    or a callable ``recipe(volume) -> Mesh``."""
+    from .pipeline import MeshRecipe, mesh_from_volume
+
+    if callable(recipe) and not isinstance(recipe, MeshRecipe):
         m = recipe(vol)
         if not isinstance(m, Mesh):
             raise InputError(f"recipe: the callable returned {type(m).__name__}, expected a Mesh")
         return m
-    if not isinstance(recipe, dict):
-        raise InputError(f"recipe: expected a dict or a callable, got {type(recipe).__name__}")
-    unknown = set(recipe) - {"segment", "marching_cubes"}
-    if unknown:
-        raise InputError(f"recipe: unknown keys {sorted(unknown)}; expected 'segment' and 'marching_cubes'")
-    from .segmentation import segment
-    from .surface import marching_cubes
-
-    seg = dict(recipe.get("segment", {}))
-    mc = dict(recipe.get("marching_cubes", {}))
-    mask = segment(vol, **seg)
-    mc.setdefault("largest_component", True)
-    return marching_cubes(mask, spacing=vol.spacing, **mc)
+    if isinstance(recipe, dict) and ("segment" in recipe or "marching_cubes" in recipe):
+        recipe = _recipe_from_old_form(recipe)
+    elif not isinstance(recipe, (dict, MeshRecipe)):
+        raise InputError(f"recipe: expected a MeshRecipe, a dict or a callable, got {type(recipe).__name__}")
+    return mesh_from_volume(vol, MeshRecipe.from_dict(recipe))
 
 
 # ----------------------------------------------------------------------------------------
@@ -263,9 +293,10 @@ def iter_batch_projection(
         As for :func:`~napari_tissue_cartography.project` (offsets in µm along the normals).
     method : {"shrinkwrap", "rigid", "conformal"}
         Transfer method.
-    recipe : dict or callable, optional
-        ``{"segment": {...}, "marching_cubes": {...}}`` keyword arguments, or a callable
-        ``volume -> Mesh``; used when ``meshes`` is None (the volumes are then read twice:
+    recipe : MeshRecipe, dict or callable, optional
+        A :class:`~napari_tissue_cartography.pipeline.MeshRecipe` or its dict (what
+        ``ntc batch --recipe file.json`` reads), the old ``{"segment": {...},
+        "marching_cubes": {...}}`` keyword arguments, or a callable ``volume -> Mesh``; used when ``meshes`` is None (the volumes are then read twice:
         once to mesh them, once to project them, one at a time).
     spacing : (3,) float, optional
         µm per voxel (Z, Y, X), overriding the files'.

@@ -33,8 +33,8 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
         ``volume``, ``mask``, ``mesh``, ``projection``, ``table`` (per-cell measurements),
         ``summary`` (numbers, also written to ``summary.json``) and ``files``.
     """
-    from . import datasets, io, measure, surface, uv
-    from .segmentation import segment
+    from . import datasets, io, measure, uv
+    from .pipeline import MeshRecipe, mesh_from_volume, segment_volume
     from .mesh import surface_area
     from .project import project
 
@@ -53,13 +53,13 @@ def run_demo(out_dir="ntc_demo_output", size=512, overwrite: bool = True, verbos
     vol = datasets.synthetic_embryo()
     step("synthetic embryo volume")
 
-    # The membrane sheet is a thin shell: threshold it, fill its inside, keep the embryo.
-    mask = segment(vol, channel="membrane", threshold="otsu", sigma=2.0, fill_holes=True,
-                   largest_component=True)
+    # The membrane sheet is a thin shell: threshold it, fill its inside, keep the embryo; then
+    # the recipe's marching cubes, Taubin smoothing and remeshing (the napari widget's recipe).
+    recipe = MeshRecipe(channel="membrane", threshold="otsu", sigma=2.0, fill_holes=True, largest_component=True,
+                        smooth_iterations=10, target_edge_length=3.0)
+    mask = segment_volume(vol, recipe)
     step("segmentation")
-    mesh = surface.marching_cubes(mask, spacing=vol.spacing)
-    mesh = surface.smooth_taubin(mesh, iterations=10)
-    mesh = surface.remesh_isotropic(mesh, target_edge_length=3.0)
+    mesh = mesh_from_volume(vol, recipe, mask=mask)
     # The mask's surface is the outer face of the ~7 µm thick sheet: move it onto the sheet's
     # middle, 3.5 µm inward along the normals, so that offset 0 is the membrane layer.
     mesh = mesh.copy(vertices=mesh.vertices - 3.5 * mesh.normals)

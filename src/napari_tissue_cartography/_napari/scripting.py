@@ -288,16 +288,16 @@ def load_volume(viewer, path, spacing=None, channel_axis=None, kind: str = "auto
 # -- segmentation and meshing -------------------------------------------------------------
 
 
-def _segment_mask(volume: Volume, method: str, threshold, sigma: float, channel: int, downsample: int,
-                  fill: bool = True, closing: float = 0.0):
-    from ..segmentation import segment
+def _recipe(method: str, threshold, sigma: float, channel: int, downsample: int, surface: str = "solid",
+            closing: float = 0.0, smooth_iterations: int = 10, target_edge_length=None, is_mask: bool = False):
+    """The widget's settings as the one meshing recipe (:class:`~napari_tissue_cartography.pipeline.MeshRecipe`)."""
+    from ..pipeline import MeshRecipe
 
     if method not in SEGMENT_METHODS:
         raise InputError(f"method: expected one of {SEGMENT_METHODS}, got {method!r}")
-    thr = "otsu" if threshold is None or (isinstance(threshold, str) and threshold.lower() == "otsu") else float(threshold)
-    return segment(volume, int(channel), threshold=thr, sigma=float(sigma), method=method,
-                   downsample=max(int(downsample or 1), 1), fill_holes=bool(fill),
-                   closing=0.0 if not fill else float(closing or 0.0))
+    return MeshRecipe(method="mask" if is_mask else method, threshold=threshold, sigma=sigma, channel=channel,
+                      downsample=max(int(downsample or 1), 1), surface=surface, closing=float(closing or 0.0),
+                      smooth_iterations=int(smooth_iterations or 0), target_edge_length=target_edge_length or None)
 
 
 def _check_surface_kind(surface: str):
@@ -314,8 +314,9 @@ def segment_step(volume: Volume, method: str = "threshold", threshold=None, sigm
     """
     _check_surface_kind(surface)
     yield "segmenting"
-    mask = _segment_mask(volume, method, threshold, sigma, channel, downsample, surface == "solid", closing)
-    mask = np.asarray(mask)
+    from ..pipeline import segment_volume
+
+    mask = np.asarray(segment_volume(volume, _recipe(method, threshold, sigma, channel, downsample, surface, closing)))
     if mask.shape != tuple(volume.shape[1:]):
         raise InputError(f"segment: mask shape {mask.shape} differs from the volume's {tuple(volume.shape[1:])}")
     return [
@@ -347,35 +348,17 @@ def mesh_step(volume: Volume, method: str = "threshold", threshold=None, sigma: 
     Returns one Surface layer tuple (vertices µm, scale 1) with ``metadata["ntc_mesh"]`` and
     the mesh quality report in ``metadata["ntc_quality"]``.
     """
-    from .. import surface as srf
+    from ..pipeline import iter_mesh_from_volume
 
     _check_surface_kind(surface)
-    if is_mask:
-        mask = np.asarray(volume.data[channel]) > 0
-    else:
-        yield "segmenting"
-        mask = np.asarray(_segment_mask(volume, method, threshold, sigma, channel, downsample,
-                                        surface == "solid", closing))
-    if not mask.any():
-        raise InputError("mesh: the segmentation is empty; nothing to mesh (lower the threshold)")
-    yield "marching cubes"
-    if surface == "solid":
-        mesh = srf.marching_cubes(mask.astype(np.float32), level=0.5, spacing=volume.spacing)
-    else:
-        mesh = srf.mesh_thin_shell(mask, volume.spacing, closing=float(closing or 0.0),
-                                   surface="middle" if surface == "shell middle" else "outer")
-    if smooth_iterations and int(smooth_iterations) > 0:
-        yield "smoothing"
-        mesh = srf.smooth_taubin(mesh, iterations=int(smooth_iterations))
-    if target_edge_length:
-        yield "remeshing"
-        mesh = srf.remesh_isotropic(mesh, float(target_edge_length))
-    yield "checking quality"
+    recipe = _recipe(method, threshold, sigma, channel, downsample, surface, closing, smooth_iterations,
+                     target_edge_length, is_mask)
+    mesh, q = yield from iter_mesh_from_volume(volume, recipe)
     mesh.name = name
     meta = {"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel, surface=surface,
                                closing=closing, smooth_iterations=smooth_iterations,
                                target_edge_length=target_edge_length)}
-    q = srf.mesh_quality(mesh)
+    meta["ntc_recipe"] = recipe.to_dict()
     meta["ntc_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
     return [mesh_to_surface_tuple(mesh, name, metadata=meta)]
 
