@@ -19,7 +19,7 @@ def _have(module: str) -> bool:
     return importlib.util.find_spec(module) is not None
 
 
-def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
+def decimate(mesh: Mesh, target_faces: int, *, method="auto", _checked: bool = False) -> Mesh:
     """Reduce a triangle mesh to about ``target_faces`` faces by edge collapses.
 
     Parameters
@@ -42,7 +42,7 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
     ------
     InputError
         A target that is not an integer >= 4 (NaN included), an unknown method; for libigl's
-        methods a mesh that is not manifold or has a face folded back flat onto its neighbour
+        methods a mesh that is not edge-manifold or has a face folded back flat onto its neighbour
         (libigl's collapse loop does not terminate there: it grows until memory runs out).
     ComputationError
         A result with more faces than the input or non-finite vertices.
@@ -68,7 +68,8 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
     elif method in ("igl", "qslim"):
         import igl
 
-        _check_collapsible(v, f)
+        if not _checked:  # the builtin remesher checked its input once already
+            _check_collapsible(v, f)
         fun = igl.decimate if method == "igl" else igl.qslim
         res = fun(v, np.asarray(f, dtype=np.int32, order="F"), int(target_faces))
         v2, f2 = res[0], res[1]
@@ -91,10 +92,8 @@ FOLD_COS = -0.999
 
 
 def _check_collapsible(v: np.ndarray, f: np.ndarray) -> None:
-    """InputError unless libigl's collapse loop can run on the mesh: manifold edges and
-    vertices, and no face folded back flat over an edge."""
-    import igl
-
+    """InputError unless libigl's collapse loop can run on the mesh: manifold edges and no
+    face folded back flat over an edge."""
     from .._geometry import edge_keys, face_normals
 
     f = np.asarray(f, dtype=np.int64)
@@ -110,12 +109,7 @@ def _check_collapsible(v: np.ndarray, f: np.ndarray) -> None:
         raise InputError(
             f"mesh: libigl's decimation needs an edge-manifold mesh (edge ({k // n}, {k % n}) has > 2 faces)"
         )
-    vm = np.asarray(igl.is_vertex_manifold(np.asarray(f, dtype=np.int32)), dtype=bool).reshape(-1)
-    if not vm.all():
-        raise InputError(
-            f"mesh: libigl's decimation needs a vertex-manifold mesh ({int((~vm).sum())} vertices where "
-            f"separate fans of faces meet, e.g. vertex {int(np.argmin(vm))})"
-        )
+    # (no vertex-manifold check: libigl's is_vertex_manifold costs more than the collapses)
     two = start[cnt == 2]
     fa, fb = order[two] // 3, order[two + 1] // 3
     nrm = face_normals(v, f)

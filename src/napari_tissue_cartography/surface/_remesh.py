@@ -314,7 +314,7 @@ def remesh_isotropic(
         A target that is not a positive finite µm value; one so short that the mesh would
         exceed 2e7 faces, or so long that it would keep fewer than 20 faces (the message gives
         the mesh's area, extent and the longest usable edge); ``iterations`` outside 0..100;
-        (builtin) a non-manifold mesh or a face folded back flat onto its neighbour.
+        (builtin) a non-edge-manifold mesh or a face folded back flat onto its neighbour.
     ComputationError
         The builtin remesher grows past four times the expected face count (it stops rather
         than run out of memory), or a back-end returns non-finite vertices.
@@ -376,7 +376,7 @@ def _remesh_builtin(mesh: Mesh, L: float, iterations: int, project: bool, seed: 
         v, f = igl.upsample(v, f, 1)
         mean_edge /= 2.0
     if len(f) > 1.02 * target_faces:
-        m = decimate(Mesh(v, f), target_faces, method=decimator)
+        m = decimate(Mesh(v, f), target_faces, method=decimator, _checked=True)  # upsampling keeps manifoldness
         v, f = m.vertices, m.faces
     tree = None
     if project:
