@@ -158,7 +158,7 @@ def _check_memory(nbytes: int, what: str, name: str = "size") -> None:
     """Refuse a request larger than the memory left (the smaller of the machine's available
     memory and this process's address-space limit): with memory overcommit the allocation would
     succeed and the process be killed later, instead of a clear error now."""
-    from ._checks import check_alloc
+    from ._validate import check_alloc
 
     total = _physical_memory()
     if total is not None and nbytes > total:

@@ -594,7 +594,7 @@ def measure_labels(
     pos, grid = _positions_of(projection)
     h, w = pos.shape[1:]
     lab = _check_labels(labels, (h, w))
-    from ._checks import nonneg_real
+    from ._validate import nonneg_real
 
     perimeter_tolerance = nonneg_real(perimeter_tolerance, "perimeter_tolerance", " pixels")
     inside = np.isfinite(pos[0])
@@ -768,7 +768,7 @@ def path_length_3d(projection, path_rc, *, closed: bool = False, step: float = 0
     rc = np.asarray(path_rc, dtype=np.float64)
     if rc.ndim != 2 or rc.shape[1] < 2:
         raise InputError(f"path_rc: expected an (N, 2) polyline of (row, col) pixel coordinates, got {rc.shape}")
-    from ._checks import check_alloc, positive_real
+    from ._validate import check_alloc, positive_real
 
     step = positive_real(step, "step", " pixels")
     if not np.all(np.isfinite(rc)):

@@ -62,7 +62,7 @@ def check_mesh(mesh, what: str = "mesh") -> Mesh:
 
 
 def _vertices_faces(vertices, faces):
-    from ._checks import index_array, points
+    from ._validate import index_array, points
 
     v = points(vertices, "vertices", 3)
     return v, index_array(faces, "faces", len(v))
@@ -103,7 +103,7 @@ def vertex_normals(vertices, faces, raw_face_normals=None) -> np.ndarray:
 
 def boundary_loops(faces, n_vertices: int | None = None) -> list[np.ndarray]:
     """Boundary loops of a triangle mesh, each an array of vertex indices in order."""
-    from ._checks import count, index_array
+    from ._validate import count, index_array
 
     f = np.asarray(faces)
     if n_vertices is None:

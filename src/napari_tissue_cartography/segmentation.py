@@ -27,7 +27,10 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from .errors import InputError
-from . import _checks
+from . import _validate
+from ._validate import as_real as _as_real
+from ._validate import channel_array as _channel_array
+from ._validate import check_finite as _check_finite
 from .types import Volume, _as_spacing
 
 __all__ = [
@@ -48,51 +51,6 @@ __all__ = [
 
 
 # -- input handling ------------------------------------------------------------------------------
-
-
-def _channel_array(volume_or_array, channel=0, spacing=None, name="volume"):
-    """(Z, Y, X) numpy array and (3,) spacing from a Volume, a 3D array or a (C, Z, Y, X) array."""
-    if isinstance(volume_or_array, Volume):
-        sp = volume_or_array.spacing if spacing is None else _as_spacing(spacing)
-        _checks.volume_array(volume_or_array.data, name)
-        data = volume_or_array.channel(channel)
-        return data, sp
-    if not hasattr(volume_or_array, "ndim"):
-        volume_or_array = np.asarray(volume_or_array)
-    nd = volume_or_array.ndim
-    if nd in (3, 4):
-        _checks.volume_array(volume_or_array, name)
-    if nd == 2:
-        raise InputError(
-            f"{name}: got a 2D array of shape {tuple(volume_or_array.shape)}; a 3D volume (Z, Y, X) "
-            "or (C, Z, Y, X) is needed (for a single slice add an axis: a[None])"
-        )
-    if nd == 4:
-        c = channel
-        if isinstance(c, str) or not -volume_or_array.shape[0] <= c < volume_or_array.shape[0]:
-            raise InputError(
-                f"channel: {c!r} is not a channel index of a (C, Z, Y, X) array with "
-                f"{volume_or_array.shape[0]} channels"
-            )
-        data = np.asarray(volume_or_array[c])
-    elif nd == 3:
-        data = np.asarray(volume_or_array)
-    else:
-        raise InputError(f"{name}: expected a (Z, Y, X) or (C, Z, Y, X) array, got shape {tuple(volume_or_array.shape)}")
-    sp = _as_spacing((1.0, 1.0, 1.0) if spacing is None else spacing)
-    return data, sp
-
-
-def _check_finite(data, name="volume"):
-    if data.dtype.kind == "f":
-        bad = np.isnan(data)
-        if bad.any():
-            raise InputError(
-                f"{name}: {int(bad.sum())} NaN value(s) (first at voxel {tuple(np.argwhere(bad)[0].tolist())}); "
-                "replace them first, e.g. np.nan_to_num(data, nan=0.0)"
-            )
-        if np.isinf(data).any():
-            raise InputError(f"{name}: contains infinite values")
 
 
 def _factors(factor, shape=None, name: str = "downsample") -> np.ndarray:
@@ -135,7 +93,7 @@ def _check_sigma(sigma, shape, spacing, name: str = "sigma") -> np.ndarray:
 
 def _check_radius(radius, name: str, shape, spacing) -> float:
     """A structuring-element radius (µm), refused if negative or larger than the volume."""
-    r = _checks.nonneg_real(radius, name, " µm")
+    r = _validate.nonneg_real(radius, name, " µm")
     extent = np.asarray(shape[-3:], float) * np.asarray(spacing, float)
     if r > extent.max():
         raise InputError(
@@ -143,7 +101,7 @@ def _check_radius(radius, name: str, shape, spacing) -> float:
         )
     n = 2 * np.floor(r / np.asarray(spacing, float)) + 1
     # the footprint's float64 distance grid plus the padded volume
-    _checks.check_alloc(8.0 * np.prod(n) + np.prod(np.asarray(shape[-3:]) + n), name, "the structuring element")
+    _validate.check_alloc(8.0 * np.prod(n) + np.prod(np.asarray(shape[-3:]) + n), name, "the structuring element")
     return r
 
 
@@ -171,18 +129,6 @@ def smooth(data, sigma, spacing=(1.0, 1.0, 1.0)) -> np.ndarray:
     if np.all(s == 0):
         return out.copy()
     return ndi.gaussian_filter(out, sigma=s / sp, mode="nearest")
-
-
-def _as_real(x, name: str, expected: str) -> float:
-    """``x`` as a float, or an InputError naming the argument (not numpy's bare TypeError)."""
-    if isinstance(x, (bool, np.bool_)) or np.ndim(x) != 0:
-        raise InputError(f"{name}: expected {expected}, got {x!r}")
-    try:
-        if np.iscomplexobj(x):
-            raise TypeError
-        return float(x)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected {expected}, got {x!r}") from None
 
 
 def threshold_value(data, threshold="otsu") -> float:
@@ -358,7 +304,7 @@ def downsample(volume, factor, spacing=None):
         arr = np.asarray(arr)
     if arr.ndim not in (3, 4):
         raise InputError(f"downsample: expected a (Z, Y, X) or (C, Z, Y, X) array, got shape {tuple(arr.shape)}")
-    _checks.volume_array(arr, "volume")
+    _validate.volume_array(arr, "volume")
     f = _factors(factor, arr.shape, "factor")
     if arr.ndim == 4:
         data = np.stack([_block_mean(np.asarray(arr[c]), f) for c in range(arr.shape[0])])
@@ -500,7 +446,7 @@ def segment(
     opening = _check_radius(opening, "opening", data.shape, sp)
     closing = _check_radius(closing, "closing", data.shape, sp)
     if method != "threshold":
-        iterations = _checks.count(iterations, "iterations", 0, 100_000)
+        iterations = _validate.count(iterations, "iterations", 0, 100_000)
     _check_finite(data)
     full_shape = data.shape
     work_sp = sp

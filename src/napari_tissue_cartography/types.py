@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import as_spacing as _as_spacing
+from ._validate import volume_array as _volume_array
 from .errors import (  # noqa: F401 -- re-exported: ``from .types import InputError`` keeps working
     InputError,
     InputFileNotFoundError,
@@ -260,23 +262,6 @@ class Mesh:
         return f"Mesh({self.n_vertices} vertices, {self.n_faces} faces, {uv})"
 
 
-def _as_spacing(spacing, name: str = "spacing") -> np.ndarray:
-    msg = f"{name}: expected 3 positive µm per voxel values (Z, Y, X), got {spacing!r}"
-    if isinstance(spacing, (str, bytes)) or (
-        isinstance(spacing, (list, tuple)) and any(isinstance(x, (str, bytes)) for x in spacing)
-    ):
-        raise InputError(msg + " (numbers, not text)")
-    try:
-        s = np.asarray(spacing, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise InputError(msg) from None
-    if s.size == 1:
-        s = np.repeat(s, 3)
-    if s.shape != (3,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
-        raise InputError(f"{name}: expected 3 positive µm per voxel values (Z, Y, X), got {spacing!r}")
-    return s
-
-
 class Volume:
     """A multichannel 3D image, ``(C, Z, Y, X)``, with µm voxel size.
 
@@ -298,9 +283,7 @@ class Volume:
             data = data[None]
         if data.ndim != 4:
             raise InputError(f"volume data: expected (C, Z, Y, X) or (Z, Y, X), got shape {tuple(data.shape)}")
-        from ._checks import volume_array
-
-        volume_array(data, "volume data")
+        _volume_array(data, "volume data")
         self.data = data
         self.spacing = _as_spacing(spacing)
         if channel_names is None:
