@@ -7,49 +7,49 @@ contributions:
     # readers
     - id: napari-tissue-cartography.get_reader
       title: Open OBJ meshes and ilastik maps
-      python_name: napari_tissue_cartography._napari._reader:get_reader
+      python_name: napari_tissue_cartography.viewer._reader:get_reader
     # writers
     - id: napari-tissue-cartography.write_surface_obj
       title: Save a surface as Wavefront OBJ (UV map kept)
-      python_name: napari_tissue_cartography._napari._writer:write_surface_obj
+      python_name: napari_tissue_cartography.viewer._writer:write_surface_obj
     - id: napari-tissue-cartography.write_projection_tif
       title: Save a projection as ImageJ tif (+ sidecar)
-      python_name: napari_tissue_cartography._napari._writer:write_projection_tif
+      python_name: napari_tissue_cartography.viewer._writer:write_projection_tif
     # sample data
     - id: napari-tissue-cartography.embryo_sample
       title: Synthetic embryo (membrane, nuclei)
-      python_name: napari_tissue_cartography._napari._sample:embryo_sample
+      python_name: napari_tissue_cartography.viewer._sample:embryo_sample
     - id: napari-tissue-cartography.embryo_mesh_sample
       title: Synthetic embryo mesh with UV map
-      python_name: napari_tissue_cartography._napari._sample:embryo_mesh_sample
+      python_name: napari_tissue_cartography.viewer._sample:embryo_mesh_sample
     # widgets, one per stage
     - id: napari-tissue-cartography.load_widget
       title: Load volume
-      python_name: napari_tissue_cartography._napari._widgets:LoadWidget
+      python_name: napari_tissue_cartography.viewer._widgets:LoadWidget
     - id: napari-tissue-cartography.mesh_widget
       title: Segment and mesh
-      python_name: napari_tissue_cartography._napari._widgets:MeshWidget
+      python_name: napari_tissue_cartography.viewer._widgets:MeshWidget
     - id: napari-tissue-cartography.uv_widget
       title: UV map
-      python_name: napari_tissue_cartography._napari._widgets:UVWidget
+      python_name: napari_tissue_cartography.viewer._widgets:UVWidget
     - id: napari-tissue-cartography.project_widget
       title: Project
-      python_name: napari_tissue_cartography._napari._widgets:ProjectWidget
+      python_name: napari_tissue_cartography.viewer._widgets:ProjectWidget
     - id: napari-tissue-cartography.shading_widget
       title: Vertex shading
-      python_name: napari_tissue_cartography._napari._widgets:ShadingWidget
+      python_name: napari_tissue_cartography.viewer._widgets:ShadingWidget
     - id: napari-tissue-cartography.save_widget
       title: Save
-      python_name: napari_tissue_cartography._napari._widgets:SaveWidget
+      python_name: napari_tissue_cartography.viewer._widgets:SaveWidget
     - id: napari-tissue-cartography.timelapse_widget
       title: Time-lapse
-      python_name: napari_tissue_cartography._napari._timelapse_widget:TimelapseWidget
+      python_name: napari_tissue_cartography.viewer._timelapse_widget:TimelapseWidget
     - id: napari-tissue-cartography.measure_widget
       title: Measure
-      python_name: napari_tissue_cartography._napari._measure_widget:MeasureWidget
+      python_name: napari_tissue_cartography.viewer._measure_widget:MeasureWidget
     - id: napari-tissue-cartography.distortion_widget
       title: Distortion
-      python_name: napari_tissue_cartography._napari._measure_widget:DistortionWidget
+      python_name: napari_tissue_cartography.viewer._measure_widget:DistortionWidget
   readers:
     - command: napari-tissue-cartography.get_reader
       filename_patterns: ["*.obj", "*.OBJ", "*.h5", "*.hdf5"]

@@ -25,8 +25,8 @@ def main() -> None:
     from qtpy.QtWidgets import QApplication
 
     from napari_tissue_cartography import datasets
-    from napari_tissue_cartography._napari import _widgets as w
-    from napari_tissue_cartography._napari import scripting
+    from napari_tissue_cartography.viewer import _widgets as w
+    from napari_tissue_cartography import viewer as scripting
 
     OUT.mkdir(parents=True, exist_ok=True)
 

@@ -319,8 +319,8 @@ def test_timelapse_widget(movie, tmp_path):
     pytest.importorskip("napari")
     pytest.importorskip("pytestqt")
     napari = pytest.importorskip("napari")
-    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
-    from napari_tissue_cartography._napari._timelapse_widget import TimelapseWidget
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography.viewer._timelapse_widget import TimelapseWidget
     from napari_tissue_cartography.io import write_obj
 
     ref, meshes, vols = movie
@@ -400,8 +400,8 @@ def test_timelapse_widget_step_widget_coupling():
     import inspect
 
     pytest.importorskip("napari")
-    from napari_tissue_cartography._napari._timelapse_widget import _STEP_WIDGET_API, TimelapseWidget
-    from napari_tissue_cartography._napari._widgets import _StepWidget
+    from napari_tissue_cartography.viewer._timelapse_widget import _STEP_WIDGET_API, TimelapseWidget
+    from napari_tissue_cartography.viewer._widgets import _StepWidget
 
     assert issubclass(TimelapseWidget, _StepWidget)
     for name in ("_layer_box", "_run", "_fail", "_add", "cancel", "_set_busy"):

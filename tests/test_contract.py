@@ -1,4 +1,4 @@
-"""The public contract (CONTRACT.md): names, signatures, shapes, dtypes and the coordinate convention."""
+"""The public contract: names, signatures, shapes, dtypes and the coordinate convention (docs/conventions.md)."""
 
 import inspect
 
@@ -12,7 +12,27 @@ CONTRACT_NAMES = [
     "Mesh", "Volume", "Projection", "read_volume", "read_ilastik", "read_obj", "write_obj",
     "marching_cubes", "uv_to_3d", "project", "project_vertices", "transfer_uv", "write_projection",
     "area_factor", "measure_labels", "surface_divergence", "surface_curl", "surface_gradient",
+    # second wave
+    "segment", "transfer_with_report", "n_frames", "read_projection", "batch_project",
+    "ComputationError", "Cancelled", "InputError", "TissueCartographyError",
 ]
+
+
+def test_second_wave_honest_signatures():
+    import types
+
+    assert isinstance(ntc.segment, types.FunctionType)
+    assert "return_report" not in inspect.signature(ntc.transfer_uv).parameters
+    for name in ntc.__all__:
+        obj = getattr(ntc, name)
+        if callable(obj) and not isinstance(obj, type):
+            try:
+                params = inspect.signature(obj).parameters
+            except (TypeError, ValueError):
+                continue
+            assert not [p for p in params if p.startswith("_")], name
+    ann = inspect.signature(ntc.write_projection).return_annotation
+    assert "dict" in str(ann)
 
 
 def test_every_contract_name_is_public():

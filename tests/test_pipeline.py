@@ -25,11 +25,11 @@ def blob_volume(shape=(40, 36, 32), spacing=(1.5, 1.0, 1.0)):
     return ntc.Volume(data[None], spacing=spacing)
 
 
-def _step_mesh(vol, *args, **kw):
-    from napari_tissue_cartography._napari import scripting as s
-    from napari_tissue_cartography._napari._worker import drain
+def _step_mesh(vol, **kw):
+    from napari_tissue_cartography.viewer import _steps as s
+    from napari_tissue_cartography.viewer._worker import drain
 
-    (data, meta, kind), = drain(s.mesh_step(vol, *args, **kw))
+    (data, meta, kind), = drain(s.mesh_step(vol, **kw))
     m = meta["metadata"]["ntc_mesh"]  # the float64 mesh behind the float32 layer data
     return (m.vertices, m.faces), meta["metadata"]
 
@@ -39,7 +39,8 @@ def test_same_mesh_through_viewer_step_batch_and_pipeline():
     recipe = MeshRecipe(sigma=2.0, smooth_iterations=5, target_edge_length=2.5)
     direct = mesh_from_volume(vol, recipe)
     # the viewer's step function with the same settings
-    data, meta = _step_mesh(vol, "threshold", None, 2.0, 0, 1, 5, 2.5)
+    data, meta = _step_mesh(vol, method="threshold", threshold=None, sigma=2.0, channel=0, downsample=1, smooth_iterations=5,
+                             target_edge_length=2.5)
     verts, faces = data[0], data[1]
     assert np.array_equal(verts, direct.vertices) and np.array_equal(faces, direct.faces)
     assert MeshRecipe.from_dict(meta["ntc_recipe"]) == recipe
@@ -59,7 +60,7 @@ def test_shell_and_mask_routes_match_the_step():
     mask = segment_volume(vol, MeshRecipe(sigma=1.0))
     labels = ntc.Volume(mask.astype(np.uint8)[None], spacing=vol.spacing)
     m = mesh_from_volume(labels, MeshRecipe(method="mask", smooth_iterations=3))
-    data, _ = _step_mesh(labels, "threshold", None, 2.0, 0, 1, 3, None, True)
+    data, _ = _step_mesh(labels, sigma=2.0, smooth_iterations=3, is_mask=True)
     assert np.array_equal(data[0], m.vertices) and np.array_equal(data[1], m.faces)
     # a thick shell: the sheet between two ellipsoids, meshed through its middle
     zz, yy, xx = np.meshgrid(*[np.arange(n, dtype=float) for n in (40, 40, 40)], indexing="ij")
@@ -67,7 +68,7 @@ def test_shell_and_mask_routes_match_the_step():
     shell = ntc.Volume((((rr > 9) & (rr < 13)) * 100.0 + 5)[None].astype(np.float32), spacing=(1, 1, 1))
     r = MeshRecipe(surface="shell middle", sigma=0.0, smooth_iterations=0)
     ms = mesh_from_volume(shell, r)
-    data, _ = _step_mesh(shell, "threshold", None, 0.0, 0, 1, 0, None, False, surface="shell middle")
+    data, _ = _step_mesh(shell, sigma=0.0, smooth_iterations=0, surface="shell middle")
     assert np.array_equal(data[0], ms.vertices) and np.array_equal(data[1], ms.faces)
     assert abs(np.linalg.norm(ms.vertices - 20, axis=1).mean() - 11.0) < 0.5
 

@@ -31,6 +31,7 @@ from .mesh import (
 )
 from .io import (
     n_frames,
+    read_frames,
     read_ilastik,
     read_obj,
     read_projection,
@@ -95,6 +96,7 @@ from .calculus import (
     uv_field_to_3d,
 )
 from .batch import batch_project, iter_batch_projection, transfer_meshes
+from .pipeline import MeshRecipe, mesh_from_volume, replay_session
 from . import datasets
 
 __all__ = [
@@ -156,6 +158,10 @@ __all__ = [
     "batch_project",
     "iter_batch_projection",
     "transfer_meshes",
+    "MeshRecipe",
+    "mesh_from_volume",
+    "replay_session",
+    "read_frames",
     "area_factor",
     "measure_labels",
     "surface_gradient",

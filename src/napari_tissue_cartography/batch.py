@@ -205,6 +205,8 @@ class FrameResult:
         The frame's QC row (``ok``, ``reason``, distances in µm, ...).
     files : list of Path
         Files written for this frame.
+    n_frames : int
+        Frames in the movie (a cancelled job yields fewer).
     """
 
     index: int
@@ -212,6 +214,7 @@ class FrameResult:
     mesh: Mesh | None
     qc: dict
     files: list = field(default_factory=list)
+    n_frames: int = 0
 
 
 @dataclass
@@ -270,7 +273,6 @@ def iter_batch_projection(
     qc_thresholds: dict | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     cancel=None,
-    _summary: dict | None = None,
 ) -> Iterator[FrameResult]:
     """Project a movie frame by frame, yielding one :class:`FrameResult` per frame.
 
@@ -310,7 +312,7 @@ def iter_batch_projection(
         projection steps.
     cancel : threading.Event or callable, optional
         Checked between frames; the generator stops early (frames not reached are not
-        yielded; ``_summary["cancelled"]`` is set).
+        yielded; :func:`batch_project` reports it as ``cancelled``).
 
     Yields
     ------
@@ -318,9 +320,16 @@ def iter_batch_projection(
         In frame order. A failed frame (transfer refused, QC failure with no mesh, a
         projection error) is yielded with ``projection=None`` and the reason in ``qc``.
     """
+    return _iter_batch_projection(summary={}, **locals())
+
+
+def _iter_batch_projection(volumes, meshes, reference, summary: dict, *, key_frame, size, offsets, grid, method,
+                           recipe, spacing, channels, out_dir, overwrite, write_meshes, direction,
+                           transfer_options, qc_thresholds, progress, cancel) -> Iterator[FrameResult]:
+    """:func:`iter_batch_projection`, filling ``summary`` (cancelled, files, meshes, qc) for
+    :func:`batch_project`."""
     from ._project import project
 
-    summary = _summary if _summary is not None else {}
     summary.update(cancelled=False, files=[], meshes=[], qc=None)
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
@@ -451,7 +460,7 @@ def iter_batch_projection(
         summary["files"] += files
         done += 1
         _report(progress, done, total, f"projected frame {i + 1}/{n}")
-        yield FrameResult(i, proj, m, row, files)
+        yield FrameResult(i, proj, m, row, files, n)
 
     table = qc_table(rows)
     summary["qc"] = table
@@ -482,7 +491,11 @@ def batch_project(volumes, meshes=None, reference=None, *, stack: bool = True, *
     first: Projection | None = None
     n_frames = None
     t0 = time.perf_counter()
-    for fr in iter_batch_projection(volumes, meshes, reference, _summary=summary, **kwargs):
+    import inspect
+
+    args = inspect.signature(iter_batch_projection).bind(volumes, meshes, reference, **kwargs)
+    args.apply_defaults()
+    for fr in _iter_batch_projection(summary=summary, **args.arguments):
         if n_frames is None:
             n_frames = len(summary.get("meshes") or [])
         if fr.projection is not None and stack:

@@ -44,7 +44,7 @@ def _cmd_demo(args) -> int:
         try:
             import napari
 
-            from ._napari.scripting import show_pipeline
+            from .viewer import show_pipeline
         except Exception as exc:  # napari or Qt missing: the headless outputs are already written
             print(f"napari could not start ({exc}); outputs are in {args.out}")
             return 0
@@ -249,6 +249,47 @@ def _add_batch_commands(subparsers) -> None:
     t.set_defaults(func=_cmd_transfer)
 
 
+def _cmd_replay(args) -> int:
+    """Redo a saved GUI session headless and write what it made."""
+    import re
+
+    from . import io
+    from .pipeline import replay_session
+    from .types import Mesh, Projection
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} is a file; give a folder")
+    progress = None if args.quiet else (lambda d, t, m: print(f"[{d}/{t}] {m}", flush=True))
+    objects = replay_session(args.session, progress=progress)
+    made = [(n, o) for n, o in objects.items() if isinstance(o, (Mesh, Projection))]
+    if not made:
+        raise InputError(f"{args.session}: the session makes no surface or projection")
+
+    def safe(name):
+        return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "result"
+
+    targets = []
+    for name, obj in made:
+        stem = out / safe(name)
+        targets.append((obj, stem.with_suffix(".obj") if isinstance(obj, Mesh) else out / f"{safe(name)}.tif"))
+    if not args.overwrite:  # refuse before writing anything
+        from .io.projection import projection_paths
+
+        for obj, p in targets:
+            for q in ([p] if isinstance(obj, Mesh) else list(projection_paths(p).values())):
+                if q.exists():
+                    raise InputError(f"{q}: exists; pass --overwrite to replace it")
+    out.mkdir(parents=True, exist_ok=True)
+    for obj, p in targets:
+        if isinstance(obj, Mesh):
+            io.write_obj(obj, p, overwrite=args.overwrite)
+        else:
+            io.write_projection(obj, p, overwrite=args.overwrite)
+        print(f"wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
@@ -279,6 +320,14 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="summarise a mesh (quality report) or a volume")
     i.add_argument("path")
     i.set_defaults(func=_cmd_info)
+
+    rp = sub.add_parser("replay", help="redo a saved napari session (its _session.json) without a viewer",
+                        description="Example: ntc replay results/tissue_session.json --out replayed")
+    rp.add_argument("session", help="session file written by the Save widget")
+    rp.add_argument("--out", required=True, help="output folder: one OBJ per surface, one tif set per projection")
+    rp.add_argument("--overwrite", action="store_true")
+    rp.add_argument("--quiet", action="store_true")
+    rp.set_defaults(func=_cmd_replay)
 
     _add_batch_commands(sub)
     return p

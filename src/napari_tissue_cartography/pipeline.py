@@ -26,6 +26,7 @@ from .errors import Cancelled, InputError
 from .types import Mesh, Volume
 
 __all__ = ["MeshRecipe", "MeshResult", "mesh_from_volume", "mesh_from_volume_with_quality", "segment_volume",
+           "uv_map", "UV_METHODS", "replay_session",
            "iter_mesh_from_volume", "SEGMENT_METHODS", "SURFACE_KINDS"]
 
 SEGMENT_METHODS = ("threshold", "chan_vese", "geodesic", "mask")
@@ -309,3 +310,186 @@ def mesh_from_volume(volume, recipe: MeshRecipe = MeshRecipe(), *, progress=None
         When ``cancel`` asked for it.
     """
     return _drain(iter_mesh_from_volume(volume, recipe, quality=False, mask=mask), progress, cancel).mesh
+
+
+# ---------------------------------------------------------------------------------------------
+# UV maps: the methods the UV widget offers, one dispatch
+# ---------------------------------------------------------------------------------------------
+#: UV methods of :func:`uv_map` (the UV widget's choices are the same words)
+UV_METHODS = ("import OBJ", "automatic", "disk", "tube", "cylinder", "sphere", "axis", "seam from points")
+
+
+def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None) -> tuple[Mesh, np.ndarray | None]:
+    """The mesh with a UV map by one of :data:`UV_METHODS`, and the seam (µm points along the
+    cut) for ``"seam from points"`` (else None).
+
+    ``"import OBJ"`` takes the UV map of ``obj_path``: onto this mesh when the file has the same
+    vertices and faces, else the file's mesh (same vertices, other faces) or, with a warning,
+    the file's own mesh. ``axis`` (0 = Z, 1 = Y, 2 = X) is the axis of the cylinder, sphere and
+    axis maps; ``points`` (K, 3) µm are the seam's points picked on the surface.
+    """
+    import warnings
+    from pathlib import Path
+
+    from . import uv as uvm
+
+    if method == "import OBJ":
+        from .io import read_obj
+
+        if not obj_path:
+            raise InputError("obj_path: choose the OBJ file whose UV map to import")
+        other = read_obj(obj_path)
+        if other.uv is None:
+            raise InputError(f"obj_path: {obj_path} has no UV map (no vt lines)")
+        same = other.n_vertices == mesh.n_vertices and np.allclose(other.vertices, mesh.vertices, atol=1e-3)
+        if same and np.array_equal(other.faces, mesh.faces):
+            return mesh.copy(uv=other.uv, uv_faces=other.uv_faces), None  # this mesh, the file's UVs
+        if same:
+            return other, None
+        warnings.warn(
+            f"import OBJ: {Path(obj_path).name} has other vertices than the chosen surface; "
+            "the file's mesh (with its UV map) replaces it",
+            stacklevel=2,
+        )
+        return other, None
+    if method == "automatic":
+        return uvm.uv_atlas(mesh), None
+    if method == "disk":
+        return uvm.uv_disk(mesh), None
+    if method == "tube":
+        return uvm.uv_tube(mesh), None
+    if method == "cylinder":
+        return uvm.uv_cylindrical(mesh, axis=axis), None
+    if method == "sphere":
+        return uvm.uv_spherical(mesh, axis=axis), None
+    if method == "axis":
+        return uvm.uv_axis(mesh, axis=axis), None
+    if method == "seam from points":
+        pts = np.asarray(points, dtype=float) if points is not None else np.zeros((0, 3))
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
+            raise InputError(
+                "points: pick at least 2 points on the surface (3D Points layer) to draw a seam; "
+                f"got {len(pts) if pts.ndim == 2 else 0}"
+            )
+        idx = uvm.closest_vertices(mesh, pts)
+        path = uvm.geodesic_path(mesh, idx)
+        return uvm.uv_from_seam(mesh, path), mesh.vertices[path]
+    raise InputError(f"method: expected one of {UV_METHODS}, got {method!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# session replay: redo a GUI session headless
+# ---------------------------------------------------------------------------------------------
+def _session_volume(objects: dict, names, step: str) -> Volume:
+    """The Volume made of the named channels (layers) of earlier steps."""
+    names = [names] if isinstance(names, str) else list(names)
+    if not names:
+        raise InputError(f"{step}: the step names no input layer")
+    parts = []
+    for nm in names:
+        if nm not in objects:
+            raise InputError(f"{step}: input {nm!r} is not made by an earlier step of the session")
+        parts.append(objects[nm])
+    vols = []
+    for p in parts:
+        if isinstance(p, tuple):  # (Volume, channel) of a load step
+            vol, k = p
+            vols.append(Volume(np.asarray(vol.data[k])[None], vol.spacing, [vol.channel_names[k]]))
+        elif isinstance(p, Volume):
+            vols.append(p)
+        else:
+            raise InputError(f"{step}: input is a {type(p).__name__}, expected an image (volume) layer")
+    if len(vols) == 1:
+        return vols[0]
+    data = np.concatenate([np.asarray(v.data) for v in vols])
+    return Volume(data, vols[0].spacing, sum((list(v.channel_names) for v in vols), []))
+
+
+def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dict:
+    """Redo the steps of a session file (or record) without a viewer.
+
+    Parameters
+    ----------
+    session : path-like or dict
+        A session file written by the Save widget / ``viewer.save_results``, or its record
+        (:func:`napari_tissue_cartography.io.session.read_session`).
+    base_dir : path-like, optional
+        Folder that relative input paths are taken from (default: the session file's folder).
+    progress : callable(done, total, message), optional
+    cancel : callable or threading.Event, optional
+        Checked between steps (raises :class:`~napari_tissue_cartography.errors.Cancelled`).
+
+    Returns
+    -------
+    dict
+        Every object the session made, by layer name: Volumes (loaded channels, segmentations),
+        Meshes (surfaces, with their UV maps), Projections. Edits made by hand in the viewer
+        (painting a segmentation, moving seam points after the cut) are not in the session.
+    """
+    import os
+    from pathlib import Path
+
+    from ._project import project
+    from .io.movie import read_frames
+    from .io.session import read_session
+
+    if isinstance(session, dict):
+        rec = session
+        base = Path(base_dir) if base_dir is not None else Path.cwd()
+    else:
+        rec = read_session(session)
+        base = Path(base_dir) if base_dir is not None else Path(os.fspath(session)).resolve().parent
+    steps = rec.get("steps", [])
+    objects: dict = {}
+    for i, st in enumerate(steps):
+        if cancel is not None and (cancel() if callable(cancel) else cancel.is_set()):
+            raise Cancelled(f"replay: cancelled before step {i} ({st['step']})")
+        if progress is not None:
+            progress(i, len(steps), st["step"])
+        kind = st["step"]
+        where = f"steps[{i}] ({kind})"
+        try:
+            if kind == "load_volume":
+                p = Path(st["path"])
+                p = p if p.is_absolute() else base / p
+                frames = read_frames(p, spacing=st.get("spacing"), axes=st.get("axes"), kind=st.get("kind", "auto"))
+                vol = frames[int(st.get("frame", 0))]
+                names = st.get("names") or [st.get("name")]
+                if len(names) != vol.n_channels:
+                    raise InputError(f"{where}: {len(names)} layer names for {vol.n_channels} channels")
+                for k, nm in enumerate(names):
+                    objects[nm] = (vol, k)
+            elif kind in ("segment", "mesh_volume"):
+                vol = _session_volume(objects, st["input"], where)
+                recipe = MeshRecipe.from_dict(st.get("recipe", {}))
+                if kind == "segment":
+                    mask = segment_volume(vol, recipe)
+                    objects[st["name"]] = Volume(np.asarray(mask, np.uint8)[None], vol.spacing, [st["name"]])
+                else:
+                    mesh = mesh_from_volume(vol, recipe)
+                    mesh.name = st["name"]
+                    objects[st["name"]] = mesh
+            elif kind == "compute_uv":
+                mesh = objects.get(st["input"])
+                if not isinstance(mesh, Mesh):
+                    raise InputError(f"{where}: input {st['input']!r} is not a surface made by an earlier step")
+                obj = st.get("obj_path")
+                if obj and not Path(obj).is_absolute():
+                    obj = str(base / obj)
+                out, _ = uv_map(mesh, st["method"], obj_path=obj, axis=int(st.get("axis", 1)), points=st.get("points"))
+                out.name = st.get("name", st["input"])
+                objects[out.name] = out
+            elif kind == "project":
+                vol = _session_volume(objects, st["images"], where)
+                mesh = objects.get(st["surface"])
+                if not isinstance(mesh, Mesh):
+                    raise InputError(f"{where}: surface {st['surface']!r} is not made by an earlier step")
+                size = st["size"]
+                size = int(size) if np.ndim(size) == 0 else tuple(int(s) for s in size)
+                objects[st["name"]] = project(vol, mesh, size, offsets=tuple(st.get("offsets", (0.0,))),
+                                              grid=st.get("grid", "center"))
+        except KeyError as e:
+            raise InputError(f"{where}: missing field {e.args[0]!r}") from None
+    if progress is not None:
+        progress(len(steps), len(steps), "done")
+    return objects

@@ -6,7 +6,7 @@ from napari_tissue_cartography.demo import run_demo
 
 
 def test_demo_shows_textured_surface_beside_the_projection(make_napari_viewer, tmp_path):
-    from napari_tissue_cartography._napari.scripting import show_pipeline
+    from napari_tissue_cartography.viewer import show_pipeline
 
     res = run_demo(tmp_path / "demo", size=128, verbose=False)
     viewer = make_napari_viewer(show=True)
@@ -37,7 +37,7 @@ def test_texture_on_the_surface_is_not_a_mirror_of_the_map(make_napari_viewer):
     v up) turns counter-clockwise on the surface too (the same cells in the same arrangement)."""
     import napari_tissue_cartography as ntc
     from napari_tissue_cartography import datasets
-    from napari_tissue_cartography._napari.scripting import show_pipeline
+    from napari_tissue_cartography.viewer import show_pipeline
     from napari_tissue_cartography.mesh import face_normals
 
     vol, mesh = datasets.synthetic_embryo(), datasets.embryo_mesh(24, 48)

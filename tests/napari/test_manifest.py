@@ -55,7 +55,7 @@ def test_sample_data_layers():
     import numpy as np
 
     from napari_tissue_cartography import datasets
-    from napari_tissue_cartography._napari._sample import embryo_mesh_sample, embryo_sample
+    from napari_tissue_cartography.viewer._sample import embryo_mesh_sample, embryo_sample
 
     img = embryo_sample()
     assert [t[1]["name"] for t in img] == ["membrane", "nuclei"]

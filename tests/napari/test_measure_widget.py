@@ -37,8 +37,8 @@ def _tiles(n, k=4):
 
 
 def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, errors, tmp_path):
-    from napari_tissue_cartography._napari._layers import add_layer_tuples, projection_to_layer_tuples
-    from napari_tissue_cartography._napari._measure_widget import DistortionWidget, MeasureWidget
+    from napari_tissue_cartography.viewer._layers import add_layer_tuples, projection_to_layer_tuples
+    from napari_tissue_cartography.viewer._measure_widget import DistortionWidget, MeasureWidget
 
     viewer = make_napari_viewer(show=True)
     proj = _sphere_projection(256)
@@ -113,7 +113,7 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     np.testing.assert_allclose(t3.data[:, 2:], [CENTER + [0, 0, R], CENTER + [0, -R, 0]], atol=1e-3)
 
     # labels painted on a surface with the same lat-long UV map
-    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
     from napari_tissue_cartography.datasets import ellipsoid_mesh
 
     mesh = ellipsoid_mesh(CENTER, (R, R, R), 32, 64, polar_axis=0)
@@ -171,8 +171,8 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
 
 
 def test_measure_widget_bad_input(make_napari_viewer, wait_widget, errors):
-    from napari_tissue_cartography._napari._layers import add_layer_tuples, projection_to_layer_tuples
-    from napari_tissue_cartography._napari._measure_widget import MeasureWidget
+    from napari_tissue_cartography.viewer._layers import add_layer_tuples, projection_to_layer_tuples
+    from napari_tissue_cartography.viewer._measure_widget import MeasureWidget
 
     viewer = make_napari_viewer()
     proj = _sphere_projection(64)

@@ -8,14 +8,16 @@ import numpy as np
 import pytest
 
 from napari_tissue_cartography import datasets, read_obj, write_obj
-from napari_tissue_cartography._napari import _reader, _writer, scripting
-from napari_tissue_cartography._napari._layers import (
+from napari_tissue_cartography.viewer import _reader, _writer
+from napari_tissue_cartography import viewer as scripting
+from napari_tissue_cartography.viewer import _steps
+from napari_tissue_cartography.viewer._layers import (
     layers_to_volume,
     mesh_to_surface_tuple,
     projection_to_layer_tuples,
     surface_to_mesh,
 )
-from napari_tissue_cartography._napari._worker import drain
+from napari_tissue_cartography.viewer._worker import drain
 from napari_tissue_cartography.types import InputError
 
 
@@ -27,7 +29,7 @@ def embryo():
 @pytest.fixture(scope="module")
 def projection(embryo):
     vol, mesh = embryo
-    tuples = drain(scripting.project_step(vol, mesh, 64, "-2, 0, 2", texture=False))
+    tuples = drain(_steps.project_step(vol, mesh, size=64, offsets="-2, 0, 2", texture=False))
     return tuples[0][1]["metadata"]["ntc_projection"]
 
 
@@ -48,7 +50,7 @@ def test_obj_reader_keeps_uv_and_adds_texture(tmp_path, embryo, projection):
     assert m.has_uv and np.array_equal(m.uv_faces, mesh.uv_faces) and np.allclose(m.uv, mesh.uv)
     assert np.allclose(v, mesh.vertices, atol=1e-4) and "texture" not in kw
     # with a projection of this mesh beside it (as the save widget writes it), it is the texture
-    drain(scripting.save_step(tmp_path, "embryo", None, projection, overwrite=True))
+    drain(_steps.save_step(tmp_path, basename="embryo", projection=projection, overwrite=True))
     (v2, f2, _), kw2, _ = _reader.read_obj_layers(str(tmp_path / "embryo.obj"))[0]
     assert kw2["texture"].shape == (64, 64, 3)
     assert len(kw2["texcoords"]) == len(v2) > len(v)  # split at the seam
@@ -56,7 +58,7 @@ def test_obj_reader_keeps_uv_and_adds_texture(tmp_path, embryo, projection):
     # a projection of another mesh is not taken
     other = datasets.ellipsoid_mesh((50, 90, 50), (30, 70, 30), 16, 32)
     write_obj(other, tmp_path / "other.obj")
-    drain(scripting.save_step(tmp_path, "other", None, projection, overwrite=True))
+    drain(_steps.save_step(tmp_path, basename="other", projection=projection, overwrite=True))
     assert "texture" not in _reader.read_obj_layers(str(tmp_path / "other.obj"))[0][1]
 
 
@@ -95,13 +97,13 @@ def test_projection_writer(tmp_path, projection):
 
 def test_save_refuses_to_overwrite_and_writes_nothing(tmp_path, embryo, projection):
     _, mesh = embryo
-    paths = drain(scripting.save_step(tmp_path, "run", mesh, projection))
+    paths = drain(_steps.save_step(tmp_path, basename="run", mesh=mesh, projection=projection))
     side = json.loads((tmp_path / "run_session.json").read_text())
     assert side["mesh"]["has_uv"] and side["projection"]["shape_CLHW"] == [2, 3, 64, 64]
     assert len(paths) == 6  # obj, 4 projection files, session
     (tmp_path / "run.obj").unlink()
     with pytest.raises(InputError, match="exists"):
-        drain(scripting.save_step(tmp_path, "run", mesh, projection))
+        drain(_steps.save_step(tmp_path, basename="run", mesh=mesh, projection=projection))
     assert not (tmp_path / "run.obj").exists()  # nothing written by the refused save
 
 
@@ -126,7 +128,7 @@ def test_layers_to_volume_and_back(embryo):
 def test_texture_is_padded_beyond_the_layout(projection):
     """Pixels outside the UV layout copy their nearest pixel inside it: the GPU filters the
     texture, and black there drew every UV seam as a black zigzag on the 3D surface."""
-    from napari_tissue_cartography._napari._layers import projection_texture
+    from napari_tissue_cartography.viewer._layers import projection_texture
 
     tex = projection_texture(projection, channels=[0], layer=1)
     inside = np.isfinite(projection.data[0, 1])
@@ -147,12 +149,12 @@ def test_texture_is_padded_beyond_the_layout(projection):
 
 
 def test_parse_offsets():
-    assert scripting.parse_offsets("-2:2:1").tolist() == [-2, -1, 0, 1, 2]
-    assert scripting.parse_offsets("-2, 0 2").tolist() == [-2, 0, 2]
-    assert scripting.parse_offsets(1.5).tolist() == [1.5]
+    assert _steps.parse_offsets("-2:2:1").tolist() == [-2, -1, 0, 1, 2]
+    assert _steps.parse_offsets("-2, 0 2").tolist() == [-2, 0, 2]
+    assert _steps.parse_offsets(1.5).tolist() == [1.5]
     for bad in ("", "a, b", "2:-2:1", "0:1:0"):
         with pytest.raises(InputError, match="offsets"):
-            scripting.parse_offsets(bad)
+            _steps.parse_offsets(bad)
 
 
 def _write_ilastik(path, probs_zyxc, res=(2.0, 0.5, 0.25)):
@@ -291,7 +293,7 @@ def test_open_and_save_through_napari(make_napari_viewer, tmp_path, embryo, proj
     _, mesh = embryo
     viewer = make_napari_viewer()
     write_obj(mesh, tmp_path / "embryo.obj")
-    drain(scripting.save_step(tmp_path, "embryo", None, projection))
+    drain(_steps.save_step(tmp_path, basename="embryo", projection=projection))
     layers = viewer.open(str(tmp_path / "embryo.obj"), plugin="napari-tissue-cartography")
     surf = layers[0]
     assert type(surf).__name__ == "Surface" and surf.texture is not None

@@ -17,7 +17,7 @@ from napari_tissue_cartography._project import project_vertices  # noqa: E402
 
 
 def _widgets():
-    from napari_tissue_cartography._napari import _widgets as w
+    from napari_tissue_cartography.viewer import _widgets as w
 
     return w
 
@@ -163,7 +163,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
 def test_mesh_widget_defaults_close_the_sample(make_napari_viewer, wait_widget, errors):
     """A new user presses Make mesh on the sample's membrane: Otsu, σ 2 µm, solid -> one closed
     genus-0 surface (σ 1 µm left the sheet's holes open: genus in the hundreds)."""
-    from napari_tissue_cartography._napari import scripting
+    from napari_tissue_cartography import viewer as scripting
 
     w = _widgets()
     viewer = make_napari_viewer()
@@ -219,13 +219,13 @@ def test_wrong_layer_kinds(make_napari_viewer, wait_widget, errors):
     assert any("same (Z, Y, X) shape" in e for e in errors())
     assert len(viewer.layers) == n0
     # scripted: layers swapped (a Surface where Images go) is an InputError naming the kinds
-    from napari_tissue_cartography._napari import scripting
+    from napari_tissue_cartography import viewer as scripting
     from napari_tissue_cartography.types import InputError
 
     with pytest.raises(InputError, match="is a Surface layer; expected an Image"):
         scripting.project_to_layers(viewer, viewer.layers["plain"], viewer.layers["plain"])
     with pytest.raises(InputError, match="is an Image layer; expected a Surface"):
-        scripting.compute_uv(viewer, viewer.layers["a"], "sphere")
+        scripting.compute_uv(viewer, viewer.layers["a"], method="sphere")
     assert viewer.window._qt_window is not None and len(viewer.layers) == n0
     # a translated image: read as if at 0 µm, the mesh would not overlay it; refused
     viewer.layers["a"].translate = (10.0, 0.0, 0.0)
@@ -283,7 +283,7 @@ def test_cancel_leaves_nothing(make_napari_viewer, wait_widget, errors, qtbot):
     viewer = make_napari_viewer()
     vol = datasets.synthetic_embryo()
     viewer.add_image(vol.data[0], name="membrane", scale=vol.spacing)
-    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
 
     data, kw, _ = mesh_to_surface_tuple(datasets.embryo_mesh(), "embryo mesh")
     viewer.add_surface(data, **kw)
@@ -357,7 +357,7 @@ def test_final_status_is_the_last_one_shown(make_napari_viewer, wait_widget, err
 
     import tifffile
 
-    from napari_tissue_cartography._napari._worker import start_step
+    from napari_tissue_cartography.viewer._worker import start_step
     from napari_tissue_cartography.types import InputError
 
     w = _widgets()
@@ -412,8 +412,8 @@ def test_final_status_is_the_last_one_shown(make_napari_viewer, wait_widget, err
 def test_live_shading_notifies_an_error_once(make_napari_viewer, wait_widget, errors, monkeypatch):
     """Bad input while the offset slider moves: one notification per distinct problem, until the
     inputs change (or Shade is pressed), not one per slider step."""
-    from napari_tissue_cartography._napari import scripting
-    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography import viewer as scripting
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
     from napari_tissue_cartography.types import InputError
 
     w = _widgets()
@@ -445,7 +445,9 @@ def test_live_shading_notifies_an_error_once(make_napari_viewer, wait_widget, er
         yield "sampling"
         raise InputError("sampling: broken")
 
-    monkeypatch.setattr(scripting, "shade_step", broken)
+    from napari_tissue_cartography.viewer import _steps
+
+    monkeypatch.setattr(_steps, "shade_step", broken)
     for k in range(4):
         shade_w.offset.value = -1.0 - k
         wait_widget(shade_w)
@@ -456,8 +458,8 @@ def test_live_shading_notifies_an_error_once(make_napari_viewer, wait_widget, er
 
 def test_pick_on_surface_and_seam_from_points(make_napari_viewer, wait_widget, errors):
     """Clicking in 3D: the viewing ray meets the surface where the analytic ellipsoid says."""
-    from napari_tissue_cartography._napari import scripting
-    from napari_tissue_cartography._napari._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography import viewer as scripting
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
 
     w = _widgets()
     viewer = make_napari_viewer()

@@ -19,7 +19,7 @@ def _have(module: str) -> bool:
     return importlib.util.find_spec(module) is not None
 
 
-def decimate(mesh: Mesh, target_faces: int, *, method="auto", _checked: bool = False) -> Mesh:
+def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
     """Reduce a triangle mesh to about ``target_faces`` faces by edge collapses.
 
     Parameters
@@ -47,6 +47,12 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto", _checked: bool = F
     ComputationError
         A result with more faces than the input or non-finite vertices.
     """
+    return _decimate(mesh, target_faces, method=method, checked=False)
+
+
+def _decimate(mesh: Mesh, target_faces, *, method="auto", checked: bool = False) -> Mesh:
+    """:func:`decimate`; ``checked``: the caller (the builtin remesher) checked the mesh for
+    libigl's collapse loop already."""
     target_faces = as_int(target_faces, "target_faces", lo=4, expected="an integer number of faces >= 4")
     if method not in ("auto", "igl", "qslim", "fast_simplification"):
         raise InputError(f"method: expected 'auto', 'igl', 'qslim' or 'fast_simplification', got {method!r}")
@@ -68,7 +74,7 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto", _checked: bool = F
     elif method in ("igl", "qslim"):
         import igl
 
-        if not _checked:  # the builtin remesher checked its input once already
+        if not checked:  # the builtin remesher checked its input once already
             _check_collapsible(v, f)
         fun = igl.decimate if method == "igl" else igl.qslim
         res = fun(v, np.asarray(f, dtype=np.int32, order="F"), int(target_faces))

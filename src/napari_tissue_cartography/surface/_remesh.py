@@ -14,7 +14,7 @@ from ..errors import ComputationError, InputError
 from ..mesh import signed_volume
 from ..types import Mesh
 from ._cleanup import _boundary_vertex_mask
-from ._decimate import decimate
+from ._decimate import _decimate
 
 # Fewest faces a remeshed surface may have: below this the target edge is comparable to the
 # whole mesh (a sphere with an edge as long as its diameter becomes 2 faces).
@@ -376,7 +376,7 @@ def _remesh_builtin(mesh: Mesh, L: float, iterations: int, project: bool, seed: 
         v, f = igl.upsample(v, f, 1)
         mean_edge /= 2.0
     if len(f) > 1.02 * target_faces:
-        m = decimate(Mesh(v, f), target_faces, method=decimator, _checked=True)  # upsampling keeps manifoldness
+        m = _decimate(Mesh(v, f), target_faces, method=decimator, checked=True)  # upsampling keeps manifoldness
         v, f = m.vertices, m.faces
     tree = None
     if project:

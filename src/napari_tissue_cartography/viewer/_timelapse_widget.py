@@ -18,13 +18,13 @@ import numpy as np
 from magicgui.widgets import ComboBox, FileEdit, Label, LineEdit, PushButton, Select, SpinBox, Table
 
 from ..transfer import METHODS
-from ..errors import InputError
+from ..errors import Cancelled, InputError
 from ._layers import layer_kind, surface_to_mesh
 from ._widgets import _StepWidget
 
 __all__ = ["TimelapseWidget", "timelapse_step"]
 
-#: What this widget uses of the private ``_StepWidget`` base (``_napari/_widgets.py``):
+#: What this widget uses of the private ``_StepWidget`` base (``viewer/_widgets.py``):
 #: ``__init__(viewer, **container_kwargs)`` setting ``viewer``, ``worker``, ``_status``,
 #: ``_cancel`` and ``_busy_buttons``; ``_layer_box(label, kinds)``; ``_run(step, *args,
 #: on_done=..., total=..., **kwargs)``; ``_fail(exc)``; ``_add(tuples)``; ``cancel()``.
@@ -44,8 +44,9 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
     float32 (NaN where a frame failed).
     """
     from ..batch import iter_batch_projection
+    from ..transfer import qc_table
 
-    summary: dict = {}
+    rows: list[dict] = []
     messages: list[str] = []
     yield "carrying the UV map through the frames"
     movie = None
@@ -54,11 +55,12 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
     n = None
     for fr in iter_batch_projection(
         volumes, meshes, reference, key_frame=key_frame, size=size, offsets=offsets, grid=grid, method=method,
-        spacing=spacing, out_dir=out_dir, overwrite=overwrite, cancel=cancel, _summary=summary,
+        spacing=spacing, out_dir=out_dir, overwrite=overwrite, cancel=cancel,
         progress=lambda d, t, m: messages.append(m),
     ):
+        rows.append(fr.qc)
         if n is None:
-            n = len(summary["meshes"])
+            n = fr.n_frames
         if fr.projection is not None:
             if movie is None:
                 movie = np.full((n,) + fr.projection.data.shape, np.nan, dtype=np.float32)
@@ -66,9 +68,9 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
                 offs = fr.projection.offsets
             movie[fr.index] = fr.projection.data
         yield f"frame {fr.index + 1}/{n}" + ("" if fr.qc.get("ok") else " (flagged)")
-    table = summary.get("qc")
-    if summary.get("cancelled"):
-        raise InputError("time-lapse: cancelled before the end; nothing was added")
+    table = qc_table(rows) if rows else None
+    if n is None or len(rows) < n:
+        raise Cancelled("time-lapse: cancelled before the end; nothing was added")
     tuples = []
     if movie is not None:
         for c in range(movie.shape[1]):
@@ -146,7 +148,7 @@ class TimelapseWidget(_StepWidget):
     # inputs -----------------------------------------------------------------------------
     def _inputs(self):
         from ._layers import _layer_spacing
-        from .scripting import parse_offsets
+        from ._steps import parse_offsets
 
         ref = surface_to_mesh(self.reference.value, require_uv=True)
         if self.mesh_source.value == "files (glob)":

@@ -23,7 +23,7 @@ from collections.abc import Callable, Generator
 from napari.qt.threading import thread_worker
 from napari.utils.notifications import show_error, show_info
 
-from ..errors import InputError
+from ..errors import InputError, TissueCartographyError
 
 __all__ = ["drain", "start_step", "error_message", "StepFailed"]
 
@@ -48,9 +48,9 @@ def drain(gen: Generator):
 
 
 def error_message(exc: BaseException, what: str = "") -> str:
-    """A one-line message for a notification: the InputError text, or type and text otherwise."""
+    """A one-line message for a notification: the library error's text, or type and text otherwise."""
     prefix = f"{what} failed: " if what else ""
-    if isinstance(exc, (InputError, ValueError, FileNotFoundError, FileExistsError, PermissionError)):
+    if isinstance(exc, (TissueCartographyError, ValueError, OSError)):
         return prefix + str(exc)
     return prefix + f"{type(exc).__name__}: {exc}"
 

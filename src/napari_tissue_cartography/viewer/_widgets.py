@@ -1,7 +1,7 @@
 """Dock widgets, one per pipeline stage (Plugins ▸ Tissue Cartography).
 
 Each widget is a thin magicgui :class:`~magicgui.widgets.Container`: it reads its inputs from
-the chosen layers on the GUI thread, runs the matching step of :mod:`.scripting` in a thread
+the chosen layers on the GUI thread, runs the matching step of :mod:`._steps` (with keywords) in a thread
 worker (progress in the activity dock, a Cancel button) and adds the returned layers only when
 the step completed. Bad input becomes an error notification; the viewer stays alive and
 nothing half-made is added.
@@ -28,7 +28,8 @@ from magicgui.widgets import (
 from napari.utils.notifications import show_error, show_info
 
 from ..errors import InputError
-from . import scripting as s
+from . import _api as api
+from . import _steps as s
 from ._layers import (
     MESH_KEY,
     NEW_TO_OLD_KEY,
@@ -176,12 +177,13 @@ class LoadWidget(_StepWidget):
         if not str(self.path.value) or str(self.path.value) == ".":
             self._fail(InputError("file: choose a volume file first"))
             return None
-        return self._run(s.load_volume_step, path, spacing, ca, self.kind.value, on_done=self._add, total=2)
+        return self._run(s.load_volume_step, path, spacing=spacing, channel_axis=ca, kind=self.kind.value,
+                         on_done=self._add, total=2)
 
     def open_sample(self, _=None):
         def step():
             yield "generating"
-            return s.load_sample(None)
+            return api.load_sample(None)
 
         return self._run(step, on_done=self._add, total=1, what="Open sample")
 
@@ -222,9 +224,10 @@ class MeshWidget(_StepWidget):
         # the threshold value is not used under Otsu: greyed out, not silently ignored
         self.threshold.enabled = not self.otsu.value
 
-    def _seg_args(self):
+    def _seg_kwargs(self):
         thr = None if self.otsu.value else self.threshold.value
-        return self.method.value, thr, self.sigma.value, 0, self.downsample.value
+        return dict(method=self.method.value, threshold=thr, sigma=self.sigma.value, channel=0,
+                    downsample=self.downsample.value, surface=self.surface_kind.value, closing=self.closing.value)
 
     def _chosen_volume(self, missing: str):
         """(layer, Volume) of the chosen layer, or (layer, None) after a notification."""
@@ -241,9 +244,8 @@ class MeshWidget(_StepWidget):
         lay, vol = self._chosen_volume("image: no Image layer chosen")
         if vol is None:
             return None
-        return self._run(s.segment_step, vol, *self._seg_args(), name=f"{lay.name} segmentation",
-                         surface=self.surface_kind.value, closing=self.closing.value,
-                         on_done=self._add, total=1, what="Segment")
+        return self._run(s.segment_step, vol, **self._seg_kwargs(), name=f"{lay.name} segmentation",
+                         history=api._history([lay]), inputs=[lay.name], on_done=self._add, total=1, what="Segment")
 
     def make_mesh(self, _=None):
         lay, vol = self._chosen_volume("image: no Image or Labels layer chosen")
@@ -252,9 +254,9 @@ class MeshWidget(_StepWidget):
         is_mask = layer_kind(lay) == "labels"
         edge = self.edge_length.value or None
         name = lay.name.replace(" segmentation", "") + " surface"
-        return self._run(s.mesh_step, vol, *self._seg_args(), self.smooth_iterations.value, edge, is_mask,
-                         name=name, surface=self.surface_kind.value, closing=self.closing.value,
-                         on_done=self._add, total=5)
+        return self._run(s.mesh_step, vol, **self._seg_kwargs(), smooth_iterations=self.smooth_iterations.value,
+                         target_edge_length=edge, is_mask=is_mask, name=name, history=api._history([lay]),
+                         inputs=[lay.name], on_done=self._add, total=5)
 
 
 # -- UV map -------------------------------------------------------------------------------
@@ -292,7 +294,7 @@ class UVWidget(_StepWidget):
         self.add_points_button.visible = m == "seam from points"
 
     def add_points(self, _=None):
-        lay = s.add_seam_points_layer(self.viewer, self.surface.value)
+        lay = api.add_seam_points_layer(self.viewer, self.surface.value)
         self.reset_choices()
         self.points.value = lay
         return lay
@@ -306,7 +308,7 @@ class UVWidget(_StepWidget):
                 pl = self.points.value
                 if pl is None:
                     raise InputError("seam points: choose (or add) a Points layer and pick points on the surface")
-                pts = s._points_world(pl)
+                pts = api._points_world(pl)
             obj = None
             if self.method.value == "import OBJ":
                 obj = str(self.obj_path.value)
@@ -318,12 +320,12 @@ class UVWidget(_StepWidget):
         meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
 
         def done(tuples):
-            s.add_uv_layers(self.viewer, tuples)
+            api.add_uv_layers(self.viewer, tuples)
             q = tuples[0][1]["metadata"].get("ntc_uv_quality")
             self.quality.value = _quality_text(q)
 
-        return self._run(s.uv_step, mesh, self.method.value, obj, _AXES[self.axis.value], pts, lay.name, meta,
-                         on_done=done, total=2)
+        return self._run(s.uv_step, mesh, method=self.method.value, obj_path=obj, axis=_AXES[self.axis.value],
+                         points=pts, name=lay.name, metadata=meta, on_done=done, total=2)
 
 
 def _quality_text(q) -> str:
@@ -389,11 +391,12 @@ class ProjectWidget(_StepWidget):
         meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
         def done(tuples):
             self._add(tuples)
-            s.show_projection_layer(self.viewer, tuples)
+            api.show_projection_layer(self.viewer, tuples)
 
-        return self._run(s.project_step, vol, mesh, int(self.size.value), offs, self.grid.value,
-                         self.texture.value, None, self.name.value or "projection", lay.name, meta,
-                         on_done=done, total=2)
+        return self._run(s.project_step, vol, mesh, size=int(self.size.value), offsets=offs, grid=self.grid.value,
+                         texture=self.texture.value, texture_channels=None, name=self.name.value or "projection",
+                         surface_name=lay.name, surface_metadata=meta, history=api._history([*chans, lay]),
+                         images=[c.name for c in chans], on_done=done, total=2)
 
 
 # -- vertex shading -----------------------------------------------------------------------
@@ -458,10 +461,10 @@ class ShadingWidget(_StepWidget):
             self._fail(exc)
             return None
         def done(tuples):
-            s.add_shading_layer(self.viewer, tuples, lay)
+            api.add_shading_layer(self.viewer, tuples, lay)
             self._last_error = None  # the problem is gone: a new one is notified
 
-        w = self._run(s.shade_step, vol, mesh, float(self.offset.value), 0, f"{lay.name} shading",
+        w = self._run(s.shade_step, vol, mesh, offset=float(self.offset.value), channel=0, name=f"{lay.name} shading",
                       on_done=done, total=1)
         w.finished.connect(self._after)
         return w
@@ -519,5 +522,6 @@ class SaveWidget(_StepWidget):
             self.written = list(paths)
             show_info("saved: " + ", ".join(Path(p).name for p in paths))
 
-        return self._run(s.save_step, Path(self.folder.value), self.basename.value, mesh, proj,
-                         self.overwrite.value, meta, on_done=done, total=3)
+        history = api._history([lay for lay in (surf, pl) if lay is not None])
+        return self._run(s.save_step, Path(self.folder.value), basename=self.basename.value, mesh=mesh, projection=proj,
+                         overwrite=self.overwrite.value, metadata=meta, history=history, on_done=done, total=3)

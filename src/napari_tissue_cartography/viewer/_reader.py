@@ -96,7 +96,7 @@ def read_obj_layers(path):
 def read_h5_layers(path):
     """Read an ilastik export (one Image layer per class; a time-lapse export gives
     (T, Z, Y, X) layers with a time slider) or an h5 volume."""
-    from .scripting import read_volume_file_tuples
+    from ._steps import read_volume_file_tuples
 
     path = _one(path)
     tuples = read_volume_file_tuples(path)

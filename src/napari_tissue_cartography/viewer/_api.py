@@ -1,0 +1,464 @@
+"""The viewer API: every widget action as a function of a napari viewer, for scripted sessions.
+
+Each function takes a ``napari.Viewer`` and layers (every other parameter is keyword-only),
+runs the same step the dock widget runs, adds (or updates, by name) the resulting layers and
+returns them::
+
+    import napari
+    from napari_tissue_cartography import viewer as ntv
+
+    viewer = napari.Viewer(ndisplay=3)
+    ntv.load_sample(viewer)                                        # membrane, nuclei
+    (surface,) = ntv.mesh_volume(viewer, viewer.layers["membrane"], sigma=2.0)
+    ntv.compute_uv(viewer, surface, method="sphere")
+    layers = ntv.project_to_layers(viewer, [viewer.layers["membrane"], viewer.layers["nuclei"]],
+                                   surface, size=256, offsets=(-2, 0, 2))
+    ntv.projection_of(layers[0])                                   # the Projection behind a layer
+
+With ``viewer=None`` a function computes only and returns the layer data tuples
+``(data, kwargs, layer_type)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..types import Mesh, Projection, Volume
+from ._layers import (
+    MESH_KEY,
+    NEW_TO_OLD_KEY,
+    PROJECTION_KEY,
+    add_layer_tuples,
+    kind_phrase,
+    layer_kind,
+    layer_projection,
+    layers_to_volume,
+    mesh_to_surface_tuple,
+    projection_texture,
+    projection_to_layer_tuples,
+    surface_to_mesh,
+    volume_to_layer_tuples,
+)
+from ._steps import (
+    HISTORY_KEY,
+    load_volume_step,
+    merge_histories,
+    mesh_step,
+    project_step,
+    save_step,
+    segment_step,
+    shade_step,
+    uv_step,
+)
+from ._worker import drain
+
+__all__ = [
+    "load_sample",
+    "load_volume",
+    "segment_preview",
+    "mesh_volume",
+    "compute_uv",
+    "add_uv_layers",
+    "pick_on_surface",
+    "add_seam_points_layer",
+    "project_to_layers",
+    "show_projection_layer",
+    "shade_vertices",
+    "add_shading_layer",
+    "save_results",
+    "projection_of",
+    "show_pipeline",
+]
+
+
+def _add(viewer, tuples):
+    """The layers added or updated (with a viewer), or the layer data tuples (``viewer=None``)."""
+    if viewer is not None:
+        return add_layer_tuples(viewer, tuples)
+    return tuples
+
+
+def _history(layers) -> list:
+    """The step records behind some layers (``metadata["ntc_history"]``), each once."""
+    hs = []
+    for lay in layers:
+        meta = getattr(lay, "metadata", None) or {}
+        proj = meta.get(PROJECTION_KEY)
+        hs.append(meta.get(HISTORY_KEY) or (proj.metadata.get(HISTORY_KEY) if proj is not None else None))
+    return merge_histories(*hs)
+
+
+# -- loading ------------------------------------------------------------------------------
+
+
+def load_sample(viewer=None, *, mesh: bool = False) -> list:
+    """Add the synthetic embryo (membrane, nuclei Image layers; ``mesh=True``: also its mesh)."""
+    from ._sample import embryo_mesh_sample, embryo_sample
+
+    tuples = embryo_sample()
+    if mesh:
+        tuples = tuples + embryo_mesh_sample()
+    return _add(viewer, tuples)
+
+
+def load_volume(viewer, path, *, spacing=None, channel_axis=None, kind: str = "auto", name: str | None = None):
+    """Read a volume or ilastik map and add one Image layer per channel (``scale = spacing``).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    path : str or Path
+        tif (ImageJ / OME metadata), h5, or an ilastik export; a movie (time axis) gives
+        (T, Z, Y, X) layers with a time slider.
+    spacing : (3,) float, optional
+        µm per voxel (Z, Y, X); overrides the file's calibration.
+    channel_axis : int, optional
+        Axis of the file's 4D array that holds the channels when the file does not say.
+    kind : {"auto", "volume", "ilastik"}
+    name : str, optional
+        Layer name (one channel) or prefix.
+
+    Returns
+    -------
+    list
+        The Image layers added (with a viewer), else the layer data tuples.
+    """
+    return _add(viewer, drain(load_volume_step(path, spacing=spacing, channel_axis=channel_axis, kind=kind,
+                                               name=name)))
+
+
+# -- segmentation and meshing -------------------------------------------------------------
+
+
+def segment_preview(viewer, layer, *, method: str = "threshold", threshold=None, sigma: float = 2.0,
+                    channel: int = 0, downsample: int = 1, name: str | None = None, surface: str = "solid",
+                    closing: float = 0.0):
+    """Segment an Image layer (threshold / Otsu, optionally refined by a level set) and show the
+    mask as a Labels layer ``"<layer> segmentation"``. Parameters as in :func:`mesh_volume`."""
+    layers = layer if isinstance(layer, (list, tuple)) else [layer]
+    vol = layers_to_volume(layer)
+    name = name or f"{layers[0].name} segmentation"
+    return _add(viewer, drain(segment_step(vol, method=method, threshold=threshold, sigma=sigma, channel=channel,
+                                           downsample=downsample, name=name, surface=surface, closing=closing,
+                                           history=_history(layers), inputs=[lay.name for lay in layers])))
+
+
+def mesh_volume(viewer, layer, *, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
+                downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
+                name: str | None = None, surface: str = "solid", closing: float = 0.0):
+    """Segment and mesh an Image layer (or mesh a Labels layer as is) → a Surface layer.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    layer : napari Image or Labels layer (or a list of Image layers = channels)
+        A Labels layer (e.g. the segmentation preview) is meshed as it is.
+    method : {"threshold", "chan_vese", "geodesic"}
+        Threshold alone, or refined by a morphological level set
+        (:func:`napari_tissue_cartography.segment`).
+    threshold : float or None
+        Intensity threshold; None: Otsu's.
+    sigma : float
+        Gaussian smoothing before thresholding, µm. The default (2 µm) with Otsu's threshold
+        gives the sample embryo a closed genus-0 surface.
+    channel : int
+        Channel of a multi-channel input.
+    downsample : int
+        Segment a block-mean copy reduced by this factor (mapped back exactly).
+    smooth_iterations : int
+        Taubin smoothing iterations (0: none).
+    target_edge_length : float, optional
+        µm; isotropic remeshing to this edge length (None: none).
+    surface : {"solid", "shell middle", "shell outer"}
+        ``"solid"``: the object is filled and its boundary meshed. The shell kinds treat the
+        segmentation as a sheet (e.g. a membrane-marked epithelium) and mesh its middle
+        (or outer face) with :func:`napari_tissue_cartography.surface.mesh_thin_shell`.
+    closing : float
+        µm; morphological closing that bridges gaps in the sheet before filling.
+    """
+    layers = layer if isinstance(layer, (list, tuple)) else [layer]
+    if not layers or layers[0] is None:
+        raise InputError("image: no Image or Labels layer chosen")
+    is_mask = len(layers) == 1 and layer_kind(layers[0]) == "labels"
+    vol = layers_to_volume(layers)
+    name = name or f"{layers[0].name.replace(' segmentation', '')} surface"
+    return _add(viewer, drain(mesh_step(vol, method=method, threshold=threshold, sigma=sigma, channel=channel,
+                                        downsample=downsample, smooth_iterations=smooth_iterations,
+                                        target_edge_length=target_edge_length, is_mask=is_mask, name=name,
+                                        surface=surface, closing=closing, history=_history(layers),
+                                        inputs=[lay.name for lay in layers])))
+
+
+# -- UV maps ------------------------------------------------------------------------------
+
+
+def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=None, axis: int = 1,
+               points_layer=None):
+    """Give a Surface layer a UV map, computed or imported; show its area distortion as colours.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    surface_layer : napari Surface layer
+    method : one of :data:`UV_METHODS`
+        "import OBJ" (``obj_path``), "automatic" (xatlas atlas), "disk" (harmonic / LSCM of an
+        open surface), "cylinder" / "sphere" / "axis" (about ``axis`` 0=Z, 1=Y, 2=X), or
+        "seam from points": the closed surface is cut along the geodesic path through the
+        points of ``points_layer`` (picked on the surface in 3D), then unwrapped.
+    points_layer : napari Points layer, optional
+        World coordinates (µm, Z, Y, X).
+
+    The layer is updated in place (same name); its ``metadata["ntc_mesh"]`` carries the UV.
+    """
+    mesh = surface_to_mesh(surface_layer)
+    pts = None
+    if method == "seam from points":
+        if points_layer is None:
+            raise InputError("points: choose a Points layer with the seam's points picked on the surface")
+        if layer_kind(points_layer) != "points":
+            raise InputError(f"points: layer {points_layer.name!r} is {kind_phrase(points_layer)}; "
+                             "expected a Points layer")
+        pts = _points_world(points_layer)
+    meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+    tuples = drain(uv_step(mesh, method=method, obj_path=obj_path, axis=axis, points=pts, name=surface_layer.name,
+                           metadata=meta))
+    if viewer is not None:
+        return add_uv_layers(viewer, tuples)
+    return tuples
+
+
+def add_uv_layers(viewer, tuples) -> list:
+    """Update the surface with its new UV map; hide a seam layer left from an earlier cut.
+    Returns the layers added or updated."""
+    layers = add_layer_tuples(viewer, tuples)
+    seam = f"{tuples[0][1]['name']} seam"
+    if len(tuples) == 1 and seam in viewer.layers:
+        viewer.layers[seam].visible = False
+    return layers
+
+
+def _points_world(points_layer) -> np.ndarray:
+    pts = np.asarray(points_layer.data, dtype=float)
+    if pts.size == 0:
+        return np.zeros((0, 3))
+    if pts.shape[1] != 3:
+        raise InputError(f"points: layer {points_layer.name!r} has {pts.shape[1]}D points; expected 3D (Z, Y, X)")
+    return pts * np.asarray(points_layer.scale)[-3:] + np.asarray(points_layer.translate)[-3:]
+
+
+def pick_on_surface(surface_layer, position, view_direction) -> np.ndarray | None:
+    """The first point where the viewing ray through ``position`` meets the surface, or None.
+
+    ``position`` and ``view_direction`` are world coordinates (µm, Z, Y, X), as napari's mouse
+    events give them in 3D; the ray is followed from the camera (the smallest ray parameter
+    wins). Möller-Trumbore ray-triangle intersection over all faces.
+    """
+    v = _surface_world(surface_layer)
+    f = np.asarray(surface_layer.data[1], dtype=np.int64)
+    o = np.asarray(position, dtype=float)[-3:]
+    d = np.asarray(view_direction, dtype=float)[-3:]
+    if not np.any(d):
+        return None
+    d = d / np.linalg.norm(d)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    e1, e2 = b - a, c - a
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tv = o - a
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    w = (qv @ d) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1)
+    if not hit.any():
+        return None
+    t_hit = t[hit].min()
+    return o + t_hit * d
+
+
+def _surface_world(surface_layer) -> np.ndarray:
+    verts = np.asarray(surface_layer.data[0], dtype=float)
+    return verts * np.asarray(surface_layer.scale)[-3:] + np.asarray(surface_layer.translate)[-3:]
+
+
+def add_seam_points_layer(viewer, surface_layer=None, *, name: str = "seam points"):
+    """Add a 3D Points layer for the seam; clicking on ``surface_layer`` in 3D adds a point on it.
+
+    The viewer switches to 3D. A click (press and release without dragging; dragging still
+    rotates the view) casts the viewing ray onto the surface (:func:`pick_on_surface`) and adds
+    the first point it meets to the layer; clicks beside the surface add nothing. Points can
+    also be typed in (``layer.data``), in world µm (Z, Y, X).
+    """
+    layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=4, face_color="yellow")
+    viewer.dims.ndisplay = 3
+    layer.mode = "pan_zoom"
+    if surface_layer is not None:
+
+        def on_click(lay, event):
+            if viewer.dims.ndisplay != 3 or getattr(event, "button", 1) != 1:
+                return
+            start = np.asarray(event.pos)
+            yield
+            moved = False
+            while event.type == "mouse_move":
+                moved = moved or np.linalg.norm(np.asarray(event.pos) - start) > 4
+                yield
+            if moved or surface_layer not in viewer.layers:
+                return
+            p = pick_on_surface(surface_layer, event.position, event.view_direction)
+            if p is not None:
+                lay.add(lay.world_to_data(p))
+
+        layer.mouse_drag_callbacks.append(on_click)
+    return layer
+
+
+# -- projection ---------------------------------------------------------------------------
+
+
+def show_projection_layer(viewer, tuples) -> None:
+    """Move the layer slider (axis 0) to the projection's layer closest to offset 0."""
+    for data, kw, lt in tuples:
+        proj = kw.get("metadata", {}).get(PROJECTION_KEY)
+        if lt == "image" and proj is not None and "ntc_channel" in kw["metadata"]:
+            l0 = int(np.argmin(np.abs(proj.offsets)))
+            viewer.dims.set_point(0, kw["translate"][0] + l0 * kw["scale"][0])
+            return
+
+
+def project_to_layers(viewer, image_layers, surface_layer, *, size=256, offsets=(0.0,), grid: str = "center",
+                      texture: bool = True, texture_channels=None, name: str = "projection"):
+    """Project Image layers (the channels) onto the UV map of a Surface layer.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    image_layers : Image layer or list of Image layers
+        The channels (same shape and scale = spacing).
+    surface_layer : Surface layer with a UV map (``metadata["ntc_mesh"]``)
+    size : int or (H, W)
+        Pixels of the UV grid.
+    offsets : float, sequence or str
+        µm along the normals (see :func:`parse_offsets`).
+    grid : {"center", "btc"}
+    texture : bool
+        Also show the projection as a texture on the surface (the Surface layer is updated in
+        place, its vertices split at the UV seams).
+    texture_channels : list of int, optional
+        Channels composited into the texture (default: all).
+
+    Returns
+    -------
+    list
+        The layers added or updated (layer data tuples with ``viewer=None``):
+        ``"<name> <channel>"`` (L, H, W) per channel, ``"<name> positions"`` and
+        ``"<name> normals"`` (3, H, W), then the textured surface. The map is placed beside the
+        surface in µm (see :func:`~._layers.projection_to_layer_tuples`) and the layer slider
+        moves to offset 0.
+    """
+    images = image_layers if isinstance(image_layers, (list, tuple)) else [image_layers]
+    vol = layers_to_volume(image_layers)
+    mesh = surface_to_mesh(surface_layer, require_uv=True)
+    meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+    tuples = drain(project_step(vol, mesh, size=size, offsets=offsets, grid=grid, texture=texture,
+                                texture_channels=texture_channels, name=name, surface_name=surface_layer.name,
+                                surface_metadata=meta, history=_history([*images, surface_layer]),
+                                images=[lay.name for lay in images]))
+    if viewer is None:
+        return tuples
+    layers = add_layer_tuples(viewer, tuples)
+    show_projection_layer(viewer, tuples)
+    return layers
+
+
+# -- vertex shading -----------------------------------------------------------------------
+
+
+def add_shading_layer(viewer, tuples, surface_layer) -> list:
+    """Add the shading layer; the first time, hide the surface it shades (they would overlap).
+    Returns the layers added or updated."""
+    first = tuples[0][1]["name"] not in viewer.layers
+    layers = add_layer_tuples(viewer, tuples)
+    if first and surface_layer is not None and surface_layer in viewer.layers:
+        surface_layer.visible = False
+    return layers
+
+
+def shade_vertices(viewer, image_layer, surface_layer, *, offset: float = 0.0, name: str | None = None):
+    """Show the intensity of ``image_layer`` at ``offset`` µm along the normals on the surface.
+
+    Adds (or updates) a Surface layer ``"<surface> shading"`` whose ``vertex_values`` are the
+    sampled intensities (no UV map needed); the first time, the shaded surface is hidden.
+    """
+    vol = layers_to_volume(image_layer)
+    mesh = surface_to_mesh(surface_layer)
+    tuples = drain(shade_step(vol, mesh, offset=offset, channel=0, name=name or f"{surface_layer.name} shading"))
+    if viewer is not None:
+        return add_shading_layer(viewer, tuples, surface_layer)
+    return tuples
+
+
+# -- saving -------------------------------------------------------------------------------
+
+
+def save_results(folder, *, basename: str = "tissue", surface_layer=None, projection_layer=None,
+                 overwrite: bool = False) -> list[str]:
+    """Save the mesh (OBJ with UV) of a Surface layer, the projection of a projection layer, and
+    the session file ``<basename>_session.json``: the steps that made them (load, segment, mesh,
+    UV, project, with their parameters), which ``ntc replay`` redoes headless
+    (:func:`napari_tissue_cartography.pipeline.replay_session`). Nothing is written when a
+    target exists (unless ``overwrite``). Returns the written paths."""
+    mesh = surface_to_mesh(surface_layer) if surface_layer is not None else None
+    proj = layer_projection(projection_layer) if projection_layer is not None else None
+    meta = {}
+    for lay in (surface_layer, projection_layer):
+        if lay is not None:
+            meta[lay.name] = {k: v for k, v in (lay.metadata or {}).items()
+                              if k.startswith("ntc_") and k not in (MESH_KEY, NEW_TO_OLD_KEY, PROJECTION_KEY)}
+    history = _history([lay for lay in (surface_layer, projection_layer) if lay is not None])
+    return drain(save_step(folder, basename=basename, mesh=mesh, projection=proj, overwrite=overwrite, metadata=meta,
+                           history=history))
+
+
+def projection_of(layer) -> Projection | None:
+    """The :class:`~napari_tissue_cartography.Projection` a layer shows, or None.
+
+    Works for the layers the plugin made (the projection's channel, positions and normals
+    layers, a surface textured with it, the distortion layers) and for those its readers read
+    (projection tifs written by :func:`napari_tissue_cartography.write_projection`).
+    """
+    meta = getattr(layer, "metadata", None)
+    if not isinstance(meta, dict):
+        return None
+    proj = meta.get(PROJECTION_KEY)
+    return proj if isinstance(proj, Projection) else None
+
+
+# -- the demo -----------------------------------------------------------------------------
+
+
+def show_pipeline(viewer, volume: Volume, mesh: Mesh, projection: Projection, *, channels=None):
+    """Show a whole result: the volume (hidden), the surface textured with the projection, and
+    the projection as a flat map beside it (``"map <channel>"`` layers), in one 3D view.
+
+    The map is placed as by :func:`project_to_layers` (nominal µm per pixel, beside the
+    surface along X). Returns the added layers.
+    """
+    if not isinstance(volume, Volume) or not isinstance(mesh, Mesh) or not isinstance(projection, Projection):
+        raise InputError("show_pipeline: expected (Volume, Mesh, Projection)")
+    tuples = volume_to_layer_tuples(volume)
+    for t in tuples:
+        t[1]["opacity"] = 0.35
+        t[1]["visible"] = False
+    l0 = int(np.argmin(np.abs(projection.offsets)))
+    tex = projection_texture(projection, channels=channels, layer=l0)
+    tuples.append(mesh_to_surface_tuple(mesh, mesh.name or "surface", texture=tex, shading="none",
+                                        metadata={PROJECTION_KEY: projection}))
+    tuples += [t for t in projection_to_layer_tuples(projection, name="map") if not t[1]["metadata"].get("ntc_field")]
+    layers = add_layer_tuples(viewer, tuples)
+    viewer.dims.ndisplay = 3
+    viewer.reset_view()
+    return layers
