@@ -144,6 +144,8 @@ def gradient_operator(mesh: Mesh) -> sp.csr_matrix:
     """Sparse (3F, V) per-face gradient of P1 functions: rows ``d*F + f`` hold component d.
 
     The same layout as ``igl.grad``; ``(G @ values).reshape(3, F).T`` is the (F, 3) gradient.
+    Built from the per-corner gradients that the weak divergence needs as well (equal to
+    ``igl.grad`` to 1e-16, tested; degenerate faces get zero rows where libigl gives NaN).
     """
     mesh = _check_mesh(mesh)
     _, _, grads = _face_geometry(mesh)
@@ -155,6 +157,7 @@ def gradient_operator(mesh: Mesh) -> sp.csr_matrix:
 
 
 def _lumped_mass(mesh: Mesh, area: np.ndarray) -> np.ndarray:
+    """Barycentric vertex areas (libigl's lumped mass matrix diagonal) from the face areas."""
     return np.bincount(mesh.faces.ravel(), weights=np.repeat(area / 3.0, 3), minlength=mesh.n_vertices)
 
 

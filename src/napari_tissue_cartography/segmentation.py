@@ -314,6 +314,11 @@ def downsample(volume, factor, spacing=None):
 
 
 def _block_mean(a: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Mean of each (fz, fy, fx) block, partial blocks at the far ends over their own voxels.
+
+    Not ``skimage.measure.block_reduce``: it pads partial blocks with ``cval`` (their mean
+    would count the padding), and counting the real voxels takes it a second pass.
+    """
     if np.all(f == 1):
         return a.astype(np.float32, copy=True)
     shape = np.asarray(a.shape)
