@@ -45,7 +45,7 @@ from .mesh import check_mesh as _check_mesh
 from .errors import InputError
 from .types import Mesh, Projection, Volume, as_volume
 
-__all__ = ["uv_to_3d", "project", "project_vertices", "MAX_SIZE", "BTC_BAND_D2"]
+__all__ = ["uv_to_3d", "project", "project_vertices", "vertex_field_to_uv", "MAX_SIZE", "BTC_BAND_D2", "REDUCTIONS"]
 
 #: Largest accepted side of a UV grid, pixels (a 16384² float64 bake is 12 GB).
 MAX_SIZE = 16384
@@ -53,6 +53,8 @@ MAX_SIZE = 16384
 BTC_BAND_D2 = 1e-4
 
 _GRIDS = ("center", "btc")
+#: ``project(reduce=...)``: ways to collapse the offset layers into one (onion aggregation).
+REDUCTIONS = ("max", "mean", "sum", "best_focus")
 
 # numba's parallel kernels must not be launched from two threads at once with some threading
 # layers (workqueue aborts); napari workers and scripts may do so, hence one lock
@@ -345,6 +347,9 @@ def project(
     channels=None,
     order: int = 1,
     dilate: int = 0,
+    reduce: str | None = None,
+    focus_window: int = 5,
+    focus_channel=None,
 ) -> Projection:
     """Multilayer cartographic projection of every channel of a volume onto a UV grid.
 
@@ -377,6 +382,17 @@ def project(
         1 trilinear, 0 nearest voxel.
     dilate : int, default 0
         Dilation of the layout in pixels, see :func:`uv_to_3d`.
+    reduce : {None, "max", "mean", "sum", "best_focus"}
+        Collapse the layers into one (onion aggregation over a shell, as ImSAnE's integral
+        and maximum projections): the maximum, mean or sum over the offsets (NaN samples,
+        outside the volume, are left out; NaN where every layer is NaN), or ``"best_focus"``:
+        per pixel the layer of highest local contrast (variance in a ``focus_window`` square
+        of the layer image). None (default) keeps every layer.
+    focus_window : int, default 5
+        Side of the square window (pixels) of the local variance for ``"best_focus"``.
+    focus_channel : int or str, optional
+        For ``"best_focus"``: choose the layer by this channel for every channel (one focus
+        map); default each channel its own.
 
     Returns
     -------
@@ -384,7 +400,11 @@ def project(
         ``data`` (C, L, H, W) float32, ``positions`` / ``normals`` (3, H, W) float32, the
         offsets, grid, spacing and channel names; ``metadata`` holds ``mesh_hash``, ``size``
         (H, W), ``grid``, ``order``, ``volume_shape`` and counts of layout / overlap / band
-        pixels.
+        pixels. With ``reduce``: L = 1, the geometry (positions, normals: the surface
+        itself) unchanged, ``offsets`` the mean of the offsets, ``metadata["reduce"]`` and
+        ``metadata["layer_offsets_um"]`` (the offsets reduced over); for ``"best_focus"``
+        ``metadata["best_focus_layer"]`` (C, H, W) int16, the chosen layer index (-1 where
+        every layer is NaN; ``layer_offsets_um[k]`` is its offset).
 
     Warns
     -----
@@ -400,6 +420,17 @@ def project(
     order = _check_order(order)
     chans = _channel_indices(vol, channels)
     dil = _check_dilate(dilate)
+    if reduce is not None and reduce not in REDUCTIONS:
+        raise InputError(f"reduce: expected None or one of {REDUCTIONS}, got {reduce!r}")
+    if reduce == "best_focus":
+        if not _is_int(focus_window) or not 1 <= focus_window <= 255:
+            raise InputError(f"focus_window: expected an integer number of pixels in [1, 255], got {focus_window!r}")
+        focus_k = None
+        if focus_channel is not None:
+            fc = _channel_indices(vol, focus_channel)[0]
+            if fc not in chans:
+                raise InputError(f"focus_channel: {focus_channel!r} is not among the projected channels")
+            focus_k = chans.index(fc)
 
     _check_memory(h * w * (4 * len(chans) * len(offs) + 36), f"a {len(chans)}×{len(offs)}×{h}×{w} projection", "size, offsets")
     # float32 bake: half the memory of float64, and float32 is what a Projection stores
@@ -414,6 +445,12 @@ def project(
         del arr
     if info["n_layout_pixels"] and not _any_finite(data):
         warnings.warn(_no_overlap_message(mesh, vol, offs), UserWarning, stacklevel=2)
+    extra = {}
+    if reduce is not None:
+        data, extra = _reduce_layers(data, reduce, focus_window if reduce == "best_focus" else 0,
+                                     focus_k if reduce == "best_focus" else None)
+        extra = {"reduce": reduce, "layer_offsets_um": offs.tolist(), **extra}
+        offs = np.array([float(offs.mean())])
     from .mesh import mesh_hash
 
     meta = {
@@ -424,6 +461,7 @@ def project(
         "volume_shape": [int(s) for s in vol.shape],
         "dilate": dil,
         **info,
+        **extra,
     }
     return Projection(
         data=data,
@@ -435,6 +473,36 @@ def project(
         channel_names=[vol.channel_names[c] for c in chans],
         metadata=meta,
     )
+
+
+def _reduce_layers(data: np.ndarray, how: str, window: int, focus_k):
+    """(C, L, H, W) → (C, 1, H, W), NaN samples left out; plus metadata (the focus map)."""
+    if how == "max":
+        return np.fmax.reduce(data, axis=1)[:, None], {}  # fmax: NaN only where all are NaN
+    finite = np.isfinite(data)
+    n = finite.sum(axis=1, dtype=np.int32)
+    if how in ("mean", "sum"):
+        s = np.where(finite, data, 0).sum(axis=1, dtype=np.float64)
+        if how == "mean":
+            s = s / np.maximum(n, 1)
+        return np.where(n > 0, s, np.nan).astype(np.float32)[:, None], {}
+    # best focus: local variance of each layer image, NaN pixels left out of the window
+    from scipy.ndimage import uniform_filter
+
+    w = finite.astype(np.float32)
+    x = np.where(finite, data, 0).astype(np.float64)
+    size = (1, 1, window, window)
+    cnt = uniform_filter(w, size, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m1 = uniform_filter(x, size, mode="constant") / cnt
+        m2 = uniform_filter(x * x, size, mode="constant") / cnt
+    var = np.where(finite, m2 - m1 * m1, -np.inf)
+    if focus_k is not None:
+        var = np.broadcast_to(var[focus_k : focus_k + 1], var.shape)
+    layer = np.argmax(var, axis=1)  # (C, H, W)
+    out = np.take_along_axis(data, layer[:, None], axis=1)
+    layer = np.where(np.isfinite(out[:, 0]), layer, -1).astype(np.int16)
+    return out.astype(np.float32), {"best_focus_layer": layer}
 
 
 def _any_finite(a: np.ndarray) -> bool:
@@ -500,3 +568,58 @@ def project_vertices(
     if nv and not np.isfinite(out).any():
         warnings.warn(_no_overlap_message(mesh, vol, offs), UserWarning, stacklevel=2)
     return out[:, :, :, 0]
+
+
+def vertex_field_to_uv(mesh: Mesh, values, size, grid: str = "center") -> np.ndarray:
+    """A per-vertex field (curvature, thickness, labels, ...) as an image on the UV grid.
+
+    Every pixel inside a UV triangle gets the barycentric mix of the field at the triangle's
+    three vertices, on the same grid as :func:`project` and :func:`uv_to_3d` (so the image
+    lies over a projection of the same mesh and size pixel for pixel).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        With a UV map.
+    values : (V,) or (V, k) array_like of float
+        One value (or k) per mesh vertex (not per UV vertex). NaN values give NaN pixels.
+    size : int or (int, int)
+        N or (H, W) pixels.
+    grid : {"center", "btc"}
+        UV grid convention, see :func:`uv_to_3d`.
+
+    Returns
+    -------
+    (H, W) or (k, H, W) float64
+        NaN outside the layout.
+    """
+    mesh = _check_mesh(mesh)
+    grid = _check_grid(grid)
+    h, w = _check_size(size, grid)
+    try:
+        vals = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"values: expected numbers, one (or k) per vertex, got {type(values).__name__}") from None
+    if vals.ndim not in (1, 2) or vals.shape[0] != mesh.n_vertices:
+        raise InputError(
+            f"values: expected shape ({mesh.n_vertices},) or ({mesh.n_vertices}, k), one row per mesh vertex, "
+            f"got {vals.shape}"
+        )
+    flat = vals.ndim == 1
+    vals = vals.reshape(mesh.n_vertices, -1)
+    k = vals.shape[1]
+    if k == 0:
+        raise InputError("values: expected at least one value per vertex, got shape (V, 0)")
+    _check_memory(h * w * (8 * k + 4 + (8 if grid == "btc" else 0)), f"a {k}×{h}×{w} field image")
+    corner_uv, ok = _uv_corners(mesh)
+    corner_values = np.ascontiguousarray(vals[mesh.faces])  # (F, 3, k)
+    au, bu, av, bv = K.grid_affine(h, w, grid)
+    out = np.empty((k, h, w), dtype=np.float64)
+    face_id = np.empty((h, w), dtype=np.int32)
+    with _KERNEL_LOCK:
+        K.rasterize_kernel(corner_uv, corner_values, ok, au, bu, av, bv, out, face_id, -1)
+        if grid == "btc":
+            edge_uv, edge_values = _boundary_edges(mesh, ok, corner_uv, corner_values)
+            best = np.full((h, w), np.inf)
+            K.boundary_band_kernel(edge_uv, edge_values, au, bu, av, bv, BTC_BAND_D2, out, face_id, best)
+    return out[0] if flat else out

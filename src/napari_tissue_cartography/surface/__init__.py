@@ -16,8 +16,10 @@ dark one.
 
 from ._cleanup import fill_small_holes, remove_small_components
 from ._decimate import decimate
+from ._height import height_map
 from ._marching import marching_cubes
 from ._quality import mesh_quality, triangle_quality
+from ._refine import refine_to_signal
 from ._remesh import remesh_isotropic
 from ._shell import mesh_thin_shell
 from ._smooth import smooth_taubin
@@ -32,4 +34,6 @@ __all__ = [
     "fill_small_holes",
     "triangle_quality",
     "mesh_quality",
+    "height_map",
+    "refine_to_signal",
 ]

@@ -87,6 +87,7 @@ def marching_cubes(
     mask=None,
     allow_degenerate: bool = False,
     largest_component: bool = False,
+    open_at_border: bool = False,
 ) -> Mesh:
     """Iso-surface of a segmentation or probability map, outward normals, µm coordinates.
 
@@ -123,6 +124,11 @@ def marching_cubes(
         Keep zero-area triangles (scikit-image's option); off by default.
     largest_component : bool
         Keep only the largest connected component.
+    open_at_border : bool
+        Leave the surface open where the volume ends, for an object cut by the field of view:
+        no lid, and no vertex on the volume's border planes (index 0 or n - 1 along any
+        axis). Marches without padding (``pad`` is ignored) and drops the faces that touch a
+        border plane (one cube's ring at the cut, at most one voxel of the surface).
 
     Returns
     -------
@@ -178,6 +184,8 @@ def marching_cubes(
         if mask.shape != data.shape:
             raise InputError(f"mask: shape {mask.shape} differs from the volume's {data.shape}")
     step_size = as_int(step_size, "step_size", lo=1, expected="a positive integer number of voxels")
+    if open_at_border:
+        pad = False
     if step_size >= min(data.shape):
         raise InputError(
             f"step_size: {step_size} voxels is not smaller than the volume {tuple(data.shape)} (Z, Y, X); "
@@ -243,6 +251,18 @@ def marching_cubes(
         verts, faces = _merge_corner_vertices(verts, faces)
     v = verts.astype(np.float64)
     v += np.asarray(first, dtype=np.float64)
+    if open_at_border:
+        # vertices on a border plane are the rim skimage leaves there; the faces that touch
+        # them are the (cut) cubes of the last layer: drop them, so no vertex stays on a plane
+        top = np.asarray(data.shape, dtype=np.float64) - 1.0
+        on_border = np.any((v <= 0.0) | (v >= top), axis=1)
+        if on_border.any():
+            faces = faces[~on_border[faces].any(axis=1)]
+            if len(faces) == 0:
+                raise InputError(
+                    "open_at_border: every face touches the volume border (the object is at most "
+                    "one voxel deep inside the volume); use open_at_border=False"
+                )
     v *= sp_
     v += org
     f = faces.astype(np.int64)
