@@ -45,9 +45,11 @@ from .segmentation import downsample
 from .surface import (
     decimate,
     fill_small_holes,
+    height_map,
     marching_cubes,
     mesh_quality,
     mesh_thin_shell,
+    refine_to_signal,
     remesh_isotropic,
     remove_small_components,
     smooth_taubin,
@@ -69,7 +71,8 @@ from .uv import (
     uv_spherical,
     uv_tube,
 )
-from ._project import project, project_vertices, uv_to_3d
+from ._project import project, project_vertices, uv_to_3d, vertex_field_to_uv
+from ._curvature import curvature, thickness
 from .transfer import plot_qc, propagate_uv, qc_table, rigid_align, transfer_qc, transfer_uv, transfer_with_report
 from .measure import (
     angle_distortion,
@@ -146,6 +149,11 @@ __all__ = [
     "uv_to_3d",
     "project",
     "project_vertices",
+    "vertex_field_to_uv",
+    "height_map",
+    "refine_to_signal",
+    "curvature",
+    "thickness",
     "transfer_uv",
     "transfer_with_report",
     "propagate_uv",
