@@ -494,3 +494,95 @@ def test_threaded_and_serial_kernels_agree(sphere, rng, grid):
     np.testing.assert_array_equal(f1, f2)
     np.testing.assert_array_equal(d1, d2)
     assert n1 == n2 and np.isfinite(d1).sum() > 1000
+
+
+# -- onion aggregation (reduce=) and per-vertex fields on the UV grid -------------------------
+
+
+def _onion_case():
+    m = ellipsoid_mesh(semi_axes=(12.0, 10.0, 9.0), center=(20.0, 21.0, 22.0), n_lat=24, n_lon=48)
+    rng = np.random.default_rng(0)
+    vol = rng.random((2, 40, 42, 44)).astype(np.float32) * 100
+    return m, ntc.Volume(vol, spacing=(1.0, 1.0, 1.0)), (-3.0, -1.5, 0.0, 1.5, 3.0)
+
+
+def test_reduce_max_mean_sum_equal_the_reductions_over_the_layers():
+    m, vol, offs = _onion_case()
+    full = ntc.project(vol, m, 48, offsets=offs)
+    for how, ref in (("max", np.max), ("mean", np.mean), ("sum", np.sum)):
+        red = ntc.project(vol, m, 48, offsets=offs, reduce=how)
+        assert red.data.shape == (2, 1, 48, 48)
+        inside = full.mask
+        np.testing.assert_allclose(red.data[:, 0][:, inside], ref(full.data, axis=1)[:, inside], rtol=1e-6)
+        assert np.all(np.isnan(red.data[:, 0][:, ~inside]))
+        # the geometry is the surface's, so measurement works on the result
+        np.testing.assert_array_equal(red.positions, full.positions)
+        np.testing.assert_array_equal(red.normals, full.normals)
+        assert red.offsets.tolist() == [0.0]
+        assert red.metadata["reduce"] == how and red.metadata["layer_offsets_um"] == list(offs)
+    assert ntc.area_factor(red).shape == (48, 48)
+
+
+def test_reduce_skips_layers_outside_the_volume():
+    m, vol, _ = _onion_case()
+    offs = (0.0, 40.0)  # the second layer is outside the volume everywhere
+    red = ntc.project(vol, m, 32, offsets=offs, reduce="mean")
+    first = ntc.project(vol, m, 32, offsets=(0.0,))
+    np.testing.assert_allclose(red.data, first.data, rtol=1e-6)
+
+
+def test_best_focus_picks_the_sharp_layer():
+    m, _, offs = _onion_case()
+    # a textured shell at +1.5 µm, a blurred copy elsewhere: the sharp layer is index 3
+    z, y, x = np.meshgrid(*[np.arange(n, dtype=float) for n in (40, 42, 44)], indexing="ij")
+    rng = np.random.default_rng(1)
+    tex = rng.random((40, 42, 44)) * 100
+    from scipy.ndimage import gaussian_filter
+
+    blurred = gaussian_filter(tex, 3)
+    # a thin shell near the +1.5 µm offset surface (approximated by the ellipsoid of semi-axes + 1.5)
+    gz = ((z - 20) / 13.5) ** 2 + ((y - 21) / 11.5) ** 2 + ((x - 22) / 10.5) ** 2
+    sharp = np.abs(np.sqrt(gz) - 1) < 0.06
+    vol = np.where(sharp, tex, blurred).astype(np.float32)[None]
+    full = ntc.project(vol, m, 64, offsets=offs, spacing=1.0)
+    bf = ntc.project(vol, m, 64, offsets=offs, spacing=1.0, reduce="best_focus")
+    layer = bf.metadata["best_focus_layer"]
+    assert layer.shape == (1, 64, 64) and layer.dtype == np.int16
+    inside = full.mask
+    assert np.all(layer[0][~inside] == -1)
+    # the value is the chosen layer's
+    li = np.clip(layer[0], 0, None)
+    chosen = np.take_along_axis(full.data[0], li[None], axis=0)[0]
+    np.testing.assert_array_equal(bf.data[0, 0][inside], chosen[inside])
+    # the sharp shell (offsets +1.5 µm from the 12/10/9 µm ellipsoid) wins on most pixels
+    assert np.mean(layer[0][inside] == 3) > 0.6
+    # one focus map for every channel
+    two = np.concatenate([vol, vol[:, ::-1]], axis=0)
+    bf2 = ntc.project(two, m, 64, offsets=offs, spacing=1.0, reduce="best_focus", focus_channel=0)
+    np.testing.assert_array_equal(bf2.metadata["best_focus_layer"][0], bf2.metadata["best_focus_layer"][1])
+
+
+def test_reduce_none_is_unchanged_and_bad_reduce():
+    m, vol, offs = _onion_case()
+    a = ntc.project(vol, m, 32, offsets=offs)
+    b = ntc.project(vol, m, 32, offsets=offs, reduce=None)
+    np.testing.assert_array_equal(a.data, b.data)
+    assert "reduce" not in a.metadata
+    with pytest.raises(InputError, match="reduce"):
+        ntc.project(vol, m, 32, offsets=offs, reduce="median")
+    with pytest.raises(InputError, match="focus_window"):
+        ntc.project(vol, m, 32, offsets=offs, reduce="best_focus", focus_window=0)
+
+
+def test_vertex_field_to_uv_matches_the_bake():
+    m = cylinder_mesh()
+    for grid in ("center", "btc"):
+        pos, nrm = ntc.uv_to_3d(m, (40, 60), grid=grid)
+        img = ntc.vertex_field_to_uv(m, m.vertices, (40, 60), grid=grid)
+        assert img.shape == (3, 40, 60)
+        np.testing.assert_allclose(img, pos, atol=1e-9, equal_nan=True)
+        one = ntc.vertex_field_to_uv(m, m.vertices[:, 0], (40, 60), grid=grid)
+        assert one.shape == (40, 60)
+        np.testing.assert_allclose(one, pos[0], atol=1e-9, equal_nan=True)
+    with pytest.raises(InputError, match="values"):
+        ntc.vertex_field_to_uv(m, np.zeros(3), 16)

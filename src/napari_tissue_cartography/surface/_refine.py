@@ -31,14 +31,14 @@ def _peak(f: np.ndarray, offs: np.ndarray, step: float):
     nl = f.shape[1]
     ic = np.clip(i, 1, nl - 2)
     fm, f0, fp = g[r, ic - 1], g[r, ic], g[r, ic + 1]
-    den = fm - 2 * f0 + fp
     with np.errstate(invalid="ignore", divide="ignore"):
+        den = fm - 2 * f0 + fp
         delta = np.where(np.isfinite(den) & (den < 0), 0.5 * (fm - fp) / den, 0.0)
     delta = np.clip(np.nan_to_num(delta), -0.5, 0.5)
     inner = (i >= 1) & (i <= nl - 2)
     off = offs[i] + np.where(inner, delta, 0.0) * step
     with np.errstate(invalid="ignore"):
-        lo = np.nanmin(np.where(ok, f, np.nan), axis=1)
+        lo = np.where(ok, f, np.inf).min(axis=1)
         contrast = np.where(np.isfinite(best) & np.isfinite(lo), best - lo, 0.0)
     return off, contrast
 
@@ -147,8 +147,17 @@ def refine_to_signal(
     L = 0.5 * (L + L.T)
     v = mesh.vertices.copy()
     cur = mesh
+    import warnings
+
     for _ in range(n_it):
-        prof = project_vertices(data, cur, offs, spacing=vol.spacing)[0]  # (L, V)
+        with warnings.catch_warnings():  # "no overlap" is reported below as an InputError
+            warnings.simplefilter("ignore", UserWarning)
+            prof = project_vertices(data, cur, offs, spacing=vol.spacing)[0]  # (L, V)
+        if not np.isfinite(prof).any():
+            raise InputError(
+                f"mesh/volume: no profile within ±{search} µm of the mesh has signal: every sample is "
+                "outside the volume (is the mesh in µm (Z, Y, X), and the spacing right?)"
+            )
         f = prof.T.astype(np.float64)
         if target == "max":
             d0, con = _peak(f, offs, step)
