@@ -90,13 +90,41 @@ def _grid_laplacian(a: int, b: int):
     return (sp.diags(np.asarray(A.sum(1)).ravel()) - A).tocsr()
 
 
-def _grid_faces(a: int, b: int, keep: np.ndarray) -> np.ndarray:
-    """Two triangles per grid cell whose four corners are all kept (row-major vertex ids)."""
+def _sheet_cells(keep: np.ndarray):
+    """Grid cells (between 2×2 kept columns) forming a disk: the largest 4-connected piece,
+    holes filled, diagonal pinches (two cells meeting at one corner only) removed. None if
+    no cell is left."""
+    from scipy import ndimage as ndi
+
+    cells = keep[:-1, :-1] & keep[1:, :-1] & keep[:-1, 1:] & keep[1:, 1:]
+    for _ in range(100):
+        lab, nlab = ndi.label(cells)
+        if nlab == 0:
+            return None
+        cells = lab == (1 + int(np.argmax(np.bincount(lab.ravel())[1:])))
+        cells = ndi.binary_fill_holes(cells)
+        a, b = cells[:-1, :-1], cells[1:, 1:]
+        c, d = cells[:-1, 1:], cells[1:, :-1]
+        pinch = (a & b & ~c & ~d) | (c & d & ~a & ~b)
+        if not pinch.any():
+            return cells
+        # fill the pinch: add the two missing cells of each pinched 2×2 window
+        ii, jj = np.nonzero(pinch)
+        cells[ii, jj] = True
+        cells[ii + 1, jj + 1] = True
+        cells[ii, jj + 1] = True
+        cells[ii + 1, jj] = True
+    return cells
+
+
+def _grid_faces(a: int, b: int, keep: np.ndarray, cells=None) -> np.ndarray:
+    """Two triangles per grid cell whose four corners are all kept, or per cell of ``cells``
+    (row-major vertex ids)."""
     idx = np.arange(a * b).reshape(a, b)
     p00, p01 = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
     p10, p11 = idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
     k = keep.ravel()
-    ok = k[p00] & k[p01] & k[p10] & k[p11]
+    ok = k[p00] & k[p01] & k[p10] & k[p11] if cells is None else cells.ravel()
     f = np.concatenate([np.stack([p00, p10, p11], 1)[ok], np.stack([p00, p11, p01], 1)[ok]])
     return f
 
@@ -256,12 +284,16 @@ def height_map(
 
             raise ComputationError("height_map: the smoothness solve gave non-finite heights")
     pos = np.clip(pos, 0.0, n - 1.0)
-    if mc > 0:  # the largest 4-connected piece of the kept columns
-        lab, nlab = ndi.label(keep)
-        if nlab == 0:
-            raise InputError(f"min_contrast: {mc} drops every column; lower it")
-        sizes = np.bincount(lab.ravel())[1:]
-        keep = lab == (1 + int(np.argmax(sizes)))
+    cells = None
+    if mc > 0 or not hit.all():
+        cells = _sheet_cells(keep)
+        if cells is None:
+            raise InputError(f"min_contrast: {mc} leaves fewer than 2×2 neighbouring columns; lower it")
+        keep = np.zeros_like(keep)
+        keep[:-1, :-1] |= cells
+        keep[1:, :-1] |= cells
+        keep[:-1, 1:] |= cells
+        keep[1:, 1:] |= cells
 
     # vertices: one per binned column, (axis, row, col) → (Z, Y, X)
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
@@ -269,7 +301,7 @@ def height_map(
     coords[:, axis] = pos.ravel() * sp[axis]
     coords[:, lat[0]] = rr.ravel() * sp[lat[0]]
     coords[:, lat[1]] = cc.ravel() * sp[lat[1]]
-    faces = _grid_faces(ha, wb, keep)
+    faces = _grid_faces(ha, wb, keep, cells)
     if len(faces) == 0:
         raise InputError("min_contrast: fewer than 2×2 neighbouring columns kept; lower min_contrast")
     # orientation: the normal of the first face against the facing direction (a grid is
@@ -286,7 +318,7 @@ def height_map(
     from ..mesh import remove_unreferenced_vertices
 
     mesh = Mesh(coords, faces, uv=uv, uv_faces=faces.copy(), name="height map")
-    if mc > 0:
+    if cells is not None:
         mesh = remove_unreferenced_vertices(mesh)[0]
     if not return_info:
         return mesh
