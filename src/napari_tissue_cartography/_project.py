@@ -496,7 +496,7 @@ def _reduce_layers(data: np.ndarray, how: str, window: int, focus_k):
     with np.errstate(invalid="ignore", divide="ignore"):
         m1 = uniform_filter(x, size, mode="constant") / cnt
         m2 = uniform_filter(x * x, size, mode="constant") / cnt
-    var = np.where(finite, m2 - m1 * m1, -np.inf)
+        var = np.where(finite, m2 - m1 * m1, -np.inf)
     if focus_k is not None:
         var = np.broadcast_to(var[focus_k : focus_k + 1], var.shape)
     layer = np.argmax(var, axis=1)  # (C, H, W)
