@@ -47,6 +47,8 @@ def decimate(mesh: Mesh, target_faces: int, *, method="auto") -> Mesh:
     ComputationError
         A result with more faces than the input or non-finite vertices.
     """
+    if isinstance(mesh, Mesh) and mesh.uv is not None:
+        warnings.warn("decimate: the UV map is dropped (collapses do not keep seams)", stacklevel=2)
     return _decimate(mesh, target_faces, method=method, checked=False)
 
 
@@ -56,8 +58,6 @@ def _decimate(mesh: Mesh, target_faces, *, method="auto", checked: bool = False)
     target_faces = as_int(target_faces, "target_faces", lo=4, expected="an integer number of faces >= 4")
     if method not in ("auto", "igl", "qslim", "fast_simplification"):
         raise InputError(f"method: expected 'auto', 'igl', 'qslim' or 'fast_simplification', got {method!r}")
-    if mesh.uv is not None:
-        warnings.warn("decimate: the UV map is dropped (collapses do not keep seams)", stacklevel=2)
     if target_faces >= mesh.n_faces:
         return Mesh(mesh.vertices, mesh.faces, name=mesh.name)
     if method == "auto":
