@@ -1,4 +1,4 @@
-"""Volumes from files: tif (ImageJ / OME / plain), HDF5, ilastik exports, ``.npy``.
+"""Volumes from files: tif (ImageJ / OME / plain), HDF5, ilastik exports, ``.npy``, OME-Zarr.
 
 Every reader returns a :class:`~napari_tissue_cartography.types.Volume`: data ``(C, Z, Y, X)``
 (channel first; a 2D image becomes ``Z = 1``), ``spacing`` in µm along (Z, Y, X).
@@ -669,7 +669,7 @@ def n_frames(path, *, axes: str | None = None, dataset: str | None = None) -> in
     Parameters
     ----------
     path : str or os.PathLike
-        A tif, HDF5 / ilastik file or ``.npy`` array, as :func:`read_volume` takes.
+        A tif, HDF5 / ilastik file, ``.npy`` array or OME-Zarr folder, as :func:`read_volume` takes.
     axes : str, optional
         Axis letters of the stored array, overriding the metadata (as in :func:`read_volume`).
     dataset : str, optional
@@ -686,6 +686,10 @@ def n_frames(path, *, axes: str | None = None, dataset: str | None = None) -> in
     InputError
         Missing file, a tif or HDF5 file that cannot be opened, malformed axistags.
     """
+    from .zarr import is_ome_zarr, ome_zarr_n_frames
+
+    if is_ome_zarr(path):
+        return ome_zarr_n_frames(path, axes)
     p = _check_input_path(path)
     ax, shape = _stored_axes(p, axes, dataset)
     if "T" not in ax or len(ax) != len(shape):
@@ -708,7 +712,9 @@ def read_volume(
     ----------
     path : str or os.PathLike
         A tif (ImageJ hyperstack, OME-TIFF or plain), an HDF5 file (an ilastik export is read
-        with :func:`read_ilastik`) or a ``.npy`` array. The format is recognised by content.
+        with :func:`read_ilastik`), a ``.npy`` array, or an OME-Zarr image folder (NGFF 0.4 /
+        0.5: level 0 of the multiscales, axes and µm scale from its metadata, only frame ``t``
+        read). The format is recognised by content.
     spacing : float or (3,) float, optional
         µm per voxel along (Z, Y, X); overrides the file's metadata.
     axes : str, optional
@@ -746,6 +752,15 @@ def read_volume(
         vol.shape    # (2, 31, 114, 114)
         vol.spacing  # array([3.3409..., 3.4125..., 3.4125...])
     """
+    from .zarr import is_ome_zarr, read_ome_zarr
+
+    if is_ome_zarr(path):  # an OME-Zarr image: level 0, only frame t is read
+        p = Path(path)
+        arr, found, names = read_ome_zarr(p, axes, t, lazy, LAZY_BYTES)
+        sp = _final_spacing(p, spacing, found, arr.shape)
+        if names is not None and len(names) != arr.shape[0]:
+            names = None
+        return Volume(arr, sp, names, path=str(p))
     p = _check_input_path(path)
     with open(p, "rb") as fh:
         head = fh.read(8)
