@@ -36,6 +36,7 @@ __all__ = [
     "iter_batch_projection",
     "batch_project",
     "transfer_meshes",
+    "console_progress",
 ]
 
 
@@ -83,6 +84,10 @@ def _frame_list(spec, name, kind):
     """Paths or in-memory objects of one kind (Mesh / Volume) as a list."""
     if spec is None:
         return None
+    if kind is Volume and isinstance(spec, (str, Path)) and not any(ch in str(spec) for ch in "*?["):
+        frames = _movie_frames(Path(spec))  # one movie file: its frames
+        if frames is not None:
+            return frames
     if isinstance(spec, (str, Path)):
         return expand_paths(spec, name)
     if kind is Volume and hasattr(spec, "ndim") and not isinstance(spec, Volume):
@@ -119,14 +124,32 @@ def _load_mesh(item, name) -> Mesh:
         raise InputError(f"{name}: file not found: {item}") from e
 
 
-def _load_volume(item, name, spacing) -> Volume:
+def _movie_frames(p: Path) -> list | None:
+    """``[(path, t), ...]`` for a single file or OME-Zarr image with a time axis, else None."""
+    from .io import n_frames
+    from .io.zarr import is_ome_zarr
+
+    if not (is_ome_zarr(p) or p.is_file()):
+        return None
+    try:
+        nt = n_frames(p)
+    except InputError:
+        return None  # read_volume says what is wrong when the frame is read
+    return [(p, t) for t in range(nt)] if (nt > 1 or is_ome_zarr(p)) else None
+
+
+def _load_volume(item, name, spacing, lazy=None) -> Volume:
     if isinstance(item, Volume):
         return as_volume(item, spacing)
+    if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], (str, Path)):
+        from .io import read_volume  # frame t of a movie file (only that frame is read)
+
+        return read_volume(item[0], spacing=spacing, t=item[1], lazy=lazy)
     if isinstance(item, (str, Path)):
         from .io import read_volume
 
         try:
-            return read_volume(item, spacing=spacing)
+            return read_volume(item, spacing=spacing, lazy=lazy)
         except FileNotFoundError as e:
             raise InputError(f"{name}: file not found: {item}") from e
     return as_volume(np.asarray(item) if not hasattr(item, "ndim") else item, spacing)
@@ -205,6 +228,8 @@ class FrameResult:
         The frame's QC row (``ok``, ``reason``, distances in µm, ...).
     files : list of Path
         Files written for this frame.
+    status : {"done", "failed", "skipped"}
+        "skipped": already complete in a resumed movie store.
     """
 
     index: int
@@ -212,6 +237,7 @@ class FrameResult:
     mesh: Mesh | None
     qc: dict
     files: list = field(default_factory=list)
+    status: str = "done"
 
 
 @dataclass
@@ -230,20 +256,116 @@ class BatchResult:
     cancelled : bool
     offsets : (L,) float
     metadata : dict
+        ``seconds``, ``counts`` (frames done / failed / skipped), channel names, spacing, grid.
+    store : Path or None
+        The movie store (``out=``).
+    positions, normals : (T, 3, H, W) float32 or None
+        The per-frame geometry with ``stack=True`` (NaN where a frame failed).
     """
 
-    data: np.ndarray | None
+    data: Any
     qc: Any
     meshes: list
     files: list
     cancelled: bool = False
     offsets: np.ndarray | None = None
     metadata: dict = field(default_factory=dict)
+    store: Path | None = None
+    positions: np.ndarray | None = None
+    normals: np.ndarray | None = None
+
+    def projection(self, t: int) -> Projection:
+        """Frame ``t`` as a :class:`Projection` with its own positions and normals (from the
+        store, or from the stacked arrays)."""
+        if self.store is not None:
+            from .io.zarr import open_movie
+
+            return open_movie(self.store).projection(t)
+        if self.data is None or self.positions is None:
+            raise InputError("projection: this result kept no frames (stack=False and no out=)")
+        if not np.isfinite(self.positions[t]).any():
+            raise InputError(f"projection: frame {t} failed (see qc)")
+        return Projection(self.data[t], self.positions[t], self.normals[t], self.offsets,
+                          grid=self.metadata.get("grid", "center"), spacing=self.metadata.get("spacing"),
+                          channel_names=self.metadata.get("channel_names"), metadata={"frame": int(t)})
 
 
 def _report(progress, done, total, message):
     if progress is not None:
         progress(done, total, message)
+
+
+def _item_json(item):
+    """A frame input as the store's parameters record it."""
+    if isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], (str, Path)):
+        return f"{item[0]}[t={item[1]}]"
+    if isinstance(item, (str, Path)):
+        return str(item)
+    if isinstance(item, Mesh):
+        from .mesh import mesh_hash
+
+        return f"mesh {mesh_hash(item)}"
+    data = getattr(item, "data", item)
+    return f"array {tuple(getattr(data, 'shape', ()))} {getattr(data, 'dtype', '')}"
+
+
+def _recipe_json(recipe):
+    if recipe is None or isinstance(recipe, dict):
+        return recipe
+    if hasattr(recipe, "to_dict"):
+        return recipe.to_dict()
+    return f"callable {getattr(recipe, '__qualname__', type(recipe).__name__)}"
+
+
+def _normalised(x):
+    import json
+
+    from .io.projection import _json_safe
+
+    return json.loads(json.dumps(_json_safe(x), sort_keys=True, default=str))
+
+
+def _open_store(out, overwrite, resume, params, shape_of, offsets, grid):
+    """Lock and open (resume) or create the movie store; returns (store, lock fd)."""
+    import os
+
+    from .io.zarr import MovieStore, is_ome_zarr, lock_store, remove_store
+
+    out = Path(out)
+    if not out.name.endswith(".zarr"):
+        raise InputError(f"out: expected a name ending in .ome.zarr (or .zarr), got {out.name!r}")
+    if not out.parent.is_dir():
+        raise InputError(f"out: the folder {out.parent} does not exist")
+    fd = lock_store(out)
+    try:
+        store = None
+        if out.exists():
+            if overwrite:
+                remove_store(out)
+            elif not resume:
+                from .errors import OutputExistsError
+
+                raise OutputExistsError(f"out: {out} exists; pass resume=True to go on with it or overwrite=True", out)
+            else:
+                if not is_ome_zarr(out):
+                    raise InputError(f"out: {out} exists and is not a movie store; choose another name")
+                store = MovieStore(out, "r+")
+                old = _normalised(store.parameters)
+                if old != params:
+                    diff = sorted(k for k in set(old) | set(params) if old.get(k) != params.get(k))
+                    raise InputError(
+                        f"out: {out} was made with other parameters ({', '.join(diff)}); pass overwrite=True "
+                        "to replace it, or another name"
+                    )
+                store.remove_partial_files()
+        if store is None:
+            shape, names = shape_of()
+            store = MovieStore.create(out, shape, parameters=params, offsets=offsets, grid=grid,
+                                      channel_names=names, ngff=params.get("ngff", "0.5"))
+    except BaseException:
+        os.close(fd)
+        raise
+    return store, fd
 
 
 # ----------------------------------------------------------------------------------------
@@ -263,6 +385,10 @@ def iter_batch_projection(
     spacing=None,
     channels=None,
     out_dir=None,
+    out=None,
+    scheduler=None,
+    resume: bool = True,
+    ngff: str = "0.5",
     overwrite: bool = False,
     write_meshes: bool = True,
     direction: str = "both",
@@ -270,14 +396,17 @@ def iter_batch_projection(
     qc_thresholds: dict | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     cancel=None,
+    keep_projections: bool = True,
     _summary: dict | None = None,
 ) -> Iterator[FrameResult]:
     """Project a movie frame by frame, yielding one :class:`FrameResult` per frame.
 
     Parameters
     ----------
-    volumes : glob str, folder, list of paths / Volume / arrays, or (T, [C,] Z, Y, X) array
-        One volume per frame (tif/h5 via :func:`~napari_tissue_cartography.read_volume`).
+    volumes : glob str, folder, movie file, list of paths / Volume / arrays, or (T, [C,] Z, Y, X) array
+        One volume per frame (tif/h5/OME-Zarr via :func:`~napari_tissue_cartography.read_volume`).
+        A single OME-Zarr image, tif hyperstack or h5 file with a time axis is the whole
+        movie, read one frame at a time.
     meshes : glob str, folder or list of paths / Mesh, optional
         One surface per frame (µm, Z, Y, X). Without meshes, ``recipe`` makes them.
     reference : Mesh or path, optional
@@ -300,6 +429,23 @@ def iter_batch_projection(
     out_dir : str or Path, optional
         Where to write ``projection_{t:04d}.tif`` (+ sidecar) per frame, the transferred
         meshes ``meshes/frame_{t:04d}.obj`` (``write_meshes``), ``qc.csv`` and ``qc.svg``.
+    out : str or Path, optional
+        A movie store ``name.ome.zarr`` (see :mod:`napari_tissue_cartography.io.zarr`): the
+        projection as an OME-Zarr image, per-frame positions, normals, meshes and QC rows,
+        and the parameters. Read it with :func:`~napari_tissue_cartography.read_projection`
+        ``(out, t=k)`` or :func:`~napari_tissue_cartography.open_movie`.
+    scheduler : None, int, dask.distributed.Client or str
+        Where the projections run: None here, one frame after another; an int starts a
+        LocalCluster of that many worker processes; a Client (or a scheduler address) uses
+        that cluster (the store must then lie on a file system the workers share). The UV
+        chain always runs here, in order; the meshing (``recipe``) and projection of the
+        frames run on the workers in parallel.
+    resume : bool
+        With ``out``: an existing store made with the same parameters is continued; frames
+        already complete are skipped (failed frames are tried again). False: an existing
+        store is an error unless ``overwrite``.
+    ngff : {"0.5", "0.4"}
+        NGFF version of a new store (0.5: zarr v3; 0.4: zarr v2).
     overwrite : bool
         Replace existing outputs (otherwise an existing file is an error, checked before
         any work starts).
@@ -307,21 +453,27 @@ def iter_batch_projection(
         Passed to :func:`~napari_tissue_cartography.transfer.propagate_uv`.
     progress : callable, optional
         ``progress(done, total, message)``; ``total`` counts meshing, transfer and
-        projection steps.
+        projection steps; the message names the phase and counts frames done / failed /
+        skipped with an ETA (:func:`console_progress` prints them).
     cancel : threading.Event or callable, optional
         Checked between frames; the generator stops early (frames not reached are not
-        yielded; ``_summary["cancelled"]`` is set).
+        yielded; ``_summary["cancelled"]`` is set). A cancelled store is resumable.
+    keep_projections : bool
+        Yield each frame's Projection (False: ``projection`` is None for frames written to
+        ``out``, so that a cluster's workers send nothing big back).
 
     Yields
     ------
     FrameResult
-        In frame order. A failed frame (transfer refused, QC failure with no mesh, a
-        projection error) is yielded with ``projection=None`` and the reason in ``qc``.
+        In frame order when run here; in completion order on a cluster. A failed frame
+        (transfer refused, QC failure with no mesh, a projection error) is yielded with
+        ``projection=None`` and the reason in ``qc``; ``status`` is "done", "failed" or
+        "skipped" (complete in a resumed store).
     """
-    from ._project import project
+    from ._batch_exec import Progress, mesh_frame, open_scheduler, project_frame
 
     summary = _summary if _summary is not None else {}
-    summary.update(cancelled=False, files=[], meshes=[], qc=None)
+    summary.update(cancelled=False, files=[], meshes=[], qc=None, store=None, counts={})
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
     vols = _frame_list(volumes, "volumes", Volume)
@@ -345,54 +497,102 @@ def iter_batch_projection(
         ref = _load_mesh(reference, "reference")
         if not ref.has_uv:
             raise InputError("reference: the mesh has no (complete) UV map to carry through the movie")
-    out = None
+    outd = None
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        outd = Path(out_dir)
+        outd.mkdir(parents=True, exist_ok=True)
         if not overwrite:
-            clash = [p for p in out.glob("projection_*.tif")] + [p for p in (out / "qc.csv",) if p.exists()]
+            clash = [p for p in outd.glob("projection_*.tif")] + [p for p in (outd / "qc.csv",) if p.exists()]
             if clash:
                 raise InputError(
-                    f"out_dir: {out} already holds outputs ({clash[0].name}, ...); pass overwrite=True"
+                    f"out_dir: {outd} already holds outputs ({clash[0].name}, ...); pass overwrite=True"
                 )
+    store = fd = None
+    if out is not None:
+        from ._project import _channel_indices, _check_offsets, _check_size
+
+        h, w = _check_size(size, grid)
+        offs = _check_offsets(offsets)
+        params = _normalised({
+            "n_frames": n, "size": [h, w], "offsets_um": offs.tolist(), "grid": grid, "method": method,
+            "key_frame": k, "spacing": spacing, "channels": channels, "direction": direction,
+            "transfer_options": transfer_options or {}, "qc_thresholds": qc_thresholds or {},
+            "recipe": _recipe_json(recipe), "volumes": [_item_json(v) for v in vols],
+            "meshes": None if mesh_items is None else [_item_json(m) for m in mesh_items],
+            "reference": None if reference is None else _item_json(reference if isinstance(reference, (str, Path)) else ref),
+            "ngff": ngff,
+        })
+
+        def shape_of():  # frame 0 read lazily: its channel count and names
+            v0 = _load_volume(vols[0], "volumes[0]", spacing, lazy=True)
+            ch = _channel_indices(v0, channels)
+            return (n, len(ch), len(offs), h, w), [v0.channel_names[c] for c in ch]
+
+        store, fd = _open_store(out, overwrite, resume, params, shape_of, offs, grid)
+        summary["store"] = store.path
+    client, close = (None, lambda: None)
+    try:
+        client, close = open_scheduler(scheduler)
+        yield from _run(vols, mesh_items, ref, k, n, recipe, spacing, method, direction, transfer_options,
+                        qc_thresholds, progress, cancel, size, offsets, grid, channels, outd, write_meshes,
+                        overwrite, store, client, keep_projections, summary, Progress, mesh_frame, project_frame)
+    finally:
+        close()
+        if fd is not None:
+            import os
+
+            os.close(fd)
+
+
+def _run(vols, mesh_items, ref, k, n, recipe, spacing, method, direction, transfer_options, qc_thresholds,
+         progress, cancel, size, offsets, grid, channels, outd, write_meshes, overwrite, store, client,
+         keep_projections, summary, Progress, mesh_frame, project_frame):
     n_mesh_steps = n if mesh_items is None else 0
-    total = n_mesh_steps + (n if ref is not None else 0) + n
-    done = 0
+    prog = Progress(progress, n_mesh_steps + (n if ref is not None else 0) + n)
 
     # 1. one surface per frame (read, or made from the volume by the recipe)
     frame_meshes: list[Mesh] = []
-    for i in range(n):
-        if _cancelled(cancel):
-            summary["cancelled"] = True
-            return
-        if mesh_items is not None:
+    if mesh_items is not None:
+        for i in range(n):
+            if _cancelled(cancel):
+                summary["cancelled"] = True
+                return
             frame_meshes.append(_load_mesh(mesh_items[i], f"meshes[{i}]"))
-        else:
-            vol = _load_volume(vols[i], f"volumes[{i}]", spacing)
-            frame_meshes.append(_mesh_from_recipe(vol, recipe))
-            del vol
-            done += 1
-            _report(progress, done, total, f"meshed frame {i + 1}/{n}")
+    elif client is not None:
+        prog.phase("mesh", n)
+        futs = [client.submit(mesh_frame, i, vols[i], recipe, spacing, pure=False) for i in range(n)]
+        try:
+            for i, f in enumerate(futs):
+                while not f.done():
+                    if _cancelled(cancel):
+                        summary["cancelled"] = True
+                        return
+                    time.sleep(0.05)
+                frame_meshes.append(f.result())
+                prog.step(f"meshed frame {i}", "done")
+        finally:
+            client.cancel([f for f in futs if not f.done()])
+    else:
+        prog.phase("mesh", n)
+        for i in range(n):
+            if _cancelled(cancel):
+                summary["cancelled"] = True
+                return
+            frame_meshes.append(mesh_frame(i, vols[i], recipe, spacing))
+            prog.step(f"meshed frame {i}", "done")
 
-    # 2. the UV map through the movie
+    # 2. the UV map through the movie (in order, here)
     if ref is not None:
-        base = done
+        prog.phase("transfer", n)
 
         def tick(d, tot, row):
-            _report(progress, base + d, total, f"transferred frame {row['frame']} ({'ok' if row['ok'] else 'FAILED'})")
+            prog.step(f"transferred frame {row['frame']} ({'ok' if row['ok'] else 'FAILED'})",
+                      "done" if row["ok"] else "failed")
 
         tmeshes, table = propagate_uv(
-            ref,
-            k,
-            frame_meshes,
-            method,
-            direction=direction,
-            qc_thresholds=qc_thresholds,
-            progress=tick,
-            cancel=cancel,
-            **(transfer_options or {}),
+            ref, k, frame_meshes, method, direction=direction, qc_thresholds=qc_thresholds,
+            progress=tick, cancel=cancel, **(transfer_options or {}),
         )
-        done = base + n
         rows = table.to_dict("records")
         if any(r.get("reason") == "cancelled" for r in rows):
             summary["cancelled"] = True
@@ -409,101 +609,178 @@ def iter_batch_projection(
     del frame_meshes
     summary["meshes"] = tmeshes
 
-    # 3. project frame by frame
-    for i in range(n):
-        if _cancelled(cancel):
-            summary["cancelled"] = True
-            # the QC table (and qc.csv) must not call frames without a projection ok
-            for r in rows[i:]:
-                r["ok"] = False
-                r["reason"] = "cancelled (not projected)" + (f"; {r['reason']}" if r.get("reason") else "")
-            break
-        row = rows[i]
-        m = tmeshes[i]
-        files: list[Path] = []
-        proj = None
-        if m is None or (ref is None and not row["ok"]):
-            row.setdefault("reason", "no mesh")
-        else:
-            try:
-                vol = _load_volume(vols[i], f"volumes[{i}]", spacing)
-                proj = project(vol, m, size, offsets=offsets, grid=grid, channels=channels)
-                del vol
-                proj.metadata.update(frame=i, qc_ok=bool(row["ok"]), qc_reason=row.get("reason", ""))
-                if out is not None:
-                    from .io import write_obj, write_projection
+    # 3. project frame by frame (here) or all at once (on the cluster's workers)
+    prog.phase("project", n)
+    prog.counts = {"done": 0, "failed": 0, "skipped": 0}
+    status = store.status() if store is not None else np.zeros(n, np.uint8)
+    from .io.zarr import COMPLETE
 
-                    written = write_projection(proj, out / f"projection_{i:04d}.tif", overwrite=overwrite)
-                    if isinstance(written, dict):
-                        written = list(written.values())
-                    elif not isinstance(written, (list, tuple)):
-                        written = [written]
-                    files += [Path(p) for p in written]
-                    if write_meshes:
-                        (out / "meshes").mkdir(exist_ok=True)
-                        files.append(Path(write_obj(m, out / "meshes" / f"frame_{i:04d}.obj", overwrite=overwrite)))
-            except EXPECTED_ERRORS as e:  # bad input, a file problem, a failed solver: this frame fails
-                row["ok"] = False
-                reason = f"projection failed: {type(e).__name__}: {e}"
-                row["reason"] = f"{row['reason']}; {reason}" if row.get("reason") else reason
-                warnings.warn(f"batch: frame {i}: {reason}", RuntimeWarning, stacklevel=2)
-                proj = None
+    kw = dict(spacing=spacing, size=size, offsets=offsets, grid=grid, channels=channels, own_uv=ref is None,
+              store_path=None if store is None else str(store.path), out_dir=None if outd is None else str(outd),
+              write_meshes=write_meshes, overwrite=overwrite)
+    todo = []
+    for i in range(n):
+        if status[i] == COMPLETE:  # resumed: already in the store
+            fa = store._frame_attrs(i)
+            rows[i] = dict(fa.get("qc") or rows[i])
+            proj = store.projection(i) if keep_projections else None
+            prog.step(f"frame {i} already complete", "skipped")
+            yield FrameResult(i, proj, tmeshes[i], rows[i], [], status="skipped")
+        else:
+            todo.append(i)
+
+    def finished(res):
+        i, row, proj, files, failure = res
+        rows[i] = row
         summary["files"] += files
-        done += 1
-        _report(progress, done, total, f"projected frame {i + 1}/{n}")
-        yield FrameResult(i, proj, m, row, files)
+        if failure:
+            warnings.warn(f"batch: frame {i}: {failure}", RuntimeWarning, stacklevel=3)
+        st = "done" if (proj is not None or (store is not None and not failure and tmeshes[i] is not None
+                                              and not (ref is None and not row["ok"]))) else "failed"
+        prog.step(f"projected frame {i} ({'ok' if st == 'done' and row['ok'] else 'FLAGGED' if st == 'done' else 'FAILED'})", st)
+        return FrameResult(i, proj, tmeshes[i], row, files, status=st)
+
+    stopped_at = None
+    if client is None:
+        for j, i in enumerate(todo):
+            if _cancelled(cancel):
+                stopped_at = todo[j:]
+                break
+            yield finished(project_frame(i, vols[i], tmeshes[i], rows[i], keep=keep_projections or store is None, **kw))
+    else:
+        from dask.distributed import as_completed
+
+        # the meshes go to the workers once each; nothing big comes back unless asked
+        futs = {client.submit(project_frame, i, vols[i], tmeshes[i], rows[i], pure=False,
+                              keep=keep_projections, **kw): i for i in todo}
+        left = set(todo)
+        try:
+            ac = as_completed(list(futs))
+            while True:
+                if _cancelled(cancel):
+                    stopped_at = sorted(left)
+                    break
+                batch = ac.next_batch(block=False)
+                if not batch:
+                    if ac.is_empty():
+                        break
+                    time.sleep(0.05)
+                    continue
+                for f in batch:
+                    res = f.result()  # a bug in a task re-raises here, with its traceback
+                    left.discard(res[0])
+                    yield finished(res)
+        finally:
+            client.cancel([f for f in futs if not f.done()])
+    if stopped_at is not None:
+        summary["cancelled"] = True
+        # the QC table (and qc.csv) must not call frames without a projection ok
+        for i in stopped_at:
+            r = rows[i]
+            r["ok"] = False
+            r["reason"] = "cancelled (not projected)" + (f"; {r['reason']}" if r.get("reason") else "")
 
     table = qc_table(rows)
     summary["qc"] = table
-    if out is not None:
-        summary["files"].append(write_table(table, out / "qc.csv", overwrite=True))
+    summary["counts"] = dict(prog.counts)
+    if store is not None and stopped_at is None:
+        store.finish()
+    if outd is not None:
+        summary["files"].append(write_table(table, outd / "qc.csv", overwrite=True))
         if ref is not None:
-            summary["files"].append(plot_qc(table, out / "qc.svg"))
+            summary["files"].append(plot_qc(table, outd / "qc.svg"))
 
 
-def batch_project(volumes, meshes=None, reference=None, *, stack: bool = True, **kwargs) -> BatchResult:
+def batch_project(
+    volumes,
+    meshes=None,
+    reference=None,
+    *,
+    size,
+    offsets=(0.0,),
+    grid: str = "center",
+    out=None,
+    scheduler=None,
+    resume: bool = True,
+    stack: bool | None = None,
+    **kwargs,
+) -> BatchResult:
     """Run :func:`iter_batch_projection` to the end and collect the movie.
 
     Parameters
     ----------
-    volumes, meshes, reference, **kwargs
-        See :func:`iter_batch_projection`.
-    stack : bool
+    volumes, meshes, reference, size, offsets, grid, out, scheduler, resume, **kwargs
+        See :func:`iter_batch_projection` (``out="name.ome.zarr"`` writes the movie store;
+        ``scheduler`` runs the frames on a dask.distributed cluster; ``resume`` goes on with
+        an interrupted store).
+    stack : bool, optional
         Keep the projected movie in memory as one ``(T, C, L, H, W)`` float32 array (failed
-        frames NaN). With ``stack=False`` only the files are written (bounded memory for
-        long movies).
+        frames NaN), with the per-frame geometry. Default: True without ``out``; with ``out``
+        False (memory bounded by the frame size and the number of workers, not by T), and
+        ``data`` is then a lazy dask array over the store.
 
     Returns
     -------
     BatchResult
     """
+    if stack is None:
+        stack = out is None
     summary: dict = {}
-    data = None
+    data = positions = normals = None
     first: Projection | None = None
     n_frames = None
     t0 = time.perf_counter()
-    for fr in iter_batch_projection(volumes, meshes, reference, _summary=summary, **kwargs):
+    for fr in iter_batch_projection(volumes, meshes, reference, size=size, offsets=offsets, grid=grid, out=out,
+                                    scheduler=scheduler, resume=resume, keep_projections=stack or out is None,
+                                    _summary=summary, **kwargs):
         if n_frames is None:
             n_frames = len(summary.get("meshes") or [])
         if fr.projection is not None and stack:
             if data is None:
                 first = fr.projection
                 data = np.full((n_frames,) + fr.projection.data.shape, np.nan, dtype=np.float32)
+                positions = np.full((n_frames, 3) + fr.projection.shape, np.nan, dtype=np.float32)
+                normals = np.full((n_frames, 3) + fr.projection.shape, np.nan, dtype=np.float32)
             data[fr.index] = fr.projection.data
+            positions[fr.index] = fr.projection.positions
+            normals[fr.index] = fr.projection.normals
         elif fr.projection is not None and first is None:
             first = fr.projection
-    meta = {"seconds": time.perf_counter() - t0}
+    meta = {"seconds": time.perf_counter() - t0, "counts": summary.get("counts", {})}
+    store = summary.get("store")
     if first is not None:
         meta.update(channel_names=first.channel_names, spacing=first.spacing, grid=first.grid)
+    offs = None if first is None else first.offsets
+    if store is not None:
+        from .io.zarr import open_movie
+
+        mv = open_movie(store)
+        if data is None:
+            data = mv.data()
+        offs = np.asarray(mv._ntc["offsets_um"])
+        meta.setdefault("channel_names", list(mv._ntc["channel_names"]))
+        meta.setdefault("grid", mv._ntc["grid"])
     return BatchResult(
         data=data,
         qc=summary.get("qc"),
         meshes=summary.get("meshes", []),
         files=summary.get("files", []),
         cancelled=bool(summary.get("cancelled")),
-        offsets=None if first is None else first.offsets,
+        offsets=offs,
         metadata=meta,
+        store=store,
+        positions=positions,
+        normals=normals,
     )
+
+
+def console_progress(stream=None, quiet: bool = False):
+    """A ``progress`` callback for the command line (see :func:`.\_batch_exec.console_progress`):
+    one ``[done/total] phase k/n: message (done d, failed f, skipped s; ETA e s)`` line per step
+    on ``stream`` (stderr by default), rewritten in place on a terminal; None with ``quiet``."""
+    from ._batch_exec import console_progress as cp
+
+    return cp(stream, quiet)
 
 
 def transfer_meshes(
