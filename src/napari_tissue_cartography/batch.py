@@ -775,7 +775,7 @@ def batch_project(
 
 
 def console_progress(stream=None, quiet: bool = False):
-    """A ``progress`` callback for the command line (see :func:`.\_batch_exec.console_progress`):
+    """A ``progress`` callback for the command line (see ``_batch_exec.console_progress``):
     one ``[done/total] phase k/n: message (done d, failed f, skipped s; ETA e s)`` line per step
     on ``stream`` (stderr by default), rewritten in place on a terminal; None with ``quiet``."""
     from ._batch_exec import console_progress as cp

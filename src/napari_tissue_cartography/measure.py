@@ -20,6 +20,7 @@ v = 1 - i / (H - 1).
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import numpy as np
@@ -544,9 +545,12 @@ def measure_labels(
 
     Parameters
     ----------
-    projection : Projection or (3, H, W) positions array
-        A positions array gives geometry only (no intensity columns).
-    labels : (H, W) int array
+    projection : Projection or (3, H, W) positions array; or a movie
+        A positions array gives geometry only (no intensity columns). A movie is a movie
+        store path (``name.ome.zarr`` of :func:`~napari_tissue_cartography.batch_project`),
+        a list of per-frame Projections, or a BatchResult; its labels are ``(T, H, W)`` and
+        each frame is measured with its own geometry (one frame read at a time).
+    labels : (H, W) int array, or (T, H, W) for a movie
         0 is background; each positive value is one object (a cell). Same grid as the projection.
     intensity : bool
         Add the mean intensity of every channel and layer.
@@ -563,7 +567,8 @@ def measure_labels(
 
     Returns
     -------
-    pandas.DataFrame, one row per label (sorted), columns:
+    pandas.DataFrame, one row per label (sorted; for a movie one row per frame and label,
+    with a first column ``frame``; frames without labels add no rows), columns:
 
     ``label``; ``area_px`` (pixels); ``area_um2`` (sum of :func:`area_factor` over the label's
     pixels, µm²); ``perimeter_um`` (the label's outline in pixel space, traced with
@@ -591,6 +596,9 @@ def measure_labels(
     """
     import pandas as pd
 
+    if _is_movie(projection, labels):
+        return _measure_movie(projection, labels, intensity=intensity, layer=layer,
+                              perimeter_tolerance=perimeter_tolerance)
     pos, grid = _positions_of(projection)
     h, w = pos.shape[1:]
     lab = _check_labels(labels, (h, w))
@@ -743,6 +751,49 @@ def measure_labels(
     df = pd.DataFrame(cols)
     df.attrs.update(attrs)
     return df
+
+
+def _is_movie(projection, labels) -> bool:
+    if isinstance(projection, (list, tuple)):
+        return True
+    if isinstance(projection, (str, os.PathLike)):
+        return True
+    return hasattr(projection, "qc") and hasattr(projection, "store") and hasattr(projection, "projection")
+
+
+def _measure_movie(movie, labels, **kw):
+    """:func:`measure_labels` frame by frame with each frame's own geometry, one table."""
+    import pandas as pd
+
+    if isinstance(movie, (str, os.PathLike)):
+        from .io.zarr import open_movie
+
+        store = open_movie(movie)
+        n, get = store.n_frames, store.projection
+    elif isinstance(movie, (list, tuple)):
+        n, get = len(movie), movie.__getitem__
+    else:  # a BatchResult
+        n, get = len(movie.qc), movie.projection
+    lab = np.asarray(labels)
+    if lab.ndim != 3 or lab.shape[0] != n:
+        raise InputError(f"labels: expected (T, H, W) labels with T = {n} frames, got shape {lab.shape}")
+    tables = []
+    for t in range(n):
+        if not (lab[t] > 0).any():
+            continue
+        p = get(t)
+        if p is None:
+            raise InputError(f"labels: frame {t} has labels but no projection (the frame failed)")
+        df = measure_labels(p, lab[t], **kw)
+        df.insert(0, "frame", np.full(len(df), t, np.int64))
+        tables.append(df)
+    if not tables:
+        out = measure_labels(get(0), np.zeros(lab.shape[1:], np.int32), **kw)
+        out.insert(0, "frame", np.zeros(0, np.int64))
+        return out
+    out = pd.concat(tables, ignore_index=True)
+    out.attrs.update(tables[0].attrs)
+    return out
 
 
 def path_length_3d(projection, path_rc, *, closed: bool = False, step: float = 0.25) -> float:

@@ -326,15 +326,27 @@ def write_projection_btc(projection: Projection, path, overwrite: bool = False) 
     return paths
 
 
-def read_projection(path) -> Projection:
-    """Read the files of :func:`write_projection` back into a :class:`Projection`.
+def read_projection(path, t: int | None = None) -> Projection:
+    """Read the files of :func:`write_projection` back into a :class:`Projection`, or frame
+    ``t`` of a movie store.
 
     Parameters
     ----------
     path : str or Path
-        The data tif or the sidecar (``.json``), or their common stem.
+        The data tif or the sidecar (``.json``), or their common stem; or a movie store
+        ``name.ome.zarr`` written by :func:`~napari_tissue_cartography.batch_project`.
+    t : int, optional
+        Frame of a movie store (required when it has more than one frame); the Projection
+        carries that frame's own positions and normals, its QC row in ``metadata["qc"]``.
     """
     import tifffile
+
+    from .zarr import is_ome_zarr, open_movie
+
+    if is_ome_zarr(path):
+        return open_movie(path).projection(t)
+    if t is not None:
+        raise InputError(f"t: {path} is a single projection, not a movie store")
 
     paths = projection_paths(path)
     for key, p in paths.items():

@@ -224,7 +224,7 @@ class MovieStore:
         th, tw = min(tile, h), min(tile, w)
         kw = dict(fill_value=np.nan, dtype="float32")
         if zf == 2:
-            kw["dimension_separator"] = "/"
+            kw["chunk_key_encoding"] = {"name": "v2", "separator": "/"}
         else:
             kw["dimension_names"] = ["t", "c", "z", "y", "x"]
         g.create_array("0", shape=(t, c, nl, h, w), chunks=(1, 1, 1, th, tw), **kw)
@@ -261,7 +261,7 @@ class MovieStore:
                 {"name": "x", "type": "space", "unit": "micrometer"}]
         datasets = [{"path": "0", "coordinateTransformations": [
             {"type": "scale", "scale": [1.0, 1.0, float(z), float(pixel_um), float(pixel_um)]}]}]
-        write_multiscales_metadata(self._group, datasets, fmt=fmt, axes=axes, name=self.path.name)
+        write_multiscales_metadata(self._group, datasets, fmt=fmt, axes=axes, name="projection")
         omero = {"channels": [{"label": n, "active": True} for n in self._ntc["channel_names"]]}
         attrs = dict(self._group.attrs)
         if "ome" in attrs:
