@@ -94,7 +94,8 @@ from .calculus import (
     tangent_normal_split,
     uv_field_to_3d,
 )
-from .batch import batch_project, iter_batch_projection, transfer_meshes
+from .batch import batch_project, console_progress, iter_batch_projection, transfer_meshes
+from .io.zarr import open_movie
 from . import datasets
 
 __all__ = [
@@ -154,6 +155,8 @@ __all__ = [
     "qc_table",
     "plot_qc",
     "batch_project",
+    "console_progress",
+    "open_movie",
     "iter_batch_projection",
     "transfer_meshes",
     "area_factor",
