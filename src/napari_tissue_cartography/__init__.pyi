@@ -98,7 +98,8 @@ from .calculus import (
     tangent_normal_split,
     uv_field_to_3d,
 )
-from .batch import batch_project, iter_batch_projection, transfer_meshes
+from .batch import batch_project, console_progress, iter_batch_projection, transfer_meshes
+from .io.zarr import open_movie
 from .pipeline import MeshRecipe, mesh_from_volume, replay_session
 from . import datasets
 
@@ -164,6 +165,8 @@ __all__ = [
     "qc_table",
     "plot_qc",
     "batch_project",
+    "console_progress",
+    "open_movie",
     "iter_batch_projection",
     "transfer_meshes",
     "MeshRecipe",
