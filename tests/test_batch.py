@@ -421,3 +421,30 @@ def test_timelapse_widget_step_widget_coupling():
         assert w._cancel in list(w) and w._status in list(w)
     finally:
         viewer.close()
+
+
+def test_cli_batch_into_a_movie_store_and_resume(movie, tmp_path, capsys):
+    import tifffile
+
+    from napari_tissue_cartography.cli import main
+    from napari_tissue_cartography.io import read_projection, write_obj
+
+    ref, meshes, vols = movie
+    write_obj(ref, tmp_path / "ref_uv.obj")
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "frames").mkdir()
+    for i, (m, v) in enumerate(zip(meshes, vols)):
+        write_obj(m, tmp_path / "meshes" / f"mesh_{i + 1}.obj")
+        tifffile.imwrite(tmp_path / "frames" / f"frame_{i + 1}.tif", np.asarray(v.data[0]), imagej=True,
+                         resolution=(1.0, 1.0), metadata={"spacing": 1.0, "unit": "um", "axes": "ZYX"})
+    argv = ["batch", "--volumes", str(tmp_path / "frames" / "*.tif"), "--meshes", str(tmp_path / "meshes" / "*.obj"),
+            "--reference", str(tmp_path / "ref_uv.obj"), "--size", "24", "--out", str(tmp_path / "movie.ome.zarr"),
+            "--quiet"]
+    assert main(argv) == 0
+    p1 = read_projection(tmp_path / "movie.ome.zarr", t=1)
+    assert p1.data.shape == (1, 1, 24, 24) and np.isfinite(p1.data).any()
+    capsys.readouterr()
+    assert main(argv) == 0  # resumed: every frame complete, nothing recomputed
+    assert "skipped 3" in capsys.readouterr().out
+    assert main(argv[:-1] + ["--no-resume", "--quiet"]) == 2  # an existing store without resume or overwrite
+    assert main(argv[:9] + ["--out", str(tmp_path / "folder"), "--workers", "2"]) == 2  # workers need a store

@@ -97,16 +97,6 @@ def _cmd_info(args) -> int:
 _TRANSFER_METHODS = ("rigid", "shrinkwrap", "conformal")
 
 
-def _cli_progress(quiet):
-    if quiet:
-        return None
-
-    def cb(done, total, message):
-        print(f"[{done}/{total}] {message}", flush=True)
-
-    return cb
-
-
 def _cli_qc_thresholds(args) -> dict | None:
     """QC limits in µm from ``--max-mean-distance`` / ``--max-hausdorff`` (None: the defaults)."""
     thr = {}
@@ -129,7 +119,8 @@ def _transfer_options(args) -> dict:
 
 
 def _cmd_batch(args) -> int:
-    """Handler of ``ntc batch``: project a movie, write one tif per frame + QC."""
+    """Handler of ``ntc batch``: project a movie into one OME-Zarr store (``--out name.ome.zarr``)
+    or one tif per frame (``--out folder``), with the QC table."""
     recipe = None
     if args.recipe:
         p = Path(args.recipe)
@@ -143,8 +134,18 @@ def _cmd_batch(args) -> int:
             raise InputError(f"--recipe: {p} is not valid JSON ({e})") from e
     if args.meshes is None and recipe is None:
         raise InputError("--meshes or --recipe: one of them is required")
-    from .batch import batch_project
+    from .batch import batch_project, console_progress
 
+    store = str(args.out).rstrip("/\\").lower().endswith(".zarr")
+    if not store and (args.workers is not None or args.scheduler is not None):
+        raise InputError("--workers / --scheduler: need a movie store, --out NAME.ome.zarr")
+    where = dict(out=args.out, resume=args.resume, ngff=args.ngff) if store else dict(out_dir=args.out)
+    if args.workers is not None:
+        if args.workers < 1:
+            raise InputError(f"--workers: expected a positive number of worker processes, got {args.workers}")
+        where["scheduler"] = args.workers
+    elif args.scheduler is not None:
+        where["scheduler"] = args.scheduler
     res = batch_project(
         args.volumes if len(args.volumes) > 1 else args.volumes[0],
         None if args.meshes is None else (args.meshes if len(args.meshes) > 1 else args.meshes[0]),
@@ -157,14 +158,16 @@ def _cmd_batch(args) -> int:
         method=args.method,
         recipe=recipe,
         spacing=args.spacing,
-        out_dir=args.out,
         overwrite=args.overwrite,
         transfer_options=_transfer_options(args),
         qc_thresholds=_cli_qc_thresholds(args),
-        progress=_cli_progress(args.quiet),
+        progress=console_progress(quiet=args.quiet),
+        **where,
     )
     bad = res.qc[~res.qc["ok"].astype(bool)] if res.qc is not None else []
-    print(f"{len(res.qc)} frames, {len(bad)} flagged; outputs in {args.out} (qc.csv)")
+    counts = (res.metadata or {}).get("counts") or {}
+    extra = f" ({', '.join(f'{k} {v}' for k, v in counts.items())})" if counts else ""
+    print(f"{len(res.qc)} frames, {len(bad)} flagged{extra}; outputs in {args.out}" + ("" if store else " (qc.csv)"))
     for _, r in getattr(bad, "iterrows", lambda: [])():
         print(f"  frame {int(r['frame'])}: {r['reason']}")
     return 1 if len(bad) else 0
@@ -226,7 +229,15 @@ def _add_batch_commands(subparsers) -> None:
     b.add_argument("--method", choices=list(_TRANSFER_METHODS), default="shrinkwrap")
     b.add_argument("--spacing", type=float, nargs=3, default=None, help="µm per voxel Z Y X (overrides the files)")
     _add_transfer_args(b)
-    b.add_argument("--out", required=True, help="output folder")
+    b.add_argument("--out", required=True,
+                   help="NAME.ome.zarr: one movie store (projection, per-frame positions/normals/meshes, QC); "
+                        "else a folder with one tif per frame")
+    w = b.add_mutually_exclusive_group()
+    w.add_argument("--workers", type=int, default=None, help="project on N local worker processes (dask LocalCluster)")
+    w.add_argument("--scheduler", default=None, help="address of a running dask scheduler (a cluster)")
+    b.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
+                   help="continue an interrupted store, skipping complete frames (default: %(default)s)")
+    b.add_argument("--ngff", choices=["0.4", "0.5"], default="0.5", help="OME-Zarr version of a new store")
     b.add_argument("--overwrite", action="store_true")
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=_cmd_batch)
