@@ -13,6 +13,8 @@ import os
 import secrets
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import InputError, InputFileNotFoundError, OutputExistsError
 
 __all__ = ["write_table"]
@@ -98,11 +100,38 @@ def write_table(table, path, overwrite: bool = False) -> Path:
     Returns
     -------
     Path
+
+    Raises
+    ------
+    InputError
+        ``table`` is not a DataFrame or a dict of columns, its columns differ in length, the
+        folder does not exist. Nothing is written.
+    OutputExistsError
+        ``path`` exists and ``overwrite`` is False.
     """
     import pandas as pd
 
+    if isinstance(table, pd.DataFrame):
+        df = table
+    else:
+        if not isinstance(table, dict):
+            raise InputError(
+                f"table: expected a pandas DataFrame or a dict of equal-length columns, got {type(table).__name__}"
+            )
+        lengths = {}
+        for k, col in table.items():
+            if np.ndim(col) > 1:
+                raise InputError(f"table: column {k!r} is not one-dimensional (shape {np.shape(col)})")
+            lengths[k] = int(np.size(col)) if np.ndim(col) == 1 else None
+        sized = {k: n for k, n in lengths.items() if n is not None}
+        if len(set(sized.values())) > 1:
+            raise InputError(f"table: columns of different lengths {sized}; expected equal-length columns")
+        try:
+            # scalars broadcast against the columns (pandas' rule); only scalars: one row
+            df = pd.DataFrame(table) if sized or not lengths else pd.DataFrame(table, index=[0])
+        except (ValueError, TypeError) as e:
+            raise InputError(f"table: not a table ({e})") from None
     p = _check_output_path(path, overwrite)
-    df = table if isinstance(table, pd.DataFrame) else pd.DataFrame(table)
     buf = io.StringIO()
     df.to_csv(buf, index=False)
     _atomic_write_bytes(p, [buf.getvalue().encode("utf-8")], overwrite)

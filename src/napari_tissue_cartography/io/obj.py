@@ -213,8 +213,9 @@ def _parse_floats(st: _ObjParse, blob: bytes, line_idx, starts, what: str) -> tu
     return vals, counts
 
 
-def _take_columns(st, vals, counts, line_idx, starts, what, lo, hi, keep, pad=0.0) -> np.ndarray:
-    """(N, keep) array from ``counts[i]`` numbers per line, checking ``lo <= counts <= hi``."""
+def _take_columns(st, vals, counts, line_idx, starts, what, lo, hi, keep, pad=0.0, finite=True) -> np.ndarray:
+    """(N, keep) array from ``counts[i]`` numbers per line, checking ``lo <= counts <= hi``
+    (and that every number is finite, unless ``finite=False``)."""
     n = len(counts)
     bad = np.flatnonzero((counts < lo) | (counts > hi))
     if bad.size:
@@ -230,7 +231,7 @@ def _take_columns(st, vals, counts, line_idx, starts, what, lo, hi, keep, pad=0.
             has = counts > k
             out[has, k] = vals[off[has] + k]
     fin = np.isfinite(out)
-    if not fin.all():
+    if finite and not fin.all():
         i = int(np.argwhere(~fin)[0, 0])
         raise st.error(int(starts[line_idx[i]]), f"{what}: non-finite coordinate (NaN or inf)")
     return out
@@ -397,6 +398,25 @@ def _polygon_vertex_normals(n_vertices, cv, cn, corner_poly, n_poly, vn) -> np.n
     return np.divide(out, ln, out=np.zeros_like(out), where=ln > 0)
 
 
+def _drop_nonfinite_normals(st, vn, bad, nidx, corner_poly, n_poly, nlines, starts):
+    """Drop the ``vn`` rows with NaN / inf (one warning naming the first line) and the normal
+    references of every polygon that uses one; those vertices get normals from the faces."""
+    n_bad = int(bad.sum())
+    more = f" ({n_bad} such lines)" if n_bad > 1 else ""
+    st.warn(
+        int(starts[nlines[int(np.argmax(bad))]]),
+        f"normal (vn) with NaN or inf coordinates{more}; normals recomputed from the faces where they are used",
+    )
+    new_index = np.cumsum(~bad) - 1
+    if nidx is not None:
+        hit = (nidx >= 0) & bad[np.maximum(nidx, 0)]
+        if hit.any():
+            poly_hit = np.bincount(corner_poly()[hit], minlength=n_poly) > 0
+            hit = poly_hit[corner_poly()]
+        nidx = np.where(hit | (nidx < 0), -1, new_index[np.maximum(nidx, 0)])
+    return vn[~bad], nidx
+
+
 def read_obj(path, *, strict: bool = False) -> Mesh:
     """Read a Wavefront OBJ file into a triangle :class:`~napari_tissue_cartography.types.Mesh`.
 
@@ -429,7 +449,9 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
         ``path`` does not exist (an :class:`InputError` and a ``FileNotFoundError``).
     InputError
         Empty or binary file, unknown statement, a number that does not parse, NaN / inf
-        coordinates, a ``v`` with fewer than 3 numbers, a face with fewer than 3 corners, a
+        coordinates (for ``vn`` only with ``strict=True``: by default a ``vn`` with NaN / inf is
+        dropped with one :class:`InputWarning` naming its line, and the vertices it was meant
+        for get normals from the faces), a ``v`` with fewer than 3 numbers, a face with fewer than 3 corners, a
         vertex index of 0 or out of range, no faces. The message names the file and line.
 
     Notes
@@ -522,7 +544,10 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
     uv = _take_columns(st, vals, counts, tlines, starts, "texture coordinate (vt)", 1, 3, 2)
     nblob, nlines = _kind_blob(data, starts, ends, kinds, K_VN, b"vn", simple)
     vals, counts = _parse_floats(st, nblob, nlines, starts, "normal (vn)")
-    vn = _take_columns(st, vals, counts, nlines, starts, "normal (vn)", 3, 3, 3)
+    # Some tools write `vn nan nan nan` (e.g. for vertices no face uses): those normals are
+    # dropped below and recomputed from the faces (strict: an error).
+    vn = _take_columns(st, vals, counts, nlines, starts, "normal (vn)", 3, 3, 3, finite=strict)
+    vn_bad = ~np.isfinite(vn).all(axis=1)
 
     # Faces.
     fblob, flines = _kind_blob(data, starts, ends, kinds, K_F, b"f", simple)
@@ -590,6 +615,8 @@ def read_obj(path, *, strict: bool = False) -> Mesh:
 
     tidx = optional_refs(1, len(uv), K_VT, "texture coordinate (vt)")
     nidx = optional_refs(2, len(vn), K_VN, "normal (vn)")
+    if vn_bad.any():
+        vn, nidx = _drop_nonfinite_normals(st, vn, vn_bad, nidx, corner_poly, n_poly, nlines, starts)
 
     # Fan triangulation: polygon (c0, c1, ..., ck) -> (c0, ci, ci+1).
     ntri = cpl - 2
@@ -725,6 +752,14 @@ def write_obj(mesh: Mesh, path, overwrite: bool = False) -> Path:
     Path
         The path written.
 
+    Raises
+    ------
+    InputError
+        ``mesh`` is not a Mesh or has no faces (:func:`read_obj` refuses a face-less OBJ, so
+        none is written), the folder does not exist, ``path`` is a folder.
+    OutputExistsError
+        ``path`` exists and ``overwrite`` is False.
+
     Notes
     -----
     * Normals: the file's own per-corner normals (``corner_normals`` / ``normal_faces``)
@@ -741,6 +776,12 @@ def write_obj(mesh: Mesh, path, overwrite: bool = False) -> Path:
     """
     if not isinstance(mesh, Mesh):
         raise InputError(f"mesh: expected a napari_tissue_cartography Mesh, got {type(mesh).__name__}")
+    if mesh.n_faces == 0:
+        # read_obj refuses an OBJ without faces (a point cloud is not a surface): do not write one
+        raise InputError(
+            f"mesh: has no faces ({mesh.n_vertices} vertices); an OBJ without faces is not a surface "
+            "mesh (read_obj refuses it), so nothing is written"
+        )
     p = _check_output_path(path, overwrite)
 
     faces = mesh.faces

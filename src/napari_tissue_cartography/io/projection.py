@@ -333,22 +333,68 @@ def read_projection(path) -> Projection:
     ----------
     path : str or Path
         The data tif or the sidecar (``.json``), or their common stem.
+
+    Raises
+    ------
+    InputFileNotFoundError
+        None of the projection's files exist.
+    InputError
+        One of the four files is missing, a tif that does not read, a sidecar that is not a
+        JSON object of this format or lacks a field (the message names the file and the field),
+        arrays whose shapes disagree with the sidecar.
     """
     import tifffile
 
+    from ..errors import InputFileNotFoundError
+
     paths = projection_paths(path)
+    if not any(p.exists() for p in paths.values()):
+        raise InputFileNotFoundError(
+            f"{paths['data']}: no such file (the projection's data tif and its sidecar {paths['sidecar'].name} are missing)", paths["data"]
+        )
     for key, p in paths.items():
         if not p.is_file():
             raise InputError(f"{p}: missing {key} file of the projection written to {paths['data']}")
+    sc = paths["sidecar"]
     try:
-        side = json.loads(paths["sidecar"].read_text(encoding="utf-8"))
+        side = json.loads(sc.read_text(encoding="utf-8"))
     except (OSError, ValueError) as e:
-        raise InputError(f"{paths['sidecar']}: not a readable JSON sidecar ({e})") from None
+        raise InputError(f"{sc}: not a readable JSON sidecar ({e})") from None
+    if not isinstance(side, dict):
+        raise InputError(f"{sc}: the JSON sidecar must be an object (a dict), got a {type(side).__name__}")
     if side.get("format") != FORMAT:
-        raise InputError(f"{paths['sidecar']}: field 'format' is {side.get('format')!r}, expected {FORMAT!r}")
-    shp = side["shape"]
-    c, nl, h, w = shp["channels"], shp["layers"], shp["height"], shp["width"]
-    data = tifffile.imread(paths["data"])
+        raise InputError(f"{sc}: field 'format' is {side.get('format')!r}, expected {FORMAT!r}")
+
+    def field(obj, key, where, kind):
+        if not isinstance(obj, dict) or key not in obj:
+            raise InputError(f"{sc}: the sidecar has no field {where}{key!r}")
+        val = obj[key]
+        if kind == "size":
+            if isinstance(val, bool) or not isinstance(val, int) or val < 1:
+                raise InputError(f"{sc}: field {where}{key!r} must be a positive integer, got {val!r}")
+        elif kind == "offsets":
+            try:
+                val = np.asarray(val, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                raise InputError(f"{sc}: field {key!r} must be a list of numbers (µm), got {val!r}") from None
+            if val.size == 0 or not np.all(np.isfinite(val)):
+                raise InputError(f"{sc}: field {key!r} must be a non-empty list of finite numbers (µm), got {obj[key]!r}")
+        return val
+
+    shp = field(side, "shape", "", None)
+    c, nl, h, w = (field(shp, k, "shape.", "size") for k in ("channels", "layers", "height", "width"))
+    offsets = field(side, "offsets_um", "", "offsets")
+    grid = field(side, "grid", "", None)
+    if len(offsets) != nl:
+        raise InputError(f"{sc}: field 'offsets_um' has {len(offsets)} offsets for {nl} layers")
+
+    def imread(p):
+        try:
+            return tifffile.imread(p)
+        except Exception as e:  # tifffile raises several types for broken files
+            raise InputError(f"{p}: not a readable tif ({type(e).__name__}: {e})") from None
+
+    data = imread(paths["data"])
     try:
         data = np.asarray(data, np.float32).reshape(nl, c, h, w)
     except ValueError:
@@ -358,19 +404,23 @@ def read_projection(path) -> Projection:
         ) from None
     arrays = {}
     for key in ("positions", "normals"):
-        a = tifffile.imread(paths[key])
+        a = imread(paths[key])
         if a.shape != (3, h, w):
             raise InputError(f"{paths[key]}: shape {a.shape}, expected (3, {h}, {w})")
         arrays[key] = a
-    meta = dict(side.get("metadata") or {})
+    meta = side.get("metadata") or {}
+    meta = dict(meta) if isinstance(meta, dict) else {}
     meta.setdefault("software_version", side.get("software_version"))
-    return Projection(
-        data=np.moveaxis(data, 0, 1),
-        positions=arrays["positions"],
-        normals=arrays["normals"],
-        offsets=np.asarray(side["offsets_um"], dtype=np.float64),
-        grid=side["grid"],
-        spacing=side.get("spacing_um_zyx"),
-        channel_names=side.get("channel_names"),
-        metadata=meta,
-    )
+    try:
+        return Projection(
+            data=np.moveaxis(data, 0, 1),
+            positions=arrays["positions"],
+            normals=arrays["normals"],
+            offsets=offsets,
+            grid=grid,
+            spacing=side.get("spacing_um_zyx"),
+            channel_names=side.get("channel_names"),
+            metadata=meta,
+        )
+    except InputError as e:
+        raise InputError(f"{sc}: {e}") from None

@@ -175,6 +175,35 @@ def _axes_to_czyx(arr, axes: str, path, t=None, where: str = "image"):
     return arr.transpose([letters.index(a) for a in "CZYX"])
 
 
+def _check_axes(axes):
+    """``axes=`` as given by the caller: None or a string of distinct letters from TZCYXS."""
+    if axes is None:
+        return None
+    if not isinstance(axes, str) or not axes:
+        raise InputError(f"axes: expected a string of axis letters such as 'ZCYX', got {axes!r}")
+    up = axes.upper()
+    bad = sorted(set(up) - set("TZCYXS"))
+    if bad:
+        raise InputError(
+            f"axes: unknown letter(s) {''.join(bad)!r} in {axes!r}; expected letters from T, Z, C, Y, X, S "
+            "(S = RGB samples), one per stored axis"
+        )
+    if len(set(up)) != len(up):
+        raise InputError(f"axes: repeated letter in {axes!r}")
+    return up
+
+
+def _volume(p: Path, arr, sp, names) -> Volume:
+    """The Volume, with the file named in any complaint about its data (empty, complex...)."""
+    from .._validate import volume_array
+
+    try:
+        volume_array(arr, "data")
+        return Volume(arr, sp, names, path=str(p))
+    except InputError as exc:
+        raise InputError(f"{p}: {exc}") from None
+
+
 # -- tif ----------------------------------------------------------------------------------------
 
 
@@ -506,6 +535,7 @@ def read_ilastik(
         (the message lists the datasets found), malformed axistags, a time axis without ``t``.
     """
     p = _check_input_path(path)
+    axes = _check_axes(axes)
     f = _open_h5(p)
     close = True
     try:
@@ -547,7 +577,7 @@ def read_ilastik(
         arr = np.stack([(arr[0] == k + 1).astype(np.uint8) for k in range(max(n_cls, 1))])
         names = [f"class {i}" for i in range(arr.shape[0])]
     sp = _final_spacing(p, spacing, (res.get("z"), res.get("y"), res.get("x")), arr.shape)
-    return Volume(arr, sp, names, path=str(p))
+    return _volume(p, arr, sp, names)
 
 
 def _read_h5(path: Path, dataset, axes, t, lazy, lazy_bytes):
@@ -687,7 +717,7 @@ def n_frames(path, *, axes: str | None = None, dataset: str | None = None) -> in
         Missing file, a tif or HDF5 file that cannot be opened, malformed axistags.
     """
     p = _check_input_path(path)
-    ax, shape = _stored_axes(p, axes, dataset)
+    ax, shape = _stored_axes(p, _check_axes(axes), dataset)
     if "T" not in ax or len(ax) != len(shape):
         return 1
     return int(shape[ax.index("T")])
@@ -747,6 +777,7 @@ def read_volume(
         vol.spacing  # array([3.3409..., 3.4125..., 3.4125...])
     """
     p = _check_input_path(path)
+    axes = _check_axes(axes)
     with open(p, "rb") as fh:
         head = fh.read(8)
     if not head:
@@ -775,4 +806,4 @@ def read_volume(
     sp = _final_spacing(p, spacing, found, arr.shape)
     if names is not None and len(names) != arr.shape[0]:
         names = None
-    return Volume(arr, sp, names, path=str(p))
+    return _volume(p, arr, sp, names)
