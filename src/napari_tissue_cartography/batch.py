@@ -24,7 +24,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from .io import write_table
-from .errors import EXPECTED_ERRORS, InputError
+from .errors import EXPECTED_ERRORS, InputError, InputFileNotFoundError
 from .transfer import METHODS, plot_qc, propagate_uv, qc_table
 from .transfer.propagate import _cancelled
 from .types import Mesh, Projection, Volume, as_volume
@@ -70,8 +70,10 @@ def expand_paths(spec, name: str = "paths", must_exist: bool = True) -> list[Pat
                 if not hits:
                     raise InputError(f"{name}: the folder {p} is empty")
                 out += hits
+            elif must_exist and not p.exists():
+                raise InputFileNotFoundError(f"{name}: file not found: {p}", p)
             elif must_exist and not p.is_file():
-                raise InputError(f"{name}: file not found: {p}")
+                raise InputError(f"{name}: {p} is not a regular file")
             else:
                 out.append(p)
     if not out:
@@ -100,8 +102,10 @@ def _frame_list(spec, name, kind):
             if any(ch in str(it) for ch in "*?["):
                 out += expand_paths(str(it), f"{name}[{i}]")
                 continue
+            if not p.exists():
+                raise InputFileNotFoundError(f"{name}[{i}]: file not found: {p}", p)
             if not p.is_file():
-                raise InputError(f"{name}[{i}]: file not found: {p}")
+                raise InputError(f"{name}[{i}]: {p} is not a regular file")
             out.append(p)
         else:
             out.append(it)
@@ -113,10 +117,12 @@ def _load_mesh(item, name) -> Mesh:
         return item
     from .io import read_obj
 
+    if not isinstance(item, (str, Path)):
+        raise InputError(f"{name}: expected a Mesh or the path of an OBJ file, got {type(item).__name__}")
     try:
         return read_obj(item)
     except FileNotFoundError as e:
-        raise InputError(f"{name}: file not found: {item}") from e
+        raise InputFileNotFoundError(f"{name}: file not found: {item}", item) from e
 
 
 def _load_volume(item, name, spacing) -> Volume:
@@ -128,7 +134,7 @@ def _load_volume(item, name, spacing) -> Volume:
         try:
             return read_volume(item, spacing=spacing)
         except FileNotFoundError as e:
-            raise InputError(f"{name}: file not found: {item}") from e
+            raise InputFileNotFoundError(f"{name}: file not found: {item}", item) from e
     return as_volume(np.asarray(item) if not hasattr(item, "ndim") else item, spacing)
 
 
@@ -185,6 +191,48 @@ def _mesh_from_recipe(vol: Volume, recipe) -> Mesh:
     elif not isinstance(recipe, (dict, MeshRecipe)):
         raise InputError(f"recipe: expected a MeshRecipe, a dict or a callable, got {type(recipe).__name__}")
     return mesh_from_volume(vol, MeshRecipe.from_dict(recipe))
+
+
+def _check_out_dir(out_dir) -> Path | None:
+    """``out_dir`` as a Path that is a folder or can become one (checked before any work)."""
+    if out_dir is None:
+        return None
+    try:
+        out = Path(out_dir)
+    except TypeError:
+        raise InputError(f"out_dir: expected a folder path, got {type(out_dir).__name__}") from None
+    if out.exists() and not out.is_dir():
+        raise InputError(f"out_dir: {out} exists and is not a folder; expected a folder to write into")
+    parent = next((q for q in out.parents if q.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise InputError(f"out_dir: {parent} is a file, so the folder {out} cannot be made")
+    return out
+
+
+def _check_projection_args(size, offsets, grid, channels, n_frames: int, stack: bool):
+    """The projection arguments of a batch job, checked before any frame is read or meshed:
+    the same checks as :func:`~napari_tissue_cartography.project`, plus the memory of one frame
+    and (with ``stack``) of the whole movie (at least one channel per frame)."""
+    from ._project import _check_grid, _check_memory, _check_offsets, _check_size
+
+    grid = _check_grid(grid)
+    h, w = _check_size(size, grid)
+    offs = _check_offsets(offsets)
+    if channels is not None and not isinstance(channels, (str, int, np.integer)):
+        try:
+            n_ch = len(channels)
+        except TypeError:
+            raise InputError(f"channels: expected an index, a name or a sequence of them, got {channels!r}") from None
+        if n_ch == 0:
+            raise InputError("channels: expected at least one channel")
+    else:
+        n_ch = 1
+    _check_memory(h * w * (4 * n_ch * len(offs) + 36), f"a {n_ch}×{len(offs)}×{h}×{w} projection per frame",
+                  "size, offsets")
+    if stack:
+        _check_memory(n_frames * n_ch * len(offs) * h * w * 4,
+                      f"the stacked movie of {n_frames} frames × {n_ch}×{len(offs)}×{h}×{w} (stack=False keeps "
+                      "only the files)", "size, offsets")
 
 
 # ----------------------------------------------------------------------------------------
@@ -271,6 +319,7 @@ def iter_batch_projection(
     progress: Callable[[int, int, str], None] | None = None,
     cancel=None,
     _summary: dict | None = None,
+    _stack: bool = False,
 ) -> Iterator[FrameResult]:
     """Project a movie frame by frame, yielding one :class:`FrameResult` per frame.
 
@@ -317,6 +366,15 @@ def iter_batch_projection(
     FrameResult
         In frame order. A failed frame (transfer refused, QC failure with no mesh, a
         projection error) is yielded with ``projection=None`` and the reason in ``qc``.
+
+    Raises
+    ------
+    InputError
+        Before any frame is read, meshed or written: a bad ``size`` / ``offsets`` / ``grid`` /
+        ``channels`` / ``method`` / ``key_frame``, a projection larger than the memory left,
+        frame lists of different lengths, a reference without UVs, an ``out_dir`` that is a file
+        or already holds outputs (without ``overwrite``). Missing files:
+        :class:`~napari_tissue_cartography.InputFileNotFoundError`.
     """
     from ._project import project
 
@@ -340,21 +398,21 @@ def iter_batch_projection(
         k += n
     if not 0 <= k < n:
         raise InputError(f"key_frame: {key_frame} is out of range for {n} frames")
+    _check_projection_args(size, offsets, grid, channels, n, _stack)
+    out = _check_out_dir(out_dir)
     ref = None
     if reference is not None:
         ref = _load_mesh(reference, "reference")
         if not ref.has_uv:
             raise InputError("reference: the mesh has no (complete) UV map to carry through the movie")
-    out = None
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        if not overwrite:
+    if out is not None:
+        if not overwrite and out.is_dir():
             clash = [p for p in out.glob("projection_*.tif")] + [p for p in (out / "qc.csv",) if p.exists()]
             if clash:
                 raise InputError(
                     f"out_dir: {out} already holds outputs ({clash[0].name}, ...); pass overwrite=True"
                 )
+        out.mkdir(parents=True, exist_ok=True)
     n_mesh_steps = n if mesh_items is None else 0
     total = n_mesh_steps + (n if ref is not None else 0) + n
     done = 0
@@ -482,7 +540,7 @@ def batch_project(volumes, meshes=None, reference=None, *, stack: bool = True, *
     first: Projection | None = None
     n_frames = None
     t0 = time.perf_counter()
-    for fr in iter_batch_projection(volumes, meshes, reference, _summary=summary, **kwargs):
+    for fr in iter_batch_projection(volumes, meshes, reference, _summary=summary, _stack=stack, **kwargs):
         if n_frames is None:
             n_frames = len(summary.get("meshes") or [])
         if fr.projection is not None and stack:
@@ -544,22 +602,29 @@ def transfer_meshes(
     """
     from .transfer import transfer_qc, transfer_with_report
 
+    if mode not in ("chain", "direct"):
+        raise InputError(f"mode: expected 'chain' or 'direct', got {mode!r}")
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    out = _check_out_dir(out_dir)
     ref = _load_mesh(reference, "reference")
+    if not ref.has_uv:
+        raise InputError("reference: the mesh has no (complete) UV map to transfer")
     items = _frame_list(targets, "targets", Mesh)
+    if items is None:
+        raise InputError("targets: required (one mesh per frame)")
     tg = [_load_mesh(it, f"targets[{i}]") for i, it in enumerate(items)]
     names = [
         Path(it).stem if isinstance(it, (str, Path)) else (it.name or f"frame_{i:04d}") for i, it in enumerate(items)
     ]
     if len(set(names)) < len(names):  # same file names in different folders: keep them apart
         names = [f"{i:04d}_{nm}" for i, nm in enumerate(names)]
-    out = None
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
         if not overwrite:
             for nm in names:
                 if (out / f"{nm}_uv.obj").exists():
                     raise InputError(f"out_dir: {out / (nm + '_uv.obj')} exists; pass overwrite=True")
+        out.mkdir(parents=True, exist_ok=True)
     if mode == "chain":
         meshes, table = propagate_uv(
             ref, key_frame, tg, method, qc_thresholds=qc_thresholds, progress=progress, cancel=cancel, **options

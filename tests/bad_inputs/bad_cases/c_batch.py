@@ -83,7 +83,7 @@ def batch_recipe_not_a_dict():
     ntc.batch_project([v], recipe=[1, 2], size=8)
 
 
-@case("batch", raises=(InputError, r"recipe: expected a dict or a callable"))
+@case("batch", raises=(InputError, r"recipe: expected a MeshRecipe, a dict or a callable"))
 def batch_recipe_path_not_supported(tmp):
     v, _ = _vm()
     ntc.batch_project([v], recipe=tmp / "recipe.json", size=8)

@@ -27,18 +27,31 @@ def _extent(m):
     return float(np.ptp(m.vertices, axis=0).max())
 
 
-@case("cleanup", ok=True, timeout=20)
-def decimate_folded_sheet_terminates():
-    m = folded_sheet()
-    out = ntc.decimate(m, 10)
-    assert out.n_faces <= m.n_faces and finite(out.vertices)
+# libigl's collapse loop grows without bound on a face folded back flat: refused up front
+# (fast, no growth) instead of running until memory runs out
+@case("cleanup", raises=(InputError, r"mesh:.*folded back flat.*faces \d+ and \d+"), timeout=20)
+def decimate_folded_sheet_refused():
+    ntc.decimate(folded_sheet(), 10, method="igl")
+
+
+@case("cleanup", raises=(InputError, r"mesh:.*folded back flat"), timeout=20)
+def remesh_folded_sheet_refused():
+    ntc.remesh_isotropic(folded_sheet(), 2.0, iterations=3)
 
 
 @case("cleanup", ok=True, timeout=20)
-def remesh_folded_sheet_terminates():
-    m = folded_sheet()
-    out = ntc.remesh_isotropic(m, 2.0, iterations=3)
-    assert out.n_faces < 20 * m.n_faces and finite(out.vertices)
+def decimate_unfolded_sheet_bounded():
+    m = sheet(8, 10.0, uv=False)
+    out = ntc.decimate(m, 20, method="igl")
+    assert out.n_faces <= 20 + 2 and finite(out.vertices)
+
+
+@case("cleanup", ok=True, timeout=20)
+def remesh_fine_edge_growth_bounded():
+    # a target edge 5x finer than the mesh's: the face count grows by about 25x, not without bound
+    m = sheet(6, 10.0, uv=False)
+    out = ntc.remesh_isotropic(m, 0.4, iterations=2)
+    assert m.n_faces < out.n_faces < 200 * m.n_faces and finite(out.vertices)
 
 
 @case("cleanup", raises=(InputError, r"target_faces"))
@@ -117,10 +130,16 @@ def taubin_explodes_in_documented_range():
     assert 0.5 * _extent(m0) < _extent(m) < 1.5 * _extent(m0), f"extent {_extent(m)}"
 
 
+@case("cleanup", raises=(InputError, r"lamb, mu:.*blow up"))
+def taubin_unstable_pair_refused():
+    # lamb=0.9, mu=-0.95 amplify the high frequencies by x2.3 per iteration: the mesh explodes
+    ntc.smooth_taubin(sphere_plain(), iterations=30, lamb=0.9, mu=-0.95)
+
+
 @case("cleanup", ok=True)
 def taubin_result_stays_bounded():
     m0 = sphere_plain()
-    m = ntc.smooth_taubin(m0, iterations=30, lamb=0.9, mu=-0.95)
+    m = ntc.smooth_taubin(m0, iterations=200)
     assert 0.5 * _extent(m0) < _extent(m) < 1.5 * _extent(m0), _extent(m)
 
 
@@ -230,6 +249,6 @@ def triangle_quality_degenerate_is_zero():
     assert q.shape == (1,) and q[0] == 0
 
 
-@case("cleanup", raises=(InputError, r"target_faces: expected at least 4"))
+@case("cleanup", raises=(InputError, r"target_faces: expected an integer number of faces >= 4"))
 def decimate_single_triangle():
     ntc.decimate(one_triangle(), 1)
