@@ -69,19 +69,19 @@ def _factors(factor, shape=None, name: str = "downsample") -> np.ndarray:
     return f
 
 
-def _sigma_um(sigma) -> np.ndarray:
+def _sigma_um(sigma, name: str = "sigma") -> np.ndarray:
     try:
         s = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (3,))
     except (TypeError, ValueError):
-        raise InputError(f"sigma: expected non-negative µm values (one or three), got {sigma!r}") from None
+        raise InputError(f"{name}: expected non-negative µm values (one or three), got {sigma!r}") from None
     if isinstance(sigma, (str, bytes)) or np.any(s < 0) or not np.all(np.isfinite(s)):
-        raise InputError(f"sigma: expected non-negative µm values (one or three), got {sigma!r}")
+        raise InputError(f"{name}: expected non-negative µm values (one or three), got {sigma!r}")
     return s
 
 
 def _check_sigma(sigma, shape, spacing, name: str = "sigma") -> np.ndarray:
     """σ (µm) as (3,), refused where its Gaussian kernel is larger than the volume."""
-    s = _sigma_um(sigma)
+    s = _sigma_um(sigma, name)
     extent = np.asarray(shape[-3:], float) * np.asarray(spacing, float)
     if np.any(s > extent):
         raise InputError(

@@ -10,7 +10,7 @@ from .._validate import as_int, as_origin, as_real, channel_array, check_finite
 from ..errors import InputError
 from ..mesh import largest_component as _largest_component
 from ..mesh import remove_unreferenced_vertices
-from ..segmentation import smooth
+from ..segmentation import _check_sigma, smooth
 from ..types import Mesh
 
 
@@ -143,9 +143,13 @@ def marching_cubes(
         data = data.view(np.uint8)
     elif data.dtype.kind not in "uif":
         raise InputError(f"volume: expected a numeric or bool array, got dtype {data.dtype}")
-    if smooth_sigma is not None and np.any(np.asarray(smooth_sigma) > 0):
-        check_finite(data)
-        data = smooth(data, smooth_sigma, sp_)
+    if smooth_sigma is not None:
+        # checked here so that the message names this function's parameter (negative, NaN,
+        # a kernel larger than the volume)
+        sig = _check_sigma(smooth_sigma, data.shape, sp_, "smooth_sigma")
+        if np.any(sig > 0):
+            check_finite(data)
+            data = smooth(data, sig, sp_)
     # per-slice extremes: the range now, the object's Z extent below (fewer passes)
     flat = data.reshape(data.shape[0], -1)
     zmin, zmax = flat.min(axis=1), flat.max(axis=1)
@@ -177,6 +181,8 @@ def marching_cubes(
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != data.shape:
             raise InputError(f"mask: shape {mask.shape} differs from the volume's {data.shape}")
+        if not mask.any():
+            raise InputError("mask: no True voxel; marching cubes would march nowhere (pass mask=None to march everywhere)")
     step_size = as_int(step_size, "step_size", lo=1, expected="a positive integer number of voxels")
     if step_size >= min(data.shape):
         raise InputError(

@@ -5,13 +5,16 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage as ndi
 
-from .._validate import channel_array
+from .._validate import as_int, channel_array
 from ..errors import InputError
 from ..mesh import largest_component as _largest_component
 from ..mesh import orient_outward
 from ..segmentation import binary_close, fill_holes
 from ..types import Mesh
 from ._marching import marching_cubes
+
+#: Largest octree depth of method="poisson" (the octree has up to 8**depth cells).
+MAX_POISSON_DEPTH = 12
 
 
 def mesh_thin_shell(
@@ -60,8 +63,17 @@ def mesh_thin_shell(
     Raises
     ------
     InputError
-        When the shell does not enclose a cavity (raise ``closing``) or touches nothing.
+        An unknown ``method`` / ``surface``, a ``poisson_depth`` outside [1, 12]; a shell that
+        does not enclose a cavity (raise ``closing``) or an empty mask.
     """
+    if method not in ("fill", "poisson"):
+        raise InputError(f"method: expected 'fill' or 'poisson', got {method!r}")
+    if surface not in ("outer", "middle"):
+        raise InputError(f"surface: expected 'outer' or 'middle', got {surface!r}")
+    if method == "poisson":
+        # the octree has up to 8**depth cells: depth 12 is already far finer than any voxel grid
+        poisson_depth = as_int(poisson_depth, "poisson_depth", lo=1, hi=MAX_POISSON_DEPTH,
+                               expected=f"an integer octree depth in [1, {MAX_POISSON_DEPTH}]")
     m, sp_ = channel_array(shell_mask, 0, spacing, name="shell_mask")
     m = np.asarray(m, dtype=bool)
     if not m.any():
@@ -76,16 +88,13 @@ def mesh_thin_shell(
         )
     if method == "poisson":
         return _poisson_shell(shell, filled, sp_, np.asarray(origin, float), poisson_depth)
-    if method != "fill":
-        raise InputError(f"method: expected 'fill' or 'poisson', got {method!r}")
     if surface == "outer":
         return marching_cubes(filled, 0.5, sp_, origin=origin, inside="bright", **marching_kwargs)
-    if surface == "middle":
-        d_out = ndi.distance_transform_edt(filled, sampling=sp_)
-        d_lum = ndi.distance_transform_edt(~lumen, sampling=sp_)
-        g = (d_out - d_lum).astype(np.float32)  # > 0 inside the mid-sheet
-        return marching_cubes(g, 0.0, sp_, origin=origin, inside="bright", **marching_kwargs)
-    raise InputError(f"surface: expected 'outer' or 'middle', got {surface!r}")
+    # surface == "middle"
+    d_out = ndi.distance_transform_edt(filled, sampling=sp_)
+    d_lum = ndi.distance_transform_edt(~lumen, sampling=sp_)
+    g = (d_out - d_lum).astype(np.float32)  # > 0 inside the mid-sheet
+    return marching_cubes(g, 0.0, sp_, origin=origin, inside="bright", **marching_kwargs)
 
 
 def _poisson_shell(shell, filled, sp_, origin, depth) -> Mesh:

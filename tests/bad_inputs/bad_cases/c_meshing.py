@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from _harness import case, stage_xfail
+from _harness import case
 
 from ._common import InputError, ball_volume, ntc
 
-XF = stage_xfail("surface")
 
 
 def _shell():
@@ -176,7 +175,7 @@ def thin_shell_all_false():
 
 @case("meshing", raises=(InputError, r"surface"))
 def thin_shell_surface_unknown():
-    ntc.mesh_thin_shell(_shell(), surface="middle")
+    ntc.mesh_thin_shell(_shell(), surface="inner")
 
 
 @case("meshing", raises=(InputError, r"method"))
@@ -184,7 +183,7 @@ def thin_shell_method_unknown():
     ntc.mesh_thin_shell(_shell(), method="glue")
 
 
-@case("meshing", raises=(InputError, r"poisson_depth"), xfail=XF)
+@case("meshing", raises=(InputError, r"poisson_depth"))
 def thin_shell_poisson_depth_huge():
     ntc.mesh_thin_shell(_shell(), method="poisson", poisson_depth=40)
 
