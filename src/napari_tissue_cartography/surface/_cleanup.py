@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._geometry import boundary_edges, boundary_loops, face_areas
+from .._validate import as_int, nonneg_real
 from ..errors import InputError
 from ..mesh import connected_components, submesh
 from ..types import Mesh
@@ -21,11 +22,21 @@ def _boundary_vertex_mask(n_vertices: int, faces) -> np.ndarray:
 def remove_small_components(mesh: Mesh, min_faces: int = 0, min_area: float = 0.0) -> Mesh:
     """Drop connected components with fewer than ``min_faces`` faces or less than ``min_area`` µm².
 
+    Parameters
+    ----------
+    mesh : Mesh
+    min_faces : int
+        Smallest face count kept (>= 0).
+    min_area : float
+        Smallest area kept, µm² (>= 0).
+
     Raises
     ------
     InputError
-        When no component is left.
+        A negative, NaN or non-numeric threshold; no component left.
     """
+    min_faces = as_int(min_faces, "min_faces", lo=0, expected="a non-negative integer number of faces")
+    min_area = nonneg_real(min_area, "min_area", " µm²")
     n, lab = connected_components(mesh)
     if n <= 1 and min_faces <= mesh.n_faces:
         if n == 1 and min_area > 0 and face_areas(mesh.vertices, mesh.faces).sum() < min_area:
@@ -50,8 +61,14 @@ def fill_small_holes(mesh: Mesh, max_hole_edges: int = 50) -> Mesh:
     Each loop gets a new vertex at its centroid and a fan of triangles (a 3-edge loop gets a
     single triangle), oriented like the surrounding faces. New faces have no UV (``-1`` in
     ``uv_faces`` when the mesh has a UV map).
+
+    Raises
+    ------
+    InputError
+        ``max_hole_edges`` not an integer >= 0.
     """
-    loops = [lp for lp in boundary_loops(mesh.faces) if 3 <= len(lp) <= int(max_hole_edges)]
+    max_hole_edges = as_int(max_hole_edges, "max_hole_edges", lo=0, expected="a non-negative integer number of edges")
+    loops = [lp for lp in boundary_loops(mesh.faces) if 3 <= len(lp) <= max_hole_edges]
     if not loops:
         return mesh
     v = [mesh.vertices]

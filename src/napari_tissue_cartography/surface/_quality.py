@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._geometry import boundary_edges, boundary_loops, face_areas, topology, unique_edges
+from .._validate import index_array
 from ..errors import InputError
 from ..mesh import signed_volume
 from ..types import Mesh
@@ -17,7 +18,9 @@ def triangle_quality(vertices, faces, measure="radius_ratio") -> np.ndarray:
     ``(a+b-c)(b+c-a)(c+a-b) / (a b c)``; ``"area_edge"``: ``4 sqrt(3) A / (a² + b² + c²)``.
     """
     v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(f"vertices: expected shape (V, 3) µm (Z, Y, X), got {v.shape}")
+    f = index_array(faces, "faces", len(v))  # no wrap-around of negative indices
     p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     a = np.linalg.norm(p1 - p2, axis=1)
     b = np.linalg.norm(p2 - p0, axis=1)
