@@ -13,6 +13,8 @@ from ._common import check_int, check_margin, check_uv_mesh, fix_mirror, normali
 
 #: above this many faces :func:`uv_atlas` warns that xatlas will be slow (minutes)
 ATLAS_WARN_FACES = 60_000
+#: Largest ``resolution`` of :func:`uv_atlas` (texels per side of the packing grid).
+MAX_ATLAS_RESOLUTION = 16384
 
 
 def _xatlas_in_subprocess(arrays: dict, padding: int, resolution: int, what: str):
@@ -58,7 +60,7 @@ def uv_atlas(mesh: Mesh, pack_only: bool = False, padding: int = 2, resolution: 
     padding : int
         Texels between charts at ``resolution``.
     resolution : int
-        Atlas size in texels that ``padding`` refers to.
+        Atlas size in texels that ``padding`` refers to (1 to :data:`MAX_ATLAS_RESOLUTION`).
     margin : float
 
     Returns
@@ -78,6 +80,13 @@ def uv_atlas(mesh: Mesh, pack_only: bool = False, padding: int = 2, resolution: 
         raise InputError(f"{what}: pack_only must be True or False, got {pack_only!r}")
     padding = check_int(padding, "padding", what, minimum=0)
     resolution = check_int(resolution, "resolution", what, minimum=1)
+    if resolution > MAX_ATLAS_RESOLUTION:
+        # xatlas packs charts onto a resolution² texel grid: a huge one runs for hours (and
+        # its chart bitmaps grow with it); refuse before starting the child
+        raise InputError(
+            f"{what}: resolution must be at most {MAX_ATLAS_RESOLUTION} texels (the atlas is resolution² texels), "
+            f"got {resolution}"
+        )
     margin = check_margin(margin, what)
     if mesh.n_faces > ATLAS_WARN_FACES:
         warnings.warn(
@@ -101,5 +110,7 @@ def uv_atlas(mesh: Mesh, pack_only: bool = False, padding: int = 2, resolution: 
         raise ComputationError(f"{what}: xatlas changed the face order or connectivity; cannot map its UVs back")
     # xatlas normalises u by the atlas width and v by its height: undo to keep the aspect
     uv = uvs.astype(np.float64) * np.array([width, height], dtype=np.float64)
+    if not np.all(np.isfinite(uv)) or not (width > 0 and height > 0):
+        raise ComputationError(f"{what}: xatlas returned non-finite UVs (atlas {width:g} x {height:g} texels)")
     uv = fix_mirror(uv, idx, per_chart=True)
     return with_uv(mesh, normalize_uv(uv, margin), idx)

@@ -143,6 +143,21 @@ def require_topology(faces, n_vertices: int, what: str, consistent: bool = True)
     return top
 
 
+def require_area(vertices: np.ndarray, faces: np.ndarray, what: str) -> float:
+    """The mesh's 3D area (µm²), or an InputError when every face is degenerate (zero area:
+    the map, its normals and its principal axes are undefined)."""
+    a = face_areas(vertices, faces)
+    total = float(a.sum())
+    ext = float(np.ptp(vertices[np.unique(faces)], axis=0).max()) if len(faces) else 0.0
+    # relative to the extent: rounding leaves ~1e-16 ext² on flat slivers
+    if not total > 1e-12 * max(ext, 1e-300) ** 2:
+        raise InputError(
+            f"{what}: the surface has zero area ({len(faces)} faces, all degenerate: collinear or "
+            "coincident corners); there is no surface to parametrise"
+        )
+    return total
+
+
 def cut_topology(faces, n_vertices: int) -> dict:
     """``euler``, ``n_boundary_loops`` and ``n_components`` of a mesh cut from a checked one
     (manifold and consistent by construction): the part of :func:`.._geometry.topology` a

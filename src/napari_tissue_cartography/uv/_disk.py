@@ -15,6 +15,7 @@ from ._common import (
     check_uv_mesh,
     fix_mirror,
     normalize,
+    require_area,
     require_finite_uv,
     require_topology,
     with_uv,
@@ -156,6 +157,7 @@ def uv_disk(mesh: Mesh, method: str = "lscm", boundary: str | None = None, n_ite
     method, boundary, n_iter, margin = check_disk_args(method, boundary, n_iter, margin, what)
     top = require_topology(mesh.faces, mesh.n_vertices, f"{what}: mesh")
     require_disk(top, f"{what}: mesh")
+    require_area(mesh.vertices, mesh.faces, f"{what}: mesh")
     used, fc = compact_faces(mesh.faces, mesh.n_vertices)
     uv = disk_param(mesh.vertices[used], fc, method, boundary, n_iter, what)
     uv = fix_mirror(uv, fc)

@@ -17,6 +17,7 @@ from ._common import (
     fix_mirror,
     normalize,
     principal_frame,
+    require_area,
     require_topology,
     with_uv,
 )
@@ -82,6 +83,7 @@ def principal_poles(mesh: Mesh) -> np.ndarray:
     (2,) int64 vertex indices
     """
     mesh = check_uv_mesh(mesh, "principal_poles: mesh")
+    require_area(mesh.vertices, mesh.faces, "principal_poles: mesh")
     c, ax = principal_frame(mesh.vertices, mesh.faces)
     used = np.unique(mesh.faces)
     h = (mesh.vertices[used] - c) @ ax[:, 0]
