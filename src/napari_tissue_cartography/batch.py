@@ -407,7 +407,8 @@ def iter_batch_projection(
             raise InputError("reference: the mesh has no (complete) UV map to carry through the movie")
     if out is not None:
         if not overwrite and out.is_dir():
-            clash = [p for p in out.glob("projection_*.tif")] + [p for p in (out / "qc.csv",) if p.exists()]
+            clash = [p for p in out.glob("projection_*.tif")] + [p for p in (out / "qc.csv", out / "qc.svg")
+                                                                 if p.exists()]
             if clash:
                 raise InputError(
                     f"out_dir: {out} already holds outputs ({clash[0].name}, ...); pass overwrite=True"
@@ -514,9 +515,9 @@ def iter_batch_projection(
     table = qc_table(rows)
     summary["qc"] = table
     if out is not None:
-        summary["files"].append(write_table(table, out / "qc.csv", overwrite=True))
+        summary["files"].append(write_table(table, out / "qc.csv", overwrite=overwrite))
         if ref is not None:
-            summary["files"].append(plot_qc(table, out / "qc.svg"))
+            summary["files"].append(plot_qc(table, out / "qc.svg", overwrite=overwrite))
 
 
 def batch_project(volumes, meshes=None, reference=None, *, stack: bool = True, **kwargs) -> BatchResult:
@@ -621,9 +622,9 @@ def transfer_meshes(
         names = [f"{i:04d}_{nm}" for i, nm in enumerate(names)]
     if out is not None:
         if not overwrite:
-            for nm in names:
-                if (out / f"{nm}_uv.obj").exists():
-                    raise InputError(f"out_dir: {out / (nm + '_uv.obj')} exists; pass overwrite=True")
+            for p in [out / f"{nm}_uv.obj" for nm in names] + [out / "qc.csv", out / "qc.svg"]:
+                if p.exists():
+                    raise InputError(f"out_dir: {p} exists; pass overwrite=True")
         out.mkdir(parents=True, exist_ok=True)
     if mode == "chain":
         meshes, table = propagate_uv(
@@ -664,6 +665,6 @@ def transfer_meshes(
         for nm, m in zip(names, meshes):
             if m is not None:
                 files.append(Path(write_obj(m, out / f"{nm}_uv.obj", overwrite=overwrite)))
-        files.append(write_table(table, out / "qc.csv", overwrite=True))
-        files.append(plot_qc(table, out / "qc.svg"))
+        files.append(write_table(table, out / "qc.csv", overwrite=overwrite))
+        files.append(plot_qc(table, out / "qc.svg", overwrite=overwrite))
     return meshes, table, files

@@ -174,7 +174,7 @@ def transfer_with_report(
     Raises
     ------
     InputError
-        Empty or malformed meshes, a bad parameter (named), frames that do not overlap after
+        Empty or malformed meshes, a reference without a UV map, a bad parameter (named), frames that do not overlap after
         rigid alignment, a target that is the mirror image of the reference, a topology the
         conformal method cannot map.
     ComputationError
@@ -183,6 +183,12 @@ def transfer_with_report(
     opts = _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples)
     _check_mesh(reference, "reference")
     _check_mesh(target, "target")
+    if reference.uv is None:
+        # the result would be a deformed mesh without the map it exists to carry
+        raise InputError(
+            "reference: the mesh has no UV map; transfer_uv carries the reference's UV map onto the target "
+            "(make one first, e.g. with uv_disk, uv_from_seam or uv_spherical)"
+        )
     return _transfer(reference, target, opts)
 
 
@@ -216,7 +222,7 @@ def transfer_uv(
     Raises
     ------
     InputError
-        Empty or malformed meshes, a bad parameter (named), frames that do not overlap after
+        Empty or malformed meshes, a reference without a UV map, a bad parameter (named), frames that do not overlap after
         rigid alignment, a target that is the mirror image of the reference, a topology the
         conformal method cannot map.
     ComputationError

@@ -206,7 +206,16 @@ def qc_table(rows: Sequence[dict]):
     """
     import pandas as pd
 
-    df = pd.DataFrame(list(rows))
+    if isinstance(rows, pd.DataFrame):
+        rows = rows.to_dict("records")
+    try:
+        rows = list(rows)
+    except TypeError:
+        raise InputError(f"rows: expected a sequence of dicts (one QC row per frame), got {type(rows).__name__}") from None
+    bad = next((i for i, r in enumerate(rows) if not isinstance(r, dict)), None)
+    if bad is not None:
+        raise InputError(f"rows: expected a sequence of dicts (one QC row per frame); row {bad} is a {type(rows[bad]).__name__}")
+    df = pd.DataFrame(rows)
     cols = [c for c in _QC_COLUMNS if c in df.columns] + [c for c in df.columns if c not in _QC_COLUMNS]
     df = df[cols]
     if "frame" in df.columns and len(df):
@@ -218,7 +227,7 @@ def qc_table(rows: Sequence[dict]):
 _PLOT_SUFFIXES = (".svg", ".png", ".pdf")
 
 
-def plot_qc(table, path) -> Path:
+def plot_qc(table, path, overwrite: bool = False) -> Path:
     """Plot a QC table (distances, inverted triangles, distortion per frame) to a file.
 
     Three panels over the frame number; failing frames are shaded red. Drawn with matplotlib
@@ -232,18 +241,30 @@ def plot_qc(table, path) -> Path:
         From :func:`qc_table` / :func:`propagate_uv`.
     path : str or Path
         Output file: ``.svg``, ``.png`` or ``.pdf``.
+    overwrite : bool, default False
+        Replace an existing file (otherwise :class:`~napari_tissue_cartography.OutputExistsError`).
+        The figure is drawn into a temporary file beside ``path`` and moved into place.
 
     Returns
     -------
     Path
+
+    Raises
+    ------
+    InputError
+        An unknown suffix, a missing folder, a table without rows (nothing to plot).
+    OutputExistsError
+        ``path`` exists and ``overwrite`` is False.
     """
-    path = Path(path)
+    from ..io._files import _check_output_path
+
+    path = _check_output_path(path, overwrite)
     suffix = path.suffix.lower()
     if suffix not in _PLOT_SUFFIXES:
         raise InputError(f"path: expected a file ending in one of {_PLOT_SUFFIXES}, got {path.name!r}")
-    if not path.parent.is_dir():
-        raise InputError(f"path: folder {path.parent} does not exist")
     df = table if hasattr(table, "columns") else qc_table(table)
+    if len(df) == 0:
+        raise InputError("table: the QC table has no rows; there is nothing to plot")
     frames = [int(t) for t in df["frame"]] if "frame" in df.columns else list(range(len(df)))
     fails = [not bool(o) for o in df["ok"]] if "ok" in df.columns else [False] * len(df)
 
@@ -289,5 +310,11 @@ def plot_qc(table, path) -> Path:
         ax.legend(fontsize=8)
     axes[-1].set_xlabel("frame")
     fig.tight_layout()
-    fig.savefig(path, format=suffix[1:])
+    import io
+
+    from ..io._files import _atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=suffix[1:])
+    _atomic_write_bytes(path, [buf.getvalue()], overwrite)
     return path

@@ -18,69 +18,11 @@ from . import (  # noqa: F401
 )
 
 
-# Cases that fail today. Stage marks: fixed on that stage's branch (the lead removes them after
-# merging). "reliability: not fixed yet": io / batch / writers fixes still to do in this branch.
-from _harness import CASES, stage_xfail  # noqa: E402
+# Cases that fail today carry an xfail mark (non-strict): name -> the reason. Empty: every case
+# passes. A new case that documents a known, unfixed failure goes here with its reason.
+from _harness import CASES  # noqa: E402
 
-XFAIL = {
-    "io.read_volume_npy_empty_array": "reliability: not fixed yet",
-    "io.read_volume_bad_axes": "reliability: not fixed yet",
-    "io.read_volume_complex": "reliability: not fixed yet",
-    "io.read_projection_missing": "reliability: not fixed yet",
-    "io.read_projection_sidecar_is_list": "reliability: not fixed yet",
-    "io.read_obj_vn_nan_loose_vertices": "reliability: not fixed yet",
-    "io.read_obj_vn_nan_used_normal_recomputed": "reliability: not fixed yet",
-    "meshing.mc_step_larger_than_volume": stage_xfail("surface"),
-    "meshing.mc_step_float": stage_xfail("surface"),
-    "meshing.mc_smooth_sigma_huge": stage_xfail("surface"),
-    "meshing.mc_smooth_sigma_negative": stage_xfail("surface"),
-    "meshing.mc_mask_all_false": stage_xfail("surface"),
-    "meshing.thin_shell_surface_unknown": stage_xfail("surface"),
-    "meshing.thin_shell_poisson_depth_huge": stage_xfail("surface"),
-    "cleanup.decimate_target_nan": stage_xfail("surface"),
-    "cleanup.decimate_target_string": stage_xfail("surface"),
-    "cleanup.remesh_edge_longer_than_mesh": stage_xfail("surface"),
-    "cleanup.remesh_iterations_negative": stage_xfail("surface"),
-    "cleanup.taubin_iterations_negative": stage_xfail("surface"),
-    "cleanup.taubin_iterations_float": stage_xfail("surface"),
-    "cleanup.remove_small_components_negative": stage_xfail("surface"),
-    "cleanup.remove_small_components_area_nan": stage_xfail("surface"),
-    "cleanup.fill_small_holes_negative": stage_xfail("surface"),
-    "cleanup.mesh_quality_unreferenced_vertices": stage_xfail("surface"),
-    "cleanup.triangle_quality_negative_index": stage_xfail("surface"),
-    "cleanup.triangle_quality_index_out_of_range": stage_xfail("surface"),
-    "uv.uv_disk_inconsistent_winding_named": stage_xfail("uv"),
-    "uv.uv_disk_margin_too_big": stage_xfail("uv"),
-    "uv.uv_disk_margin_negative": stage_xfail("uv"),
-    "uv.uv_disk_n_iter_negative": stage_xfail("uv"),
-    "uv.uv_atlas_resolution_huge": stage_xfail("uv"),
-    "uv.uv_atlas_resolution_zero": stage_xfail("uv"),
-    "uv.uv_atlas_padding_negative": stage_xfail("uv"),
-    "uv.geodesic_path_index_out_of_range": stage_xfail("uv"),
-    "uv.geodesic_path_negative_index": stage_xfail("uv"),
-    "uv.principal_poles_single_triangle_degenerate": stage_xfail("uv"),
-    "transfer.transfer_reference_without_uv": stage_xfail("transfer"),
-    "transfer.transfer_icp_samples_zero": stage_xfail("transfer"),
-    "transfer.transfer_n_iter_negative": stage_xfail("transfer"),
-    "transfer.transfer_lamb_nan": stage_xfail("transfer"),
-    "transfer.rigid_align_n_samples_zero": stage_xfail("transfer"),
-    "transfer.rigid_align_max_iterations_negative": stage_xfail("transfer"),
-    "transfer.rigid_align_tolerance_nan": stage_xfail("transfer"),
-    "transfer.transfer_qc_unknown_threshold": stage_xfail("transfer"),
-    "transfer.qc_table_rows_not_dicts": stage_xfail("transfer"),
-    "transfer.plot_qc_empty_table": stage_xfail("transfer"),
-    "batch.batch_size_huge": "reliability: not fixed yet",
-    "batch.batch_size_zero": "reliability: not fixed yet",
-    "batch.batch_offsets_nan": "reliability: not fixed yet",
-    "batch.batch_grid_unknown": "reliability: not fixed yet",
-    "batch.batch_out_dir_is_a_file": "reliability: not fixed yet",
-    "batch.transfer_meshes_reference_missing": "reliability: not fixed yet",
-    "writers.write_obj_zero_faces": "reliability: not fixed yet",
-    "writers.write_table_ragged": "reliability: not fixed yet",
-    "writers.write_table_not_a_table": "reliability: not fixed yet",
-    "cli.info_unreferenced_vertices": stage_xfail("surface"),
-    "cli.transfer_reference_without_uv": stage_xfail("transfer"),
-}
+XFAIL: dict[str, str] = {}
 
 for _name, _reason in XFAIL.items():
     CASES[_name].xfail = _reason
