@@ -8,7 +8,7 @@ This module imports only numpy, so that every stage (and the numba-free kernels)
 
 from __future__ import annotations
 
-__all__ = ["GRIDS", "INSIDE_TOL", "OVERLAP_TOL", "grid_affine"]
+__all__ = ["GRIDS", "INSIDE_TOL", "OVERLAP_TOL", "grid_affine", "mask_to_runs", "runs_to_mask"]
 
 GRIDS = ("center", "btc")
 
@@ -32,3 +32,34 @@ def grid_affine(h: int, w: int, grid: str) -> tuple[float, float, float, float]:
     au = 1.0 / (w - 1) if w > 1 else 0.0
     av = -1.0 / (h - 1) if h > 1 else 0.0
     return au, 0.0, av, 1.0
+
+
+def mask_to_runs(mask) -> list[int]:
+    """A (H, W) bool mask as run-length pairs ``[start, length, start, length, ...]`` of its
+    True pixels in the flattened (row-major) image: compact for the thin bands it records
+    (a projection's metadata, JSON in its sidecar)."""
+    import numpy as np
+
+    m = np.asarray(mask, dtype=bool).ravel()
+    d = np.diff(np.concatenate([[0], m.view(np.int8), [0]]))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)
+    return np.column_stack([starts, ends - starts]).ravel().astype(int).tolist()
+
+
+def runs_to_mask(runs, shape) -> "np.ndarray":
+    """The (H, W) bool mask of :func:`mask_to_runs`; None when ``runs`` is not a valid record
+    for ``shape`` (an older or edited file)."""
+    import numpy as np
+
+    h, w = int(shape[0]), int(shape[1])
+    try:
+        r = np.asarray(runs, dtype=np.int64).reshape(-1, 2)
+    except (TypeError, ValueError):
+        return None
+    out = np.zeros(h * w, dtype=bool)
+    if len(r) and (r.min() < 0 or (r[:, 0] + r[:, 1]).max() > h * w):
+        return None
+    for a, n in r:
+        out[a : a + n] = True
+    return out.reshape(h, w)

@@ -263,6 +263,12 @@ def _bake(mesh: Mesh, h: int, w: int, grid: str, dtype, dilate: int = 0):
         "n_band_pixels": int(n_band),
         "n_dilated_pixels": int(n_dilated),
     }
+    if n_band or n_dilated:
+        # pixels outside every UV triangle (btc's band, dilation) carry copies of boundary
+        # values: measure.angle_distortion reports them NaN, also without the mesh
+        from ._grid import mask_to_runs
+
+        info["outside_triangles_runs"] = mask_to_runs(np.isfinite(out[0]) & (face_id < 0))
     if info["n_layout_pixels"] == 0:
         warnings.warn(
             f"mesh: the UV layout covers no pixel of the {h}×{w} grid (all-NaN result); "

@@ -382,18 +382,32 @@ def angle_distortion(projection, *, mesh: Mesh | None = None, grid: str | None =
 
     1 where the map is conformal in pixel space (a small circle on the image is a circle on
     the surface); a pixel whose image is an ellipse with axes a ≥ b gets a / b. NaN outside
-    the layout and where the map is degenerate (σ2 = 0, e.g. btc-grid pixels on a pole).
+    the layout, where the map is degenerate (σ2 = 0, e.g. btc-grid pixels on a pole), and at
+    layout pixels that lie outside every UV triangle (btc's boundary band, dilated pixels: their
+    positions are copies pulled onto the boundary edge). Those pixels are known from ``mesh=``
+    or, without it, from the projection's own record (``metadata["outside_triangles_runs"]``,
+    written by :func:`~napari_tissue_cartography.project` and kept in the sidecar); a plain
+    positions array without a mesh has no such record.
     """
     g = metric_tensor(projection, mesh=mesh, grid=grid)
+    # Pixels outside every UV triangle (btc's boundary band, dilated pixels) hold copies of
+    # boundary values pulled onto the boundary edge: their differences are degenerate
+    # (σ1/σ2 up to 1e5) and say nothing about the map, so they are NaN.
+    pos, g_ = _positions_of(projection, grid)
+    inside = np.isfinite(pos[0])
+    outside = None
     if mesh is not None:
-        pos, g_ = _positions_of(projection, grid)
         if g_ == "btc":
-            # btc's boundary band: its positions are pulled onto the boundary edge, so their
-            # differences are degenerate (σ1/σ2 up to 1e5) and say nothing about the map
-            inside = np.isfinite(pos[0])
-            band = inside & (_rasterize_faces(mesh, pos.shape[1:], g_, where=inside) < 0)
-            g = g.copy()
-            g[:, :, band] = np.nan
+            outside = inside & (_rasterize_faces(mesh, pos.shape[1:], g_, where=inside) < 0)
+    else:
+        runs = (getattr(projection, "metadata", None) or {}).get("outside_triangles_runs")
+        if runs is not None:
+            from ._grid import runs_to_mask
+
+            outside = runs_to_mask(runs, pos.shape[1:])
+    if outside is not None and outside.any():
+        g = g.copy()
+        g[:, :, outside] = np.nan
     tr = g[0, 0] + g[1, 1]
     det = g[0, 0] * g[1, 1] - g[0, 1] ** 2
     disc = np.sqrt(np.clip(tr**2 / 4 - det, 0, None))

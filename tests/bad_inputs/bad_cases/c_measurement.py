@@ -244,3 +244,34 @@ def metric_tensor_shape():
 def area_factor_mesh_without_uv():
     m = sphere()
     ntc.area_factor(projection(8), mesh=ntc.Mesh(m.vertices, m.faces))
+
+
+@case("measurement", ok=True)
+def angle_distortion_btc_band_nan_without_mesh(tmp):
+    # default path (no mesh=): btc's band pixels lie outside every UV triangle and were σ1/σ2
+    # up to 5e5; they are NaN from the projection's own record, also after a file round trip
+    from napari_tissue_cartography.measure import _rasterize_faces
+
+    vol = ball_volume(24, 9.0)
+    m = sphere(r=5.0, center=(11.5, 11.5, 11.5))
+    p = ntc.project(vol, m, 48, grid="btc")
+    inside = np.isfinite(p.positions[0])
+    band = inside & (_rasterize_faces(m, p.positions.shape[1:], "btc", where=inside) < 0)
+    assert band.sum() > 10
+    ntc.write_projection(p, tmp / "p.tif")
+    for q in (p, ntc.read_projection(tmp / "p.tif")):
+        ad = ntc.angle_distortion(q)
+        assert np.all(np.isnan(ad[band])), np.nanmax(ad[band])
+        assert np.array_equal(np.isnan(ad), np.isnan(ntc.angle_distortion(q, mesh=m)))
+        assert np.nanmax(ad) < 100, np.nanmax(ad)
+
+
+@case("measurement", ok=True)
+def angle_distortion_dilated_pixels_nan():
+    m0 = sheet(6, 10.0, z=5.0)
+    m = ntc.Mesh(m0.vertices, m0.faces, uv=0.2 + 0.6 * m0.uv, uv_faces=m0.uv_faces)  # a margin to dilate into
+    p = ntc.project(np.ones((1, 12, 12, 12), np.float32), m, 16, dilate=2)
+    assert p.metadata["n_dilated_pixels"] > 0
+    ad = ntc.angle_distortion(p)
+    good = ad[np.isfinite(ad)]
+    assert good.size and good.max() < 1.01, good.max()
