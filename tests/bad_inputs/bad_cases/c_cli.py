@@ -180,3 +180,124 @@ def unknown_command():
 def demo_size_zero(tmp):
     rc, err, _ = cli("demo", "--out", tmp / "d", "--size", "0", "--no-show")
     expect_one_line_error(rc, err, r"size")
+
+
+# --- every subcommand that writes: a refusal is one line, a non-zero exit, and the folder as it was ---
+
+def _vm_files(tmp):
+    np.save(tmp / "v.npy", np.zeros((8, 8, 8), np.float32))
+    ntc.write_obj(sphere(r=2, center=(4, 4, 4)), tmp / "m.obj")
+
+
+@case("cli", ok=True)
+def project_btc_output_exists(tmp):
+    _vm_files(tmp)
+    (tmp / "o_normals.tif").write_bytes(b"keep")
+    with unchanged(tmp):
+        rc, err, _ = cli("project", tmp / "v.npy", tmp / "m.obj", "--out", tmp / "o.tif", "--size", "8", "--btc")
+    expect_one_line_error(rc, err, r"o_normals\.tif|exists")
+
+
+@case("cli", ok=True)
+def project_offsets_nan_writes_nothing(tmp):
+    _vm_files(tmp)
+    with unchanged(tmp):
+        rc, err, _ = cli("project", tmp / "v.npy", tmp / "m.obj", "--out", tmp / "o.tif", "--size", "8",
+                         "--offsets", "nan")
+    expect_one_line_error(rc, err, r"offsets")
+
+
+@case("cli", ok=True)
+def project_out_folder_missing(tmp):
+    _vm_files(tmp)
+    with unchanged(tmp):
+        rc, err, _ = cli("project", tmp / "v.npy", tmp / "m.obj", "--out", tmp / "no" / "o.tif", "--size", "8")
+    expect_one_line_error(rc, err, r"does not exist|no")
+
+
+@case("cli", ok=True)
+def batch_existing_outputs_kept(tmp):
+    _vm_files(tmp)
+    (tmp / "o").mkdir()
+    (tmp / "o" / "qc.csv").write_text("keep\n")
+    with unchanged(tmp):
+        rc, err, _ = cli("batch", "--volumes", tmp / "v.npy", "--meshes", tmp / "m.obj", "--out", tmp / "o",
+                         "--size", "8")
+    expect_one_line_error(rc, err, r"qc\.csv|overwrite")
+
+
+@case("cli", ok=True)
+def batch_size_zero_writes_nothing(tmp):
+    _vm_files(tmp)
+    with unchanged(tmp):
+        rc, err, _ = cli("batch", "--volumes", tmp / "v.npy", "--meshes", tmp / "m.obj", "--out", tmp / "o",
+                         "--size", "0")
+    expect_one_line_error(rc, err, r"size")
+
+
+@case("cli", ok=True)
+def batch_out_is_a_file(tmp):
+    _vm_files(tmp)
+    (tmp / "o").write_text("a file")
+    with unchanged(tmp):
+        rc, err, _ = cli("batch", "--volumes", tmp / "v.npy", "--meshes", tmp / "m.obj", "--out", tmp / "o",
+                         "--size", "8")
+    expect_one_line_error(rc, err, r"o")
+
+
+@case("cli", ok=True)
+def transfer_existing_output_kept(tmp):
+    ntc.write_obj(sphere(), tmp / "ref.obj")
+    ntc.write_obj(ntc.Mesh(sphere().vertices, sphere().faces), tmp / "t.obj")
+    (tmp / "o").mkdir()
+    (tmp / "o" / "t_uv.obj").write_text("keep\n")
+    with unchanged(tmp):
+        rc, err, _ = cli("transfer", "--reference", tmp / "ref.obj", "--targets", tmp / "t.obj", "--out", tmp / "o")
+    expect_one_line_error(rc, err, r"t_uv\.obj|overwrite")
+
+
+@case("cli", ok=True)
+def transfer_reference_without_uv_writes_nothing(tmp):
+    ntc.write_obj(tetra(), tmp / "ref.obj")
+    ntc.write_obj(tetra(), tmp / "t.obj")
+    with unchanged(tmp):
+        rc, err, _ = cli("transfer", "--reference", tmp / "ref.obj", "--targets", tmp / "t.obj", "--out", tmp / "o")
+    expect_one_line_error(rc, err, r"uv|UV")
+
+
+@case("cli", ok=True)
+def demo_size_zero_writes_nothing(tmp):
+    (tmp / "other.txt").write_text("keep")
+    with unchanged(tmp):
+        rc, err, _ = cli("demo", "--out", tmp / "d", "--size", "0", "--no-show")
+    expect_one_line_error(rc, err, r"size")
+
+
+@case("cli", ok=True)
+def demo_out_is_a_file(tmp):
+    (tmp / "d").write_text("a file")
+    with unchanged(tmp):
+        rc, err, _ = cli("demo", "--out", tmp / "d", "--size", "8", "--no-show")
+    expect_one_line_error(rc, err, r"d")
+
+
+@case("cli", ok=True)
+def info_obj_with_vn_nan(tmp):
+    (tmp / "n.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nvn 0 0 1\nvn nan nan nan\nf 1//1 2//1 3//1\n")
+    rc, err, out = cli("info", tmp / "n.obj")
+    assert rc == 0, err
+    assert "Traceback" not in err
+
+
+@case("cli", ok=True)
+def info_permission_denied(tmp):
+    if os.geteuid() == 0:
+        return
+    ntc.write_obj(tetra(), tmp / "p.obj")
+    (tmp / "p.obj").chmod(0)
+    try:
+        rc, err, _ = cli("info", tmp / "p.obj")
+        expect_one_line_error(rc, err, r"p\.obj")
+        assert len(err.strip().splitlines()) == 1, err
+    finally:
+        (tmp / "p.obj").chmod(0o600)
