@@ -257,3 +257,109 @@ def read_write_obj_roundtrip_unchanged(tmp):
     ntc.write_obj(m, tmp / "t.obj")
     r = ntc.read_obj(tmp / "t.obj")
     assert np.allclose(r.vertices, m.vertices) and np.array_equal(r.faces, m.faces)
+
+
+# --- io.movie.read_frames ---
+
+def _read_frames(*a, **k):
+    from napari_tissue_cartography.io.movie import read_frames
+
+    return read_frames(*a, **k)
+
+
+@case("io", raises=(InputFileNotFoundError, r"movie\.tif"))
+def read_frames_missing(tmp):
+    _read_frames(tmp / "movie.tif")
+
+
+@case("io", raises=(InputError, r"kind: expected 'auto', 'volume' or 'ilastik'"))
+def read_frames_kind_unknown(tmp):
+    np.save(tmp / "a.npy", np.zeros((2, 4, 4, 4), np.float32))
+    _read_frames(tmp / "a.npy", kind="movie")
+
+
+@case("io", raises=(InputError, r"axes: unknown letter"))
+def read_frames_axes_bad_letter(tmp):
+    np.save(tmp / "a.npy", np.zeros((2, 4, 4, 4), np.float32))
+    _read_frames(tmp / "a.npy", axes="WZYX")
+
+
+@case("io", ok=True)
+def read_frames_time_axis(tmp):
+    np.save(tmp / "a.npy", np.arange(2 * 3 * 4 * 5, dtype=np.float32).reshape(2, 3, 4, 5))
+    fr = _read_frames(tmp / "a.npy", axes="TZYX", spacing=1.0)
+    assert len(fr) == 2 and fr[1].shape == (1, 3, 4, 5)
+    assert float(np.asarray(fr[1].data)[0, 0, 0, 0]) == 60.0
+
+
+@case("io", raises=(InputError, r"a\.npy.*complex"))
+def read_frames_complex(tmp):
+    np.save(tmp / "a.npy", np.zeros((4, 4, 4), np.complex64))
+    _read_frames(tmp / "a.npy")
+
+
+@case("io", raises=(InputError, r"a\.tif"))
+def read_frames_garbage_file(tmp):
+    (tmp / "a.tif").write_bytes(b"II*\x00garbage")
+    _read_frames(tmp / "a.tif")
+
+
+# --- io.session ---
+
+def _session_io():
+    from napari_tissue_cartography.io import session
+
+    return session
+
+
+@case("io", raises=(InputFileNotFoundError, r"s\.json"))
+def read_session_missing(tmp):
+    _session_io().read_session(tmp / "s.json")
+
+
+@case("io", raises=(InputError, r"s\.json: not a session file \(not valid JSON"))
+def read_session_not_json(tmp):
+    (tmp / "s.json").write_text("{oops")
+    _session_io().read_session(tmp / "s.json")
+
+
+@case("io", raises=(InputError, r"s\.json: not a session file"))
+def read_session_is_a_list(tmp):
+    (tmp / "s.json").write_text("[1, 2]")
+    _session_io().read_session(tmp / "s.json")
+
+
+@case("io", raises=(InputError, r"s\.json: session format 99 is newer"))
+def read_session_newer_version(tmp):
+    s = _session_io()
+    (tmp / "s.json").write_text(json.dumps({"format": s.SESSION_FORMAT, "format_version": 99, "steps": []}))
+    s.read_session(tmp / "s.json")
+
+
+@case("io", raises=(InputError, r"s\.json: 'steps' must be a list"))
+def read_session_steps_not_a_list(tmp):
+    s = _session_io()
+    (tmp / "s.json").write_text(json.dumps({"format": s.SESSION_FORMAT, "format_version": 1, "steps": {"a": 1}}))
+    s.read_session(tmp / "s.json")
+
+
+@case("io", raises=(InputError, r"s\.json: steps\[1\] must be an object"))
+def read_session_step_not_an_object(tmp):
+    s = _session_io()
+    (tmp / "s.json").write_text(json.dumps({"format": s.SESSION_FORMAT, "format_version": 1,
+                                            "steps": [{"step": "project"}, 3]}))
+    s.read_session(tmp / "s.json")
+
+
+@case("io", raises=(InputError, r"s\.json: not a session file \(not valid JSON"))
+def read_session_binary(tmp):
+    (tmp / "s.json").write_bytes(b"\xff\xfe\x00\x01")
+    _session_io().read_session(tmp / "s.json")
+
+
+@case("io", ok=True)
+def session_roundtrip(tmp):
+    s = _session_io()
+    s.write_session({"steps": [{"step": "load_volume", "path": "v.tif"}]}, tmp / "s.json")
+    rec = s.read_session(tmp / "s.json")
+    assert rec["steps"] == [{"step": "load_volume", "path": "v.tif"}] and rec["format_version"] == 1

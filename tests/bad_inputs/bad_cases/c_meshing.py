@@ -6,7 +6,7 @@ import numpy as np
 
 from _harness import case
 
-from ._common import InputError, ball_volume, ntc
+from ._common import InputError, ball_volume, finite, ntc
 
 
 
@@ -191,3 +191,98 @@ def thin_shell_poisson_depth_huge():
 @case("meshing", raises=(InputError, r"(shell_mask|mask).*(shape|dimension)"))
 def thin_shell_2d_mask():
     ntc.mesh_thin_shell(np.ones((8, 8), bool))
+
+
+# --- pipeline.MeshRecipe / mesh_from_volume (the one meshing recipe of GUI, batch and demo) ---
+
+def _recipe(d):
+    from napari_tissue_cartography.pipeline import MeshRecipe
+
+    return MeshRecipe.from_dict(d)
+
+
+@case("meshing", raises=(InputError, r"recipe: unknown keys \['thresh'\]"))
+def recipe_unknown_key():
+    _recipe({"thresh": 0.5})
+
+
+@case("meshing", raises=(InputError, r"recipe: expected a dict of MeshRecipe fields, got list"))
+def recipe_not_a_dict():
+    _recipe([("threshold", 0.5)])
+
+
+@case("meshing", raises=(InputError, r"method: expected one of"))
+def recipe_method_unknown():
+    _recipe({"method": "magic"})
+
+
+@case("meshing", raises=(InputError, r"surface: expected one of"))
+def recipe_surface_unknown():
+    _recipe({"surface": "shell inner"})
+
+
+@case("meshing", raises=(InputError, r"sigma: expected a finite µm value >= 0"))
+def recipe_sigma_negative():
+    _recipe({"sigma": -1.0})
+
+
+@case("meshing", raises=(InputError, r"threshold: expected 'otsu' or a finite number"))
+def recipe_threshold_nan():
+    _recipe({"threshold": float("nan")})
+
+
+@case("meshing", raises=(InputError, r"level: expected a number in \(0, 1\)"))
+def recipe_level_one():
+    _recipe({"level": 1.0})
+
+
+@case("meshing", raises=(InputError, r"step_size"))
+def recipe_step_size_zero():
+    _recipe({"step_size": 0})
+
+
+@case("meshing", raises=(InputError, r"fill_holes: expected True or False"))
+def recipe_bool_as_string():
+    _recipe({"fill_holes": "yes"})
+
+
+@case("meshing", raises=(InputError, r"target_edge_length"))
+def recipe_edge_length_negative():
+    _recipe({"target_edge_length": -2.0})
+
+
+@case("meshing", raises=(InputError, r"downsample"))
+def recipe_downsample_zero():
+    _recipe({"downsample": 0})
+
+
+@case("meshing", raises=(InputError, r"segmentation is empty|threshold"))
+def mesh_from_volume_nothing_segmented():
+    from napari_tissue_cartography.pipeline import mesh_from_volume
+
+    vol = np.zeros((1, 16, 16, 16), np.float32)
+    mesh_from_volume(ntc.Volume(vol, (1.0, 1.0, 1.0)), _recipe({"method": "mask", "sigma": 0.0,
+                                                               "largest_component": False}))
+
+
+@case("meshing", raises=(InputError, r"mask: shape"))
+def mesh_from_volume_mask_wrong_shape():
+    from napari_tissue_cartography.pipeline import mesh_from_volume
+
+    mesh_from_volume(_vol(), _recipe({}), mask=np.ones((4, 4, 4), bool))
+
+
+@case("meshing", raises=(InputError, r"recipe"))
+def mesh_from_volume_recipe_garbage():
+    from napari_tissue_cartography.pipeline import mesh_from_volume
+
+    mesh_from_volume(_vol(), "default")
+
+
+@case("meshing", ok=True)
+def mesh_from_volume_ball():
+    from napari_tissue_cartography.pipeline import mesh_from_volume
+
+    m = mesh_from_volume(_vol(), _recipe({"sigma": 0.0, "smooth_iterations": 2}))
+    assert m.n_faces > 50 and finite(m.vertices)
+    assert ntc.mesh_quality(m)["closed"]

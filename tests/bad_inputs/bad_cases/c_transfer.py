@@ -121,3 +121,70 @@ def transfer_open_sheet():
     tgt = ntc.Mesh(ref.vertices + [0.5, 0.0, 0.0], ref.faces)
     out = ntc.transfer_uv(ref, tgt)
     assert out.has_uv and finite(out.uv)
+
+
+# --- transfer_with_report ---
+
+@case("transfer", raises=(InputError, r"reference: the mesh has no UV map"))
+def transfer_with_report_reference_without_uv():
+    ntc.transfer_with_report(sphere_plain(), sphere_plain())
+
+
+@case("transfer", raises=(InputError, r"method"))
+def transfer_with_report_method_unknown():
+    ntc.transfer_with_report(sphere(), sphere_plain(), method="teleport")
+
+
+@case("transfer", raises=(InputError, r"n_smooth"))
+def transfer_with_report_n_smooth_negative():
+    ntc.transfer_with_report(sphere(), sphere_plain(), n_smooth=-1)
+
+
+@case("transfer", raises=(InputError, r"target"))
+def transfer_with_report_target_without_faces():
+    ref = sphere()
+    ntc.transfer_with_report(ref, ntc.Mesh(ref.vertices, np.zeros((0, 3), int)))
+
+
+@case("transfer", raises=(InputError, r"target"))
+def transfer_with_report_target_not_a_mesh():
+    ntc.transfer_with_report(sphere(), np.zeros((10, 3)))
+
+
+@case("transfer", raises=(InputError, r"max_rigid_distance"))
+def transfer_with_report_max_rigid_distance_negative():
+    ntc.transfer_with_report(sphere(), sphere_plain(), max_rigid_distance=-1.0)
+
+
+@case("transfer", ok=True)
+def transfer_with_report_translated_frame():
+    # frames far apart are aligned by the rigid step first (the report says by how much)
+    ref = sphere()
+    m, rep = ntc.transfer_with_report(ref, ntc.Mesh(ref.vertices + 1000.0, ref.faces), scale=False)
+    assert np.allclose(rep["rigid_matrix"][:3, 3], 1000.0, atol=0.5), rep["rigid_matrix"]
+    assert np.abs(m.vertices - (ref.vertices + 1000.0)).max() < 0.5
+
+
+@case("transfer", ok=True)
+def transfer_with_report_identity():
+    ref = sphere()
+    m, rep = ntc.transfer_with_report(ref, ntc.Mesh(ref.vertices, ref.faces))
+    assert rep["inverted_remaining"] == 0 and abs(rep["rigid_scale"] - 1) < 1e-3, rep
+    assert np.abs(m.vertices - ref.vertices).max() < 0.5
+    assert m.uv is not None
+
+
+@case("transfer", ok=True, timeout=40)
+def propagate_long_chain_no_folds():
+    # a 10-frame chain of an ellipsoid stretching step by step, each frame meshed on its own:
+    # the map must reach the last frame without inverted (folded) triangles
+    ref = sphere(r=8.0, n_lat=10, n_lon=20)
+    frames = []
+    for k in range(10):
+        a = 8.0 * (1 + 0.04 * k)
+        m = ntc.datasets.ellipsoid_mesh((20.0, 20.0, 20.0), (a, 8.0, 8.0 / (1 + 0.02 * k)), 12, 24)
+        frames.append(ntc.Mesh(m.vertices, m.faces))
+    meshes, table = ntc.propagate_uv(ref, 0, frames)
+    assert all(m is not None for m in meshes), table[["frame", "ok", "reason"]]
+    assert int(table["inverted"].max()) == 0, table["inverted"].tolist()
+    assert bool(table["ok"].all()), table[["frame", "reason"]]
