@@ -367,11 +367,11 @@ def read_projection(path) -> Projection:
 
     def field(obj, key, where, kind):
         if not isinstance(obj, dict) or key not in obj:
-            raise InputError(f"{sc}: the sidecar has no field {where}{key!r}")
+            raise InputError(f"{sc}: the sidecar has no field '{where}{key}' (missing key)")
         val = obj[key]
         if kind == "size":
             if isinstance(val, bool) or not isinstance(val, int) or val < 1:
-                raise InputError(f"{sc}: field {where}{key!r} must be a positive integer, got {val!r}")
+                raise InputError(f"{sc}: field '{where}{key}' must be a positive integer, got {val!r}")
         elif kind == "offsets":
             try:
                 val = np.asarray(val, dtype=np.float64).reshape(-1)

@@ -363,3 +363,36 @@ def session_roundtrip(tmp):
     s.write_session({"steps": [{"step": "load_volume", "path": "v.tif"}]}, tmp / "s.json")
     rec = s.read_session(tmp / "s.json")
     assert rec["steps"] == [{"step": "load_volume", "path": "v.tif"}] and rec["format_version"] == 1
+
+
+@case("io", raises=(InputError, r"p\.json: the sidecar has no field 'shape\.height'"))
+def read_projection_sidecar_missing_nested_key(tmp):
+    from ._common import projection
+
+    paths = ntc.write_projection(projection(8), tmp / "p.tif")
+    side = [p for p in paths.values() if str(p).endswith(".json")][0]
+    rec = json.loads(side.read_text())
+    del rec["shape"]["height"]
+    side.write_text(json.dumps(rec))
+    ntc.read_projection(tmp / "p.tif")
+
+
+@case("io", raises=(InputError, r"p\.json: field 'offsets_um' has 3 offsets for 1 layers"))
+def read_projection_sidecar_offsets_mismatch(tmp):
+    from ._common import projection
+
+    paths = ntc.write_projection(projection(8), tmp / "p.tif")
+    side = [p for p in paths.values() if str(p).endswith(".json")][0]
+    rec = json.loads(side.read_text())
+    rec["offsets_um"] = [0, 1, 2]
+    side.write_text(json.dumps(rec))
+    ntc.read_projection(tmp / "p.tif")
+
+
+@case("io", raises=(InputError, r"p_positions\.tif: missing positions file"))
+def read_projection_positions_file_missing(tmp):
+    from ._common import projection
+
+    paths = ntc.write_projection(projection(8), tmp / "p.tif")
+    paths["positions"].unlink()
+    ntc.read_projection(tmp / "p.tif")
