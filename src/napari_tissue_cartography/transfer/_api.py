@@ -183,6 +183,11 @@ def transfer_with_report(
     opts = _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples)
     _check_mesh(reference, "reference")
     _check_mesh(target, "target")
+    if opts["method"] == "conformal":
+        # a topology the conformal map cannot take is the more basic problem: name it first
+        from ._conformal import _genus0_loops
+
+        _genus0_loops(reference.faces, reference.n_vertices, "reference")
     if reference.uv is None:
         # the result would be a deformed mesh without the map it exists to carry
         raise InputError(
