@@ -15,12 +15,12 @@ def _vm():
 
 @case("batch", raises=(InputError, r"volumes"))
 def batch_no_volumes():
-    ntc.batch_project([], reference=sphere())
+    ntc.batch_project([], reference=sphere(), size=8)
 
 
 @case("batch", raises=(InputError, r"volumes: the pattern .*nothing\*\.tif.* match"))
 def batch_glob_matches_nothing(tmp):
-    ntc.batch_project(str(tmp / "nothing*.tif"), reference=sphere())
+    ntc.batch_project(str(tmp / "nothing*.tif"), reference=sphere(), size=8)
 
 
 @case("batch", raises=(InputError, r"key_frame"))
