@@ -7,6 +7,7 @@ import pytest
 
 import napari_tissue_cartography as ntc
 from napari_tissue_cartography import measure as M
+from napari_tissue_cartography.measure import _distortion
 from napari_tissue_cartography.datasets import ellipsoid_mesh
 from napari_tissue_cartography.types import InputError
 
@@ -232,7 +233,7 @@ def test_mesh_jacobian_area_and_distortion():
     proj = sphere_projection(256)
     a = ntc.area_factor(proj, mesh=m)
     assert a.sum() == pytest.approx(area, rel=2e-3)
-    fi = M._rasterize_faces(m, (256, 256), "center")
+    fi = _distortion._rasterize_faces(m, (256, 256), "center")
     covered = fi >= 0
     expect = (d["area_factor_face"][fi[covered]] / 256**2).sum()
     assert a[covered].sum() == pytest.approx(expect, rel=1e-9)
@@ -423,7 +424,7 @@ def test_outline_simplification_matches_the_former_douglas_peucker():
 
     import importlib
 
-    M = importlib.import_module("napari_tissue_cartography.measure")
+    M = importlib.import_module("napari_tissue_cartography.measure._labels")
     img = ndi.gaussian_filter(np.random.default_rng(0).random((256, 256)), 4) > 0.5
 
     def length(c):

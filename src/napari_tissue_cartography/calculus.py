@@ -30,7 +30,8 @@ import scipy.sparse as sp
 
 from .mesh import boundary_edges
 from .mesh import check_mesh as _check_mesh
-from .measure import _bilinear, _positions_of, pixel_jacobian, uv_to_pixel, vertex_uv
+from .measure import pixel_jacobian, uv_to_pixel, vertex_uv
+from .measure._common import _bilinear, _positions_of
 from .errors import InputError
 from .types import Mesh
 

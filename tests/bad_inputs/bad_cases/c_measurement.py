@@ -250,7 +250,7 @@ def area_factor_mesh_without_uv():
 def angle_distortion_btc_band_nan_without_mesh(tmp):
     # default path (no mesh=): btc's band pixels lie outside every UV triangle and were σ1/σ2
     # up to 5e5; they are NaN from the projection's own record, also after a file round trip
-    from napari_tissue_cartography.measure import _rasterize_faces
+    from napari_tissue_cartography.measure._distortion import _rasterize_faces
 
     vol = ball_volume(24, 9.0)
     m = sphere(r=5.0, center=(11.5, 11.5, 11.5))
