@@ -6,7 +6,7 @@ contributions:
   commands:
     # readers
     - id: napari-tissue-cartography.get_reader
-      title: Open OBJ meshes and ilastik maps
+      title: Open OBJ meshes, tif volumes, projections and ilastik maps
       python_name: napari_tissue_cartography.viewer._reader:get_reader
     # writers
     - id: napari-tissue-cartography.write_surface_obj
@@ -22,7 +22,10 @@ contributions:
     - id: napari-tissue-cartography.embryo_mesh_sample
       title: Synthetic embryo mesh with UV map
       python_name: napari_tissue_cartography.viewer._sample:embryo_mesh_sample
-    # widgets, one per stage
+    # the one dock with every stage, then one widget per stage
+    - id: napari-tissue-cartography.dock_widget
+      title: Tissue cartography (all stages)
+      python_name: napari_tissue_cartography.viewer._dock:TissueCartographyWidget
     - id: napari-tissue-cartography.load_widget
       title: Load volume
       python_name: napari_tissue_cartography.viewer._widgets:LoadWidget
@@ -52,7 +55,7 @@ contributions:
       python_name: napari_tissue_cartography.viewer._measure_widget:DistortionWidget
   readers:
     - command: napari-tissue-cartography.get_reader
-      filename_patterns: ["*.obj", "*.OBJ", "*.h5", "*.hdf5"]
+      filename_patterns: ["*.obj", "*.OBJ", "*.h5", "*.hdf5", "*.tif", "*.tiff", "*.TIF", "*.TIFF"]
       accepts_directories: false
   writers:
     - command: napari-tissue-cartography.write_surface_obj
@@ -71,6 +74,8 @@ contributions:
       display_name: Synthetic embryo mesh with UV map
       command: napari-tissue-cartography.embryo_mesh_sample
   widgets:
+    - command: napari-tissue-cartography.dock_widget
+      display_name: Tissue cartography
     - command: napari-tissue-cartography.load_widget
       display_name: 1 Load volume
     - command: napari-tissue-cartography.mesh_widget

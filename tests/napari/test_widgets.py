@@ -85,7 +85,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert mesh.has_uv
     dist = np.asarray(surf.vertex_values)
     assert dist.shape == (len(surf.data[0]),) and np.isfinite(dist).all()
-    assert "n_flipped" in uv_w.quality.value
+    assert "flipped triangles: 0 of" in uv_w.quality.value  # in words (was the key n_flipped)
 
     proj_w = _plugin_dock(viewer, "4 Project")
     proj_w.channels.value = [viewer.layers["membrane"], viewer.layers["nuclei"]]

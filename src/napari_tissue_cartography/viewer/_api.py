@@ -28,11 +28,13 @@ from ..types import Mesh, Projection, Volume
 from ._layers import (
     MESH_KEY,
     NEW_TO_OLD_KEY,
+    OFFSET_AXIS,
     PROJECTION_KEY,
     add_layer_tuples,
     kind_phrase,
     layer_kind,
     layer_projection,
+    projection_or_none,
     layers_to_volume,
     mesh_to_surface_tuple,
     projection_texture,
@@ -51,7 +53,7 @@ from ._steps import (
     shade_step,
     uv_step,
 )
-from ._worker import drain
+from ._worker import run_step
 
 __all__ = [
     "load_sample",
@@ -70,6 +72,20 @@ __all__ = [
     "projection_of",
     "show_pipeline",
 ]
+
+
+def _drain(viewer, gen):
+    """Run a step to the end; its warnings become napari notifications (with a viewer) or are
+    re-raised as Python warnings (``viewer=None``)."""
+    import warnings
+
+    from ..errors import InputWarning
+
+    value, msgs = run_step(gen, notify=viewer is not None)
+    if viewer is None:
+        for m in msgs:
+            warnings.warn(m, InputWarning, stacklevel=3)
+    return value
 
 
 def _add(viewer, tuples):
@@ -124,7 +140,7 @@ def load_volume(viewer, path, *, spacing=None, channel_axis=None, kind: str = "a
     list
         The Image layers added (with a viewer), else the layer data tuples.
     """
-    return _add(viewer, drain(load_volume_step(path, spacing=spacing, channel_axis=channel_axis, kind=kind,
+    return _add(viewer, _drain(viewer, load_volume_step(path, spacing=spacing, channel_axis=channel_axis, kind=kind,
                                                name=name)))
 
 
@@ -139,7 +155,7 @@ def segment_preview(viewer, layer, *, method: str = "threshold", threshold=None,
     layers = layer if isinstance(layer, (list, tuple)) else [layer]
     vol = layers_to_volume(layer)
     name = name or f"{layers[0].name} segmentation"
-    return _add(viewer, drain(segment_step(vol, method=method, threshold=threshold, sigma=sigma, channel=channel,
+    return _add(viewer, _drain(viewer, segment_step(vol, method=method, threshold=threshold, sigma=sigma, channel=channel,
                                            downsample=downsample, name=name, surface=surface, closing=closing,
                                            history=_history(layers), inputs=[lay.name for lay in layers])))
 
@@ -183,7 +199,7 @@ def mesh_volume(viewer, layer, *, method: str = "threshold", threshold=None, sig
     is_mask = len(layers) == 1 and layer_kind(layers[0]) == "labels"
     vol = layers_to_volume(layers)
     name = name or f"{layers[0].name.replace(' segmentation', '')} surface"
-    return _add(viewer, drain(mesh_step(vol, method=method, threshold=threshold, sigma=sigma, channel=channel,
+    return _add(viewer, _drain(viewer, mesh_step(vol, method=method, threshold=threshold, sigma=sigma, channel=channel,
                                         downsample=downsample, smooth_iterations=smooth_iterations,
                                         target_edge_length=target_edge_length, is_mask=is_mask, name=name,
                                         surface=surface, closing=closing, history=_history(layers),
@@ -221,7 +237,7 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
                              "expected a Points layer")
         pts = _points_world(points_layer)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
-    tuples = drain(uv_step(mesh, method=method, obj_path=obj_path, axis=axis, points=pts, name=surface_layer.name,
+    tuples = _drain(viewer, uv_step(mesh, method=method, obj_path=obj_path, axis=axis, points=pts, name=surface_layer.name,
                            metadata=meta))
     if viewer is not None:
         return add_uv_layers(viewer, tuples)
@@ -320,12 +336,28 @@ def add_seam_points_layer(viewer, surface_layer=None, *, name: str = "seam point
 
 
 def show_projection_layer(viewer, tuples) -> None:
-    """Move the layer slider (axis 0) to the projection's layer closest to offset 0."""
+    """Make a projection (or time-lapse) result visible: name its world axes ("offset µm",
+    "time"), move the offset slider to the layer closest to offset 0 and frame the view on
+    the volume and the map (the map shows at every Z slider position: see
+    :func:`~._layers.projection_to_layer_tuples`)."""
     for data, kw, lt in tuples:
-        proj = kw.get("metadata", {}).get(PROJECTION_KEY)
-        if lt == "image" and proj is not None and "ntc_channel" in kw["metadata"]:
+        meta = kw.get("metadata", {})
+        proj = meta.get(PROJECTION_KEY)
+        if lt == "image" and proj is not None and "ntc_channel" in meta:
+            nd = viewer.dims.ndim
+            ax = nd - np.ndim(data)  # the world axis of the layer's first (offset) axis
+            if ax < 0:
+                return
+            labels = list(viewer.dims.axis_labels)
+            labels[ax] = OFFSET_AXIS
+            if np.ndim(data) == 5:
+                labels[ax + 1] = "time"
+            if nd >= 3:
+                labels[-3:] = ["Z", "Y", "X"]
+            viewer.dims.axis_labels = labels
             l0 = int(np.argmin(np.abs(proj.offsets)))
-            viewer.dims.set_point(0, kw["translate"][0] + l0 * kw["scale"][0])
+            viewer.dims.set_point(ax, kw["translate"][0] + l0 * kw["scale"][0])
+            viewer.reset_view()
             return
 
 
@@ -363,7 +395,7 @@ def project_to_layers(viewer, image_layers, surface_layer, *, size=256, offsets=
     vol = layers_to_volume(image_layers)
     mesh = surface_to_mesh(surface_layer, require_uv=True)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
-    tuples = drain(project_step(vol, mesh, size=size, offsets=offsets, grid=grid, texture=texture,
+    tuples = _drain(viewer, project_step(vol, mesh, size=size, offsets=offsets, grid=grid, texture=texture,
                                 texture_channels=texture_channels, name=name, surface_name=surface_layer.name,
                                 surface_metadata=meta, history=_history([*images, surface_layer]),
                                 images=[lay.name for lay in images]))
@@ -395,7 +427,7 @@ def shade_vertices(viewer, image_layer, surface_layer, *, offset: float = 0.0, n
     """
     vol = layers_to_volume(image_layer)
     mesh = surface_to_mesh(surface_layer)
-    tuples = drain(shade_step(vol, mesh, offset=offset, channel=0, name=name or f"{surface_layer.name} shading"))
+    tuples = _drain(viewer, shade_step(vol, mesh, offset=offset, channel=0, name=name or f"{surface_layer.name} shading"))
     if viewer is not None:
         return add_shading_layer(viewer, tuples, surface_layer)
     return tuples
@@ -419,7 +451,7 @@ def save_results(folder, *, basename: str = "tissue", surface_layer=None, projec
             meta[lay.name] = {k: v for k, v in (lay.metadata or {}).items()
                               if k.startswith("ntc_") and k not in (MESH_KEY, NEW_TO_OLD_KEY, PROJECTION_KEY)}
     history = _history([lay for lay in (surface_layer, projection_layer) if lay is not None])
-    return drain(save_step(folder, basename=basename, mesh=mesh, projection=proj, overwrite=overwrite, metadata=meta,
+    return _drain(True, save_step(folder, basename=basename, mesh=mesh, projection=proj, overwrite=overwrite, metadata=meta,
                            history=history))
 
 
@@ -427,14 +459,12 @@ def projection_of(layer) -> Projection | None:
     """The :class:`~napari_tissue_cartography.Projection` a layer shows, or None.
 
     Works for the layers the plugin made (the projection's channel, positions and normals
-    layers, a surface textured with it, the distortion layers) and for those its readers read
-    (projection tifs written by :func:`napari_tissue_cartography.write_projection`).
+    layers, a surface textured with it, the distortion layers, a time-lapse result: the frame
+    its time slider shows) and for those its reader read (projection files written by
+    :func:`napari_tissue_cartography.write_projection` or the Save widget, opened with
+    ``viewer.open(path, plugin="napari-tissue-cartography")`` or by drag-and-drop).
     """
-    meta = getattr(layer, "metadata", None)
-    if not isinstance(meta, dict):
-        return None
-    proj = meta.get(PROJECTION_KEY)
-    return proj if isinstance(proj, Projection) else None
+    return projection_or_none(layer)
 
 
 # -- the demo -----------------------------------------------------------------------------

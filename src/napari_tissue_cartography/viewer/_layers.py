@@ -11,8 +11,12 @@ This is the only place where the coordinate convention meets napari's layer tran
   seams (one vertex per (vertex, uv) pair, :func:`~napari_tissue_cartography.split_seams`) and
   ``metadata["ntc_new_to_old"]`` maps them back;
 * a :class:`~napari_tissue_cartography.Projection` becomes one Image layer per channel with
-  shape (L, H, W) (the layer axis is a slider), ``metadata["ntc_projection"]`` holding the
-  Projection, plus positions and normals layers (3, H, W).
+  shape (L, 1, H, W), ``metadata["ntc_projection"]`` holding the Projection, plus positions
+  and normals layers (3, H, W). The layer axis (offsets, µm) is a world axis of its own
+  ("offset µm", in front of the volume's Z), and the map's single Z plane is stretched over
+  the volume's whole Z extent: in 2D the map is visible at every Z slider position, and
+  moving Z never hides it (volumes have no offset axis, so napari broadcasts them over it).
+  A time-lapse result is (L, T, 1, H, W): its time axis is the movie volume's time axis.
 
 Functions here work on layer data tuples ``(data, kwargs, layer_type)`` so that they can run
 in a worker thread; only :func:`add_layer_tuples` touches a viewer.
@@ -37,6 +41,10 @@ __all__ = [
     "mesh_to_surface_tuple",
     "surface_to_mesh",
     "projection_to_layer_tuples",
+    "movie_to_layer_tuples",
+    "projection_or_none",
+    "volume_z_range",
+    "FRAMES_KEY",
     "projection_placement",
     "projection_texture",
     "layer_projection",
@@ -51,6 +59,10 @@ AXES_KEY = "ntc_axes"
 TIME_AXES = "T, Z, Y, X"
 NEW_TO_OLD_KEY = "ntc_new_to_old"
 PROJECTION_KEY = "ntc_projection"
+#: metadata key of a time-lapse result: the Projection of every frame (None where a frame failed)
+FRAMES_KEY = "ntc_frames"
+#: world axis label of the projection's layer (offset) axis
+OFFSET_AXIS = "offset µm"
 VOLUME_KEY = "ntc_volume"
 
 #: default colormaps for the channels of a volume / projection (additive blending)
@@ -179,12 +191,12 @@ def frames_to_layer_tuples(frames, name: str | None = None, colormaps=None) -> l
     return tuples
 
 
-def _displayed_frame(layer, n: int) -> int:
-    """Index along the first (time) axis of the slice the viewer shows of ``layer``."""
+def _displayed_frame(layer, n: int, axis: int = 0) -> int:
+    """Index along ``axis`` (default the first, time) of the slice the viewer shows of ``layer``."""
     layer = _unwrap(layer)  # private attribute: not through a plugin proxy
     try:
         point = layer._slice_input.world_slice.point  # napari's current slice, world coordinates
-        t = int(np.round(layer.world_to_data(point)[0]))
+        t = int(np.round(layer.world_to_data(point)[axis]))
     except (AttributeError, IndexError, TypeError, ValueError):
         t = 0
     return int(np.clip(t, 0, n - 1))
@@ -481,14 +493,39 @@ def _layer_axis(offsets: np.ndarray) -> tuple[float, float]:
     return 1.0, float(offs[0])
 
 
+def _z_slab(projection: Projection, z_range=None) -> tuple[float, float]:
+    """(scale, translate) of the map's single Z plane so that it spans ``z_range`` (µm), by
+    default the surface's Z extent (from the positions)."""
+    if z_range is None:
+        z = projection.positions[0]
+        fin = z[np.isfinite(z)]
+        z_range = (float(fin.min()), float(fin.max())) if fin.size else (0.0, 1.0)
+    z0, z1 = float(z_range[0]), float(z_range[1])
+    if not z1 > z0:
+        z1 = z0 + 1.0
+    return z1 - z0, (z0 + z1) / 2
+
+
+def volume_z_range(volume: Volume) -> tuple[float, float]:
+    """The Z extent (µm) napari draws a volume over (voxel centres at ``i * spacing``)."""
+    sz = float(volume.spacing[0])
+    nz = int(volume.shape[1])
+    return (-sz / 2, (nz - 1) * sz + sz / 2)
+
+
 def projection_to_layer_tuples(projection: Projection, name: str = "projection", colormaps=None,
-                               place: bool = True) -> list[tuple]:
+                               place: bool = True, z_range=None) -> list[tuple]:
     """Image layer data tuples of a projection.
 
-    One (L, H, W) layer per channel (the layer axis is a slider, in µm offsets when they are
-    evenly spaced), named ``"<name> <channel>"``, with ``metadata["ntc_projection"]`` (the
-    whole Projection) and ``metadata["ntc_channel"]``; then ``"<name> positions"`` and
-    ``"<name> normals"`` (3, H, W), hidden. Row 0 is v = 1.
+    One (L, 1, H, W) layer per channel, named ``"<name> <channel>"``, with
+    ``metadata["ntc_projection"]`` (the whole Projection) and ``metadata["ntc_channel"]``;
+    then ``"<name> positions"`` and ``"<name> normals"`` (3, H, W), hidden. Row 0 is v = 1.
+
+    The first axis is the layer (offset) axis, in µm when the offsets are evenly spaced; it
+    is a world axis of its own (the volumes have none), so its slider moves through the
+    offsets only. The second axis is one plane stretched over ``z_range`` (µm, default the
+    surface's Z extent; :func:`project_step` passes the volume's): the map shows at every Z
+    slider position in 2D.
 
     With ``place`` the map gets the scale and translation of :func:`projection_placement`:
     flat beside the surface in 3D, in µm; pixel (i, j) of the data is still pixel (i, j)
@@ -500,20 +537,23 @@ def projection_to_layer_tuples(projection: Projection, name: str = "projection",
         colormaps = ["gray"] if c == 1 else [CHANNEL_COLORMAPS[i % 6] for i in range(c)]
     px, y0, x0 = projection_placement(projection) if place else (1.0, 0.0, 0.0)
     ls, lt = _layer_axis(projection.offsets) if place else (1.0, 0.0)
+    zs, zt = _z_slab(projection, z_range)
     out = []
     for i in range(c):
-        data = projection.data[i]
-        meta = {PROJECTION_KEY: projection, "ntc_channel": i, "ntc_offsets": projection.offsets.tolist()}
+        data = projection.data[i][:, None]  # (L, 1, H, W), a view
+        meta = {PROJECTION_KEY: projection, "ntc_channel": i, "ntc_offsets": projection.offsets.tolist(),
+                AXES_KEY: "offset, Z (one plane), V, U"}
         out.append(
             (
                 data,
                 dict(
                     name=f"{name} {projection.channel_names[i]}",
                     colormap=colormaps[i],
-                    blending="additive",
+                    blending="translucent_no_depth" if i == 0 else "additive",
                     contrast_limits=_finite_limits(data),
-                    scale=(ls, px, px),
-                    translate=(lt, y0, x0),
+                    scale=(ls, zs, px, px),
+                    translate=(lt, zt, y0, x0),
+                    depiction="plane",
                     metadata=meta,
                 ),
                 "image",
@@ -538,6 +578,41 @@ def projection_to_layer_tuples(projection: Projection, name: str = "projection",
     return out
 
 
+def movie_to_layer_tuples(frames: list, name: str = "timelapse", z_range=None, key_frame: int = 0,
+                          extra_metadata: dict | None = None) -> list[tuple]:
+    """Image layer tuples of a time-lapse result: one (L, T, 1, H, W) layer per channel.
+
+    ``frames`` holds one Projection per frame (None where a frame failed: NaN there). The
+    layers carry every frame's Projection (``metadata["ntc_frames"]``) and the key frame's as
+    ``metadata["ntc_projection"]``; :func:`layer_projection` gives the frame the time slider
+    shows, so Measure, Distortion and Save take the result like a projection. The time axis
+    is the movie volume's time axis (scale 1 frame), the offset axis is in front of it.
+    """
+    good = [p for p in frames if p is not None]
+    if not good:
+        raise InputError("time-lapse: no frame was projected")
+    ref = frames[key_frame] if 0 <= key_frame < len(frames) and frames[key_frame] is not None else good[0]
+    c, nl, h, w = ref.data.shape
+    movie = np.full((c, nl, len(frames), 1, h, w), np.nan, dtype=np.float32)
+    for t, p in enumerate(frames):
+        if p is not None:
+            movie[:, :, t, 0] = p.data
+    px, y0, x0 = projection_placement(ref)
+    ls, lt = _layer_axis(ref.offsets)
+    zs, zt = _z_slab(ref, z_range)
+    colormaps = ["gray"] if c == 1 else [CHANNEL_COLORMAPS[i % 6] for i in range(c)]
+    out = []
+    for i in range(c):
+        meta = {PROJECTION_KEY: ref, FRAMES_KEY: list(frames), "ntc_channel": i,
+                "ntc_offsets": ref.offsets.tolist(), AXES_KEY: "offset, T, Z (one plane), V, U"}
+        meta.update(extra_metadata or {})
+        out.append((movie[i], dict(name=f"{name} {ref.channel_names[i]}", colormap=colormaps[i],
+                                   blending="translucent_no_depth" if i == 0 else "additive",
+                                   contrast_limits=_finite_limits(movie[i]), scale=(ls, 1.0, zs, px, px),
+                                   translate=(lt, 0.0, zt, y0, x0), depiction="plane", metadata=meta), "image"))
+    return out
+
+
 def layer_projection(layer) -> Projection:
     """The Projection an Image layer made by the project widget carries.
 
@@ -551,18 +626,34 @@ def layer_projection(layer) -> Projection:
     kind = layer_kind(layer)
     if kind != "image":
         raise InputError(f"projection: layer {layer.name!r} is {kind_phrase(layer)}; expected a projection Image layer")
-    proj = (layer.metadata or {}).get(PROJECTION_KEY)
-    if not isinstance(proj, Projection):
+    proj = projection_or_none(layer)
+    if proj is None:
         raise InputError(
-            f"projection: layer {layer.name!r} carries no projection (metadata['{PROJECTION_KEY}']); "
-            "choose a layer made by the project widget"
+            f"projection: layer {layer.name!r} is not a projection; choose a layer made by the Project or "
+            "Time-lapse widget, or open a saved projection (.tif with its .json) with this plugin"
         )
     return proj
 
 
+def projection_or_none(layer) -> Projection | None:
+    """The Projection a layer shows (a time-lapse result: the frame the time slider shows), or None."""
+    meta = getattr(layer, "metadata", None)
+    if not isinstance(meta, dict):
+        return None
+    frames = meta.get(FRAMES_KEY)
+    if frames:
+        t = _displayed_frame(layer, len(frames), axis=1) if getattr(layer, "ndim", 0) == 5 else 0
+        p = frames[t]
+        if isinstance(p, Projection):
+            return p
+    proj = meta.get(PROJECTION_KEY)
+    return proj if isinstance(proj, Projection) else None
+
+
 # -- viewer ---------------------------------------------------------------------------------
 
-_UPDATABLE = ("scale", "translate", "metadata", "colormap", "contrast_limits", "visible", "blending", "shading")
+_UPDATABLE = ("scale", "translate", "metadata", "colormap", "contrast_limits", "visible", "blending", "shading",
+              "depiction")
 
 
 def add_layer_tuples(viewer, tuples, replace: bool = True) -> list:
@@ -576,7 +667,8 @@ def add_layer_tuples(viewer, tuples, replace: bool = True) -> list:
         kw = dict(kw)
         name = kw.get("name")
         existing = viewer.layers[name] if (replace and name in viewer.layers) else None
-        if existing is not None and layer_kind(existing) == ltype:
+        same_ndim = existing is not None and (ltype == "surface" or getattr(existing, "ndim", None) == np.ndim(data))
+        if existing is not None and layer_kind(existing) == ltype and same_ndim:
             if ltype == "surface":
                 # drop the old texture first: its texcoords may not fit the new vertices
                 existing.texture = None

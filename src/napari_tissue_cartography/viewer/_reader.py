@@ -1,4 +1,13 @@
-"""napari readers: Wavefront OBJ meshes (Surface layer, UV kept) and ilastik h5 maps.
+"""napari readers: Wavefront OBJ meshes (Surface layer, UV kept), tif volumes, projection files
+and ilastik h5 maps.
+
+* ``*.tif`` / ``*.tiff``: a projection written by
+  :func:`napari_tissue_cartography.write_projection` (or the Save widget; the ``.json``
+  sidecar beside it) opens as the projection's layers, the Projection in
+  ``metadata["ntc_projection"]`` (Measure, Distortion and Save take it); any other tif is a
+  volume (ImageJ / OME metadata): one Image layer per channel named from the file's channel
+  names, ``scale`` = the calibration in µm; a file without calibration opens at 1 µm per
+  voxel with a visible warning notification.
 
 * ``*.obj``: one Surface layer (vertices µm, scale 1) with the Mesh, UV map included, in
   ``metadata["ntc_mesh"]``. When a projection of this mesh lies beside the file (written by
@@ -22,9 +31,11 @@ from .. import io as ntc_io
 from ..types import Projection
 from ._layers import PROJECTION_KEY, mesh_to_surface_tuple, projection_texture, volume_to_layer_tuples
 
-__all__ = ["get_reader", "read_obj_layers", "read_h5_layers", "find_projection"]
+__all__ = ["get_reader", "read_obj_layers", "read_h5_layers", "read_tif_layers", "find_projection",
+           "projection_sidecar"]
 
 _H5 = (".h5", ".hdf5", ".hdf")
+_TIF = (".tif", ".tiff")
 
 
 def get_reader(path):
@@ -38,7 +49,55 @@ def get_reader(path):
         return read_obj_layers
     if p.endswith(_H5):
         return read_h5_layers
+    if p.endswith(_TIF):
+        return read_tif_layers
     return None
+
+
+def projection_sidecar(path) -> Path | None:
+    """The sidecar (``.json``) of a projection file written by ``write_projection`` (the data
+    tif or its ``_positions`` / ``_normals`` tif), or None for any other tif."""
+    import json
+
+    p = Path(os.fspath(path))
+    stem = p.with_suffix("")
+    cands = [stem.with_name(stem.name + ".json")]
+    for tail in ("_positions", "_normals"):
+        if stem.name.endswith(tail):
+            cands.append(stem.with_name(stem.name[: -len(tail)] + ".json"))
+    from ..io.projection import FORMAT
+
+    for c in cands:
+        if c.is_file():
+            try:
+                side = json.loads(c.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if isinstance(side, dict) and side.get("format") == FORMAT:
+                return c
+    return None
+
+
+def read_tif_layers(path):
+    """A projection file → the projection's layers; another tif → one Image layer per channel.
+
+    Warnings of the reading (no calibration: 1 µm assumed) become napari notifications.
+    """
+    from ._worker import run_step
+
+    path = _one(path)
+    side = projection_sidecar(path)
+    if side is not None:
+        from ..io.projection import read_projection
+        from ._layers import projection_to_layer_tuples
+
+        proj = read_projection(side)
+        stem = side.with_suffix("").name
+        return projection_to_layer_tuples(proj, name=stem)
+    from ._steps import load_volume_step
+
+    tuples, _ = run_step(load_volume_step(path), notify=True)
+    return tuples
 
 
 def _one(path):

@@ -15,12 +15,13 @@ for ``ntc replay``.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .. import io as ntc_io
-from ..errors import InputError
+from ..errors import InputError, InputWarning
 from ..types import Mesh, Projection, Volume
 from ._layers import (
     PROJECTION_KEY,
@@ -28,6 +29,7 @@ from ._layers import (
     projection_texture,
     projection_to_layer_tuples,
     volume_to_layer_tuples,
+    volume_z_range,
 )
 
 __all__ = [
@@ -46,7 +48,77 @@ __all__ = [
     "project_step",
     "shade_step",
     "save_step",
+    "mesh_quality_text",
+    "uv_quality_text",
+    "projection_coverage",
 ]
+
+
+def _warn(msg: str) -> None:
+    """A warning about the user's data: the widgets show it as a notification and a status line."""
+    warnings.warn(msg, InputWarning, stacklevel=3)
+
+
+def mesh_quality_text(q: dict | None) -> str:
+    """The mesh report in words: closed or open, genus, components, worst triangle."""
+    if not q:
+        return ""
+    parts = [f"{q.get('n_vertices', '?')} vertices, {q.get('n_faces', '?')} triangles"]
+    if q.get("closed"):
+        parts.append(f"closed, genus {q.get('genus', '?')}")
+    else:
+        parts.append(f"open ({q.get('n_boundary_loops', '?')} boundary loop(s))")
+    parts.append(f"{q.get('n_components', '?')} component(s)")
+    if q.get("quality_min") is not None:
+        parts.append(f"worst triangle quality {float(q['quality_min']):.2f} (1 = equilateral)")
+    return "; ".join(parts)
+
+
+def mesh_quality_warnings(q: dict | None) -> list[str]:
+    """What the user should know before UV mapping: holes (genus), several pieces, bad edges."""
+    out = []
+    if not q:
+        return out
+    if int(q.get("genus") or 0) > 0:
+        out.append(f"the surface has genus {q['genus']} (handles or tunnels): a sphere-like UV map "
+                   "will not fit; raise the smoothing or use Labels editing to close them")
+    if int(q.get("n_components") or 1) > 1:
+        out.append(f"the surface has {q['n_components']} separate pieces; raise the smoothing or "
+                   "the threshold, or keep only the largest piece")
+    if q.get("edge_manifold") is False or q.get("vertex_manifold") is False:
+        out.append("the surface has non-manifold edges or vertices; UV maps may fail")
+    return out
+
+
+def uv_quality_text(q: dict | None) -> str:
+    """The UV report in words: flipped triangles, area and angle distortion."""
+    if not q:
+        return ""
+    nf = int(q.get("n_faces") or 0)
+    flips = int(q.get("n_flipped") or 0)
+    parts = [f"flipped triangles: {flips}" + (f" of {nf}" if nf else "")]
+    if q.get("area_log_abs_mean") is not None:
+        r = float(np.exp(q["area_log_abs_mean"]))
+        parts.append(f"area distortion: typically ×{r:.2f} (1 = areas kept)")
+    if q.get("conformal_mean") is not None:
+        parts.append(f"angle distortion: mean {float(q['conformal_mean']):.2f}, worst 5% "
+                     f"{float(q.get('conformal_p95', np.nan)):.2f} (1 = angles kept)")
+    if q.get("n_charts"):
+        parts.append(f"{int(q['n_charts'])} piece(s) in the map")
+    return "\n".join(parts)
+
+
+def projection_coverage(projection: Projection) -> tuple[float, float]:
+    """(share of the map inside the layout, share of those pixels that are NaN = outside the
+    volume), over the layer closest to offset 0 of the first channel."""
+    l0 = int(np.argmin(np.abs(projection.offsets)))
+    inside = np.all(np.isfinite(projection.positions), axis=0)
+    n_in = int(inside.sum())
+    if n_in == 0:
+        return 0.0, 1.0
+    vals = np.asarray(projection.data[0, l0])
+    bad = int((~np.isfinite(vals) & inside).sum())
+    return n_in / inside.size, bad / n_in
 
 #: metadata key of a layer's history: the session records of the steps that made it
 HISTORY_KEY = "ntc_history"
@@ -173,11 +245,36 @@ def load_volume_step(path, *, spacing=None, channel_axis=None, kind: str = "auto
     yield "making layers"
     if not name and len(tuples) == 1 and not ilastik:
         tuples[0][1]["name"] = path.stem
+    if not ilastik and len(tuples) > 1 and path.suffix.lower() in (".tif", ".tiff"):
+        names = _imagej_channel_names(path, len(tuples))
+        if names:  # the file names its channels: use them, not "channel 0/1"
+            for t, nm in zip(tuples, names):
+                t[1]["name"] = f"{name} {nm}" if name else nm
+                t[1]["metadata"]["ntc_channel_name"] = nm
     record = dict(step="load_volume", path=str(path), spacing=None if spacing is None else [float(s) for s in np.broadcast_to(spacing, 3)],
                   axes=axes, kind=kind, names=[t[1]["name"] for t in tuples])
     for t in tuples:
         t[1].setdefault("metadata", {})[HISTORY_KEY] = [record]
     return tuples
+
+
+def _imagej_channel_names(path, n: int):
+    """Channel names an ImageJ tif stores (``Labels``, one per plane, channels fastest), or None."""
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tf:
+            meta = tf.imagej_metadata or {}
+            series_axes = tf.series[0].axes if tf.series else ""
+    except (OSError, ValueError, tifffile.TiffFileError):
+        return None
+    labels = meta.get("Labels")
+    if not labels or "C" not in series_axes:
+        return None
+    names = [str(x) for x in labels[:n]]
+    if len(names) == n and len(set(names)) == n and all(names):
+        return names
+    return None
 
 
 def _axes_for_channel_axis(channel_axis) -> str | None:
@@ -264,6 +361,8 @@ def mesh_step(volume: Volume, *, method: str = "threshold", threshold=None, sigm
     meta[HISTORY_KEY] = extend_history(history, dict(step="mesh_volume", input=list(inputs), name=name,
                                                      recipe=recipe.to_dict()))
     meta["ntc_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
+    for w in mesh_quality_warnings(meta["ntc_quality"]):
+        _warn(f"{name}: {w}")
     return [mesh_to_surface_tuple(mesh, name, metadata=meta)]
 
 
@@ -298,6 +397,10 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
     from ..pipeline import uv_map
 
     out, seam = uv_map(mesh, method, obj_path=obj_path, axis=axis, points=points)
+    if method == "import OBJ" and (out.n_vertices != mesh.n_vertices
+                                   or not np.allclose(out.vertices, mesh.vertices, atol=1e-3)):
+        _warn(f"{name}: the OBJ's mesh ({out.n_vertices} vertices) replaces the surface's own geometry "
+              f"({mesh.n_vertices} vertices); the UV map belongs to the imported mesh")
     if out.uv is None:
         raise InputError(f"UV map: method {method!r} produced no UV coordinates")
     yield "distortion"
@@ -312,6 +415,10 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
     q = uvm.uv_quality(out)
     # keep the scalar summary (the per-face arrays are recomputed when needed)
     meta["ntc_uv_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
+    flips = int(q.get("n_flipped") or 0)
+    if flips:
+        _warn(f"{name}: {flips} triangle(s) of the UV map are flipped (folded over); the projection "
+              "shows those regions mirrored and overlapping; try another method or a seam")
     dist = uv_distortion(out, q)
     tuples = [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-1.0, 1.0),
                                     metadata=meta)]
@@ -351,11 +458,15 @@ def project_step(volume: Volume, mesh: Mesh, *, size=256, offsets=(0.0,), grid: 
     if projection.channel_names is None or projection.channel_names[0].startswith("channel "):
         projection.channel_names = list(volume.channel_names)
     projection.metadata.setdefault("mesh_name", mesh.name)
+    frac_in, frac_nan = projection_coverage(projection)
+    if frac_nan > 0.5:
+        _warn(f"{name}: {100 * frac_nan:.0f}% of the map samples fall outside the volume (NaN); does the "
+              "surface overlay the volume (same µm spacing)?")
     yield "making layers"
     record = dict(step="project", images=list(images), surface=surface_name or mesh.name or "surface", name=name,
                   size=list(projection.data.shape[-2:]), offsets=[float(o) for o in projection.offsets], grid=grid)
     projection.metadata[HISTORY_KEY] = extend_history(history, record)
-    tuples = projection_to_layer_tuples(projection, name=name)
+    tuples = projection_to_layer_tuples(projection, name=name, z_range=volume_z_range(volume))
     if texture:
         l0 = int(np.argmin(np.abs(projection.offsets)))
         tex = projection_texture(projection, channels=texture_channels, layer=l0)

@@ -36,22 +36,24 @@ _QC_SHOWN = ["frame", "ok", "mean_distance", "hausdorff", "inverted", "conformal
 
 def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, size=256, offsets=(0.0,),
                    method="shrinkwrap", grid="center", out_dir=None, overwrite=False, cancel=None,
-                   name="timelapse"):
+                   name="timelapse", z_range=None):
     """Step generator: yields progress messages, returns ``(layer tuples, qc table)``.
 
     Parameters are those of :func:`~napari_tissue_cartography.batch.iter_batch_projection`.
-    The movie is returned as one Image layer tuple per channel, data ``(T, L, H, W)``
-    float32 (NaN where a frame failed).
+    The movie is returned as one Image layer tuple per channel, data ``(L, T, 1, H, W)``
+    float32 (NaN where a frame failed), a movie projection
+    (:func:`~._layers.movie_to_layer_tuples`: every frame's Projection travels with it, so
+    Measure, Distortion and Save take the frame the time slider shows).
     """
     from ..batch import iter_batch_projection
     from ..transfer import qc_table
 
+    from ._layers import movie_to_layer_tuples
+
     rows: list[dict] = []
     messages: list[str] = []
     yield "carrying the UV map through the frames"
-    movie = None
-    chan_names = None
-    offs = None
+    projections: list = []
     n = None
     for fr in iter_batch_projection(
         volumes, meshes, reference, key_frame=key_frame, size=size, offsets=offsets, grid=grid, method=method,
@@ -61,32 +63,18 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
         rows.append(fr.qc)
         if n is None:
             n = fr.n_frames
+            projections = [None] * n
         if fr.projection is not None:
-            if movie is None:
-                movie = np.full((n,) + fr.projection.data.shape, np.nan, dtype=np.float32)
-                chan_names = list(fr.projection.channel_names)
-                offs = fr.projection.offsets
-            movie[fr.index] = fr.projection.data
+            projections[fr.index] = fr.projection
         yield f"frame {fr.index + 1}/{n}" + ("" if fr.qc.get("ok") else " (flagged)")
     table = qc_table(rows) if rows else None
     if n is None or len(rows) < n:
         raise Cancelled("time-lapse: cancelled before the end; nothing was added")
+    yield "making layers"
     tuples = []
-    if movie is not None:
-        for c in range(movie.shape[1]):
-            data = movie[:, c]
-            fin = data[np.isfinite(data)]
-            lim = (float(np.percentile(fin, 0.5)), float(np.percentile(fin, 99.8))) if fin.size else (0.0, 1.0)
-            if lim[1] <= lim[0]:
-                lim = (lim[0], lim[0] + 1.0)
-            tuples.append((
-                data,
-                dict(name=f"{name} {chan_names[c]}", colormap="gray" if movie.shape[1] == 1 else
-                     ["magenta", "green", "cyan", "yellow", "red", "blue"][c % 6], blending="additive",
-                     contrast_limits=lim, metadata={"ntc_offsets": np.asarray(offs).tolist(),
-                                                    "ntc_qc": table, "ntc_axes": "T, L, H, W"}),
-                "image",
-            ))
+    if any(p is not None for p in projections):
+        tuples = movie_to_layer_tuples(projections, name=name, z_range=z_range, key_frame=key_frame,
+                                       extra_metadata={"ntc_qc": table})
     return tuples, table
 
 
@@ -126,6 +114,7 @@ class TimelapseWidget(_StepWidget):
         self.run_button.changed.connect(self.run)
         self.qc_label = Label(value="")
         self.qc_view = Table(value={c: [] for c in _QC_SHOWN})
+        self.qc_view.native.setMinimumHeight(160)  # several rows visible; it scrolls
         self._busy_buttons = [self.run_button]
         self._event = None
         self.qc_table = None
@@ -167,6 +156,8 @@ class TimelapseWidget(_StepWidget):
                 raise InputError("4D image: choose an Image layer with axes (T, Z, Y, X)")
             volumes = lay.data
             spacing = _layer_spacing(lay)
+            nz = int(volumes.shape[1])
+            self._z_range = (-spacing[0] / 2, (nz - 1) * spacing[0] + spacing[0] / 2)
         else:
             volumes = self.volume_glob.value.strip()
             if not volumes:
@@ -179,6 +170,7 @@ class TimelapseWidget(_StepWidget):
     # running ----------------------------------------------------------------------------
     def run(self, _=None):
         """Start the job in a thread worker (returns the worker, or None on bad input)."""
+        self._z_range = None
         try:
             volumes, meshes, ref, spacing, offs, out_dir = self._inputs()
             n = volumes.shape[0] if hasattr(volumes, "shape") else None
@@ -189,7 +181,7 @@ class TimelapseWidget(_StepWidget):
         return self._run(
             timelapse_step, volumes, meshes, ref, spacing=spacing, key_frame=int(self.key_frame.value),
             size=int(self.size.value), offsets=offs, method=self.method.value, grid=self.grid.value,
-            out_dir=out_dir, cancel=self._event, name=self.name.value or "timelapse",
+            out_dir=out_dir, cancel=self._event, name=self.name.value or "timelapse", z_range=self._z_range,
             on_done=self._done, total=(n + 1) if n else 0,
         )
 
@@ -207,4 +199,8 @@ class TimelapseWidget(_StepWidget):
                                   for c in _QC_SHOWN if c in table.columns}
             bad = int((~table["ok"].astype(bool)).sum())
             self.qc_label.value = f"{len(table)} frames, {bad} flagged" + (" (see the reason column)" if bad else "")
+            self.qc_view.native.resizeRowsToContents()
         self._add(tuples)
+        from ._api import show_projection_layer
+
+        show_projection_layer(self.viewer, tuples)

@@ -25,7 +25,7 @@ from magicgui.widgets import (
     Select,
     SpinBox,
 )
-from napari.utils.notifications import show_error, show_info
+from napari.utils.notifications import show_error, show_info, show_warning
 
 from ..errors import InputError
 from . import _api as api
@@ -42,9 +42,67 @@ from ._layers import (
 )
 from ._worker import error_message, start_step
 
-__all__ = ["LoadWidget", "MeshWidget", "UVWidget", "ProjectWidget", "ShadingWidget", "SaveWidget"]
+__all__ = ["LoadWidget", "MeshWidget", "UVWidget", "ProjectWidget", "ShadingWidget", "SaveWidget", "hide_volumes",
+           "show_volumes", "new_name"]
 
 _AXES = {"Z (0)": 0, "Y (1)": 1, "X (2)": 2}
+
+
+def status_label(value: str = "") -> Label:
+    """A status line that wraps (a long message never widens the dock)."""
+    lab = Label(value=value)
+    lab.native.setWordWrap(True)
+    try:
+        from qtpy.QtWidgets import QSizePolicy
+
+        lab.native.setSizePolicy(QSizePolicy.Ignored, QSizePolicy.Preferred)
+        lab.native.setMinimumWidth(50)
+    except ImportError:  # pragma: no cover
+        pass
+    return lab
+
+
+def new_name(viewer, name: str) -> str:
+    """``name``, or ``"name 2"``, ``"name 3"``, ... when a layer has it: a step never silently
+    replaces the user's earlier result."""
+    if name not in viewer.layers:
+        return name
+    k = 2
+    while f"{name} {k}" in viewer.layers:
+        k += 1
+    return f"{name} {k}"
+
+
+#: the volumes hidden so that 3D results show (per viewer): restored by :func:`show_volumes`
+_HIDDEN: dict[int, list] = {}
+
+
+def _is_volume(lay) -> bool:
+    meta = lay.metadata or {}
+    return layer_kind(lay) == "image" and PROJECTION_KEY not in meta and getattr(lay, "ndim", 0) >= 3
+
+
+def hide_volumes(viewer, widget=None) -> list[str]:
+    """Hide the volume layers (additive volumes cover surfaces, seams and textures in 3D);
+    a notification says how to show them again. Returns the names hidden."""
+    hidden = [lay for lay in viewer.layers if _is_volume(lay) and lay.visible]
+    if not hidden:
+        return []
+    for lay in hidden:
+        lay.visible = False
+    _HIDDEN.setdefault(id(viewer), []).extend(lay.name for lay in hidden)
+    names = [lay.name for lay in hidden]
+    show_info(f"volumes hidden so that the result shows in 3D: {', '.join(names)} "
+              "(tick them in the layer list, or press 'Show volumes again')")
+    return names
+
+
+def show_volumes(viewer) -> list[str]:
+    """Show the volumes :func:`hide_volumes` hid again. Returns their names."""
+    names = [n for n in _HIDDEN.pop(id(viewer), []) if n in viewer.layers]
+    for n in names:
+        viewer.layers[n].visible = True
+    return names
 
 
 class _StepWidget(Container):
@@ -57,7 +115,8 @@ class _StepWidget(Container):
         super().__init__(**kwargs)
         self.viewer = napari_viewer
         self.worker = None
-        self._status = Label(value="")
+        self._status = status_label()
+        self.warnings: list[str] = []  # the warnings of the last run (also notified)
         self._cancel = PushButton(text="Cancel", enabled=False)
         self._cancel.changed.connect(self.cancel)
         ev = self.viewer.layers.events
@@ -96,18 +155,32 @@ class _StepWidget(Container):
     def _fail(self, exc: BaseException):
         """Report bad input found on the GUI thread (before a worker starts)."""
         self._show_error(error_message(exc, self.what))
-        self._status.value = f"failed: {exc}"[:200]
+        self._status.value = f"failed: {exc}"[:300]
+
+    def _warn(self, msg: str):
+        """A warning found on the GUI thread: a notification and a status line."""
+        show_warning(msg)
+        self._status.value = f"warning: {msg}"[:300]
 
     def _run(self, step, *args, on_done, total: int = 0, what: str | None = None, **kwargs):
         what = what or self.what
         self._set_busy(True)
         self._status.value = f"{what}…"
+        self.warnings = []
 
         ended = [False]  # the final status is shown: later progress messages are dropped
+        self._ended = ended
 
         def final(text):
             ended[0] = True
-            self._status.value = text
+            if self.warnings:
+                text += "\n" + "\n".join(f"warning: {m}" for m in self.warnings[:4])
+            self._status.value = text[:600]
+
+        def warned(msg):
+            self.warnings.append(msg)
+            if not ended[0]:
+                self._status.value = f"{what}: warning: {msg}"[:300]
 
         def done(result):
             on_done(result)
@@ -130,7 +203,7 @@ class _StepWidget(Container):
             final(f"{what}: cancelled; nothing was added")
 
         worker = start_step(step, *args, on_done=done, what=what, total=total, on_finish=finish,
-                            on_message=message, on_error=errored, on_cancel=cancelled,
+                            on_message=message, on_error=errored, on_cancel=cancelled, on_warning=warned,
                             notify_error=self._show_error, **kwargs)
         self.worker = worker
         return worker
@@ -142,7 +215,8 @@ class _StepWidget(Container):
         """Stop the running step at its next stage; nothing it made is added."""
         if self.worker is not None:
             self.worker.quit()
-            self._status.value = f"{self.what}: cancelling…"
+            if not getattr(self, "_ended", [True])[0]:
+                self._status.value = f"{self.what}: cancelling…"
 
 
 # -- load ---------------------------------------------------------------------------------
@@ -215,10 +289,11 @@ class MeshWidget(_StepWidget):
         self.otsu.changed.connect(self._otsu_changed)
         self._otsu_changed()
         self._busy_buttons = [self.preview_button, self.mesh_button]
+        self.quality = status_label()
         self.extend([self.layer, self.method, self.otsu, self.threshold, self.sigma, self.surface_kind,
                      self.closing, self.downsample,
                      self.smooth_iterations, self.edge_length, self.preview_button, self.mesh_button,
-                     self._cancel, self._status])
+                     self._cancel, self._status, self.quality])
 
     def _otsu_changed(self, _=None):
         # the threshold value is not used under Otsu: greyed out, not silently ignored
@@ -253,10 +328,15 @@ class MeshWidget(_StepWidget):
             return None
         is_mask = layer_kind(lay) == "labels"
         edge = self.edge_length.value or None
-        name = lay.name.replace(" segmentation", "") + " surface"
+        name = new_name(self.viewer, lay.name.replace(" segmentation", "") + " surface")
+
+        def done(tuples):
+            self._add(tuples)
+            self.quality.value = s.mesh_quality_text(tuples[0][1]["metadata"].get("ntc_quality"))
+
         return self._run(s.mesh_step, vol, **self._seg_kwargs(), smooth_iterations=self.smooth_iterations.value,
                          target_edge_length=edge, is_mask=is_mask, name=name, history=api._history([lay]),
-                         inputs=[lay.name], on_done=self._add, total=5)
+                         inputs=[lay.name], on_done=done, total=5)
 
 
 # -- UV map -------------------------------------------------------------------------------
@@ -277,7 +357,7 @@ class UVWidget(_StepWidget):
         self.points = self._layer_box("seam points", ("points",), optional=True)
         self.add_points_button = PushButton(text="Add seam points layer (pick in 3D)")
         self.compute_button = PushButton(text="Compute UV map")
-        self.quality = Label(value="")
+        self.quality = status_label()
         self.add_points_button.changed.connect(self.add_points)
         self.compute_button.changed.connect(self.compute)
         self.method.changed.connect(self._method_changed)
@@ -294,7 +374,13 @@ class UVWidget(_StepWidget):
         self.add_points_button.visible = m == "seam from points"
 
     def add_points(self, _=None):
+        """Add the seam points layer for the chosen surface (refused, with a notification,
+        when no surface is chosen: the layer could not pick anything)."""
+        if self.surface.value is None:
+            self._fail(InputError("surface: choose the Surface layer to pick the seam points on first"))
+            return None
         lay = api.add_seam_points_layer(self.viewer, self.surface.value)
+        hide_volumes(self.viewer, self)
         self.reset_choices()
         self.points.value = lay
         return lay
@@ -322,7 +408,8 @@ class UVWidget(_StepWidget):
         def done(tuples):
             api.add_uv_layers(self.viewer, tuples)
             q = tuples[0][1]["metadata"].get("ntc_uv_quality")
-            self.quality.value = _quality_text(q)
+            self.quality.value = s.uv_quality_text(q)
+            hide_volumes(self.viewer, self)  # the distortion colours show only without the volumes
 
         return self._run(s.uv_step, mesh, method=self.method.value, obj_path=obj, axis=_AXES[self.axis.value],
                          points=pts, name=lay.name, metadata=meta, on_done=done, total=2)
@@ -392,6 +479,8 @@ class ProjectWidget(_StepWidget):
         def done(tuples):
             self._add(tuples)
             api.show_projection_layer(self.viewer, tuples)
+            if self.texture.value:
+                hide_volumes(self.viewer, self)  # the texture shows only without the volumes
 
         return self._run(s.project_step, vol, mesh, size=int(self.size.value), offsets=offs, grid=self.grid.value,
                          texture=self.texture.value, texture_channels=None, name=self.name.value or "projection",

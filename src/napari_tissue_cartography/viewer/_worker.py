@@ -10,6 +10,11 @@ progress bar in the activity dock and
 * cancels at the next yield (``worker.quit()``);
 * reports a failure with :func:`napari.utils.notifications.show_error` (the message only,
   never a traceback dialog) and keeps the viewer alive;
+* shows every warning the step raised (``warnings.warn`` in the worker thread, relayed by the
+  worker's ``warned`` signal) with :func:`napari.utils.notifications.show_warning` and in the
+  widget's status line; warnings raised while the layers are added on the GUI thread too;
+* a Cancel is honoured at every stage: before the next yield (the generator stops), and
+  after the last one ("making layers": the result is dropped, nothing is added);
 * drops progress messages that reach the GUI thread after the step ended (returned, failed
   or cancelled), so the final status ("done", "cancelled", the error) is the last one shown.
 """
@@ -17,15 +22,17 @@ progress bar in the activity dock and
 from __future__ import annotations
 
 import logging
+import re
 import traceback
+import warnings
 from collections.abc import Callable, Generator
 
 from napari.qt.threading import thread_worker
-from napari.utils.notifications import show_error, show_info
+from napari.utils.notifications import show_error, show_info, show_warning
 
 from ..errors import InputError, TissueCartographyError
 
-__all__ = ["drain", "start_step", "error_message", "StepFailed"]
+__all__ = ["drain", "run_step", "start_step", "error_message", "warning_message", "StepFailed"]
 
 log = logging.getLogger(__name__)
 
@@ -47,11 +54,57 @@ def drain(gen: Generator):
             return stop.value
 
 
+#: library advice in Python terms → the same advice in the widgets' terms
+_GUI_WORDS = (
+    (re.compile(r"\(?pass spacing=\(z, y, x\) in µm to set it\)?"),
+     "(tick 'override spacing' in Load volume to set it)"),
+    (re.compile(r"pass overwrite=True to replace it"), "tick 'overwrite' to replace it"),
+    (re.compile(r"pass overwrite=True"), "tick 'overwrite'"),
+    (re.compile(r"pass axes=[^;)]*"), "choose the channel axis in Load volume"),
+    (re.compile(r"pass split_labels=False to read it as one channel"), "it is read as one layer per label"),
+)
+
+
+def gui_words(text: str) -> str:
+    """A library message reworded for the GUI (no Python keyword arguments)."""
+    for pat, rep in _GUI_WORDS:
+        text = pat.sub(rep, text)
+    return text
+
+
+def warning_message(message) -> str:
+    """The text of a warning (a ``Warning`` instance or a string), in GUI words."""
+    text = str(message.args[0]) if isinstance(message, Warning) and message.args else str(message)
+    return gui_words(text.strip())
+
+
+def run_step(gen: Generator, notify: bool = True) -> tuple:
+    """Run a step generator to the end on this thread, recording its warnings.
+
+    Returns ``(value, warnings)``, the messages in order, each once. With ``notify`` each
+    message (in GUI words, :func:`gui_words`) is shown as a napari warning notification (a scripted session sees them in the
+    viewer even without ``napari.run()``; they are in ``notification_manager.records``).
+    """
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        value = drain(gen)
+    msgs: list[str] = []
+    for w in rec:
+        m = str(w.message).strip()
+        if issubclass(w.category, DeprecationWarning) or m in msgs:
+            continue
+        msgs.append(m)
+    if notify:
+        for m in msgs:
+            show_warning(gui_words(m))
+    return value, msgs
+
+
 def error_message(exc: BaseException, what: str = "") -> str:
     """A one-line message for a notification: the library error's text, or type and text otherwise."""
     prefix = f"{what} failed: " if what else ""
     if isinstance(exc, (TissueCartographyError, ValueError, OSError)):
-        return prefix + str(exc)
+        return prefix + gui_words(str(exc))
     return prefix + f"{type(exc).__name__}: {exc}"
 
 
@@ -74,6 +127,7 @@ def start_step(
     on_message: Callable[[str], None] | None = None,
     on_error: Callable[[BaseException], None] | None = None,
     on_cancel: Callable[[], None] | None = None,
+    on_warning: Callable[[str], None] | None = None,
     notify_error: Callable[[str], None] | None = None,
     **kwargs,
 ):
@@ -97,6 +151,8 @@ def start_step(
         Called after the error notification.
     on_cancel : callable(), optional
         Called on the GUI thread when the step was cancelled (after the notification).
+    on_warning : callable(str), optional
+        Called with each warning message, after its notification.
     notify_error : callable(str), optional
         Shows the one-line error message; default
         :func:`napari.utils.notifications.show_error` (a widget may drop repeats).
@@ -109,8 +165,39 @@ def start_step(
 
     notify = show_error if notify_error is None else notify_error
     ended = [False]  # set on the GUI thread when the step returned / was cancelled / finished
+    seen: list[str] = []  # warnings shown, each once per run
+
+    def _warn(message, category=UserWarning):
+        if isinstance(category, type) and issubclass(category, DeprecationWarning):
+            return  # library noise, not about the user's data
+        m = warning_message(message)
+        if not m or m in seen:
+            return
+        seen.append(m)
+        show_warning(m)
+        if on_warning is not None:
+            on_warning(m)
+
+    def _warned(args):
+        # superqt relays a warning raised in the worker thread with showwarning's arguments
+        _warn(args[0], args[1] if len(args) > 1 else UserWarning)
+
+    cancelled_once = [False]
+
+    def _cancelled():
+        if cancelled_once[0]:
+            return
+        cancelled_once[0] = True
+        ended[0] = True
+        show_info(f"{what} cancelled; nothing was added")
+        if on_cancel is not None:
+            on_cancel()
 
     def _returned(result):
+        if getattr(worker, "abort_requested", False):
+            # Cancel pressed after the last stage ("making layers"): drop the result
+            _cancelled()
+            return
         ended[0] = True
         if isinstance(result, StepFailed):
             log.info("%s failed:\n%s", what, result.tb)
@@ -119,7 +206,11 @@ def start_step(
                 on_error(result.exc)
             return
         try:
-            on_done(result)
+            with warnings.catch_warnings(record=True) as rec:
+                warnings.simplefilter("always")
+                on_done(result)
+            for w in rec:
+                _warn(w.message, w.category)
         except Exception as exc:  # adding layers failed: same treatment as a failed step
             log.info("%s failed while adding layers:\n%s", what, traceback.format_exc())
             notify(error_message(exc, what))
@@ -138,18 +229,18 @@ def start_step(
 
     worker.returned.connect(_returned)
     worker.yielded.connect(_yielded)
-    def _aborted():
-        ended[0] = True
-        show_info(f"{what} cancelled; nothing was added")
-        if on_cancel is not None:
-            on_cancel()
+    if hasattr(worker, "warned"):
+        worker.warned.connect(_warned)
 
     def _finished():
+        if not ended[0] and getattr(worker, "abort_requested", False):
+            # cancelled during the last stage: superqt emits neither returned nor aborted
+            _cancelled()
         ended[0] = True
         if on_finish is not None:
             on_finish()
 
-    worker.aborted.connect(_aborted)
+    worker.aborted.connect(_cancelled)
     worker.finished.connect(_finished)
     worker.start()
     return worker
