@@ -350,11 +350,11 @@ def test_timelapse_widget(movie, tmp_path):
             time.sleep(0.02)
         assert w.worker is None
         lay = viewer.layers["timelapse channel 0"]
-        assert lay.data.shape == (3, 3, 24, 24)
+        assert lay.data.shape == (3, 3, 1, 24, 24)  # (offset, time, one Z plane, H, W): a movie projection
         assert w.qc_table is not None and w.qc_table["ok"].all()
         assert "3 frames, 0 flagged" in w.qc_label.value
-        ok = np.isfinite(lay.data[0])
-        assert np.abs(lay.data[2][ok] - lay.data[0][ok]).max() < 0.5
+        ok = np.isfinite(lay.data[:, 0])
+        assert np.abs(lay.data[:, 2][ok] - lay.data[:, 0][ok]).max() < 0.5
         # cancel: stops between frames, adds nothing, re-enables the buttons
         w.name.value = "cancelled run"
         assert w.run() is not None

@@ -62,7 +62,7 @@ def test_texture_on_the_surface_is_not_a_mirror_of_the_map(make_napari_viewer):
         front = face_normals(mesh.vertices, mesh.faces) @ -np.asarray(camera.view_direction) > 0.3
         same = turn(on_screen(surf, mesh.vertices), mesh.faces) * turn(mesh.uv, mesh.uv_faces)
         # the map: pixel (row, col) = (0, 0), (0, W-1), (H-1, 0) are (u, v) = (0, 1), (1, 1), (0, 0)
-        _, h, w = flat.data.shape
+        h, w = flat.data.shape[-2:]  # (L, 1, H, W): the displayed axes are (Z plane, H, W)
         corners = on_screen(flat, [[0, 0, 0], [0, 0, w - 1], [0, h - 1, 0]])
         map_turn = turn(corners, np.array([[0, 1, 2]]))[0] * turn(np.array([[0, 1], [1, 1], [0, 0.0]]),
                                                                     np.array([[0, 1, 2]]))[0]

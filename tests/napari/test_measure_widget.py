@@ -46,6 +46,8 @@ def test_measure_and_distortion_widgets(make_napari_viewer, qtbot, wait_widget, 
     # the projection layers may be placed in world µm beside the surface: annotations drawn on
     # them share their scale and translate (pixel coordinates are data coordinates)
     sc, tr = np.asarray(layers[0].scale), np.asarray(layers[0].translate)
+    # the map is (offset, one Z plane, H, W); annotations drawn on it are (offset, row, col)
+    sc, tr = sc[[0, 2, 3]], tr[[0, 2, 3]]
     lab = viewer.add_labels(_tiles(256), name="cells", opacity=0.35, scale=sc[-2:], translate=tr[-2:])
 
     w = MeasureWidget(viewer)

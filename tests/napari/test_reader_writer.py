@@ -37,7 +37,7 @@ def test_get_reader_patterns(tmp_path):
     assert _reader.get_reader(str(tmp_path / "a.obj")) is _reader.read_obj_layers
     assert _reader.get_reader(str(tmp_path / "a.OBJ")) is _reader.read_obj_layers
     assert _reader.get_reader(str(tmp_path / "a.h5")) is _reader.read_h5_layers
-    assert _reader.get_reader(str(tmp_path / "a.tif")) is None
+    assert _reader.get_reader(str(tmp_path / "a.tif")) is _reader.read_tif_layers  # volumes and projections
     assert _reader.get_reader([str(tmp_path / "a.obj"), str(tmp_path / "b.obj")]) is None
 
 
@@ -318,7 +318,7 @@ def test_show_pipeline(make_napari_viewer, embryo, projection):
     surf = viewer.layers["synthetic embryo"]
     assert surf.texture.shape == (64, 64, 3) and len(surf.texcoords) == len(surf.data[0])
     m = viewer.layers["map membrane"]
-    assert m.data.shape == (3, 64, 64) and m.translate[2] > mesh.vertices[:, 2].max()
+    assert m.data.shape == (3, 1, 64, 64) and m.translate[3] > mesh.vertices[:, 2].max()
     assert viewer.dims.ndisplay == 3
     with pytest.raises(InputError, match="show_pipeline"):
         scripting.show_pipeline(viewer, vol, projection, mesh)

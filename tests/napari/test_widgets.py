@@ -97,13 +97,13 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert errors() == []
     for ch in ("membrane", "nuclei"):
         lay = viewer.layers[f"projection {ch}"]
-        assert lay.data.shape == (3, 128, 128)
+        assert lay.data.shape == (3, 1, 128, 128)  # (offset, one Z plane over the volume, H, W)
     assert viewer.layers["projection positions"].data.shape == (3, 128, 128)
     assert viewer.layers["projection normals"].data.shape == (3, 128, 128)
     proj = viewer.layers["projection membrane"].metadata["ntc_projection"]
     # the flat map sits beside the surface (µm), the layer axis in µm offsets, slider at 0 µm
     pl = viewer.layers["projection membrane"]
-    assert pl.translate[2] > verts[:, 2].max() and tuple(pl.scale)[0] == 2.0 and pl.translate[0] == -2.0
+    assert pl.translate[3] > verts[:, 2].max() and tuple(pl.scale)[0] == 2.0 and pl.translate[0] == -2.0
     assert viewer.dims.point[0] == 0.0
     assert proj.data.shape == (2, 3, 128, 128)
     # coverage: the non-NaN fraction of the middle layer is the UV area of the map
@@ -367,9 +367,11 @@ def test_final_status_is_the_last_one_shown(make_napari_viewer, wait_widget, err
     load.path.value = tmp_path / "plain.tif"
     worker = load.load()
     wait_widget(load)
-    assert load._status.value == "Load volume: done"
+    # the file has no calibration: "done", then the warning (also a notification)
+    final = load._status.value
+    assert final.splitlines()[0] == "Load volume: done" and "assuming 1 µm" in final.splitlines()[1]
     worker.yielded.emit("making layers")  # as delivered late by the worker thread
-    assert load._status.value == "Load volume: done"
+    assert load._status.value == final
 
     def slow():
         for k in range(200):
