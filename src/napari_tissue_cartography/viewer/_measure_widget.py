@@ -31,7 +31,7 @@ from ..measure import (
 )
 from ..errors import InputError
 from ..types import Projection
-from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind, surface_to_mesh
+from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind, projection_or_none, surface_to_mesh
 from ._widgets import _StepWidget
 from ._worker import error_message
 
@@ -57,7 +57,7 @@ def layer_geometry(layer):
     """
     if layer is None:
         raise InputError("projection: no projection layer chosen")
-    proj = (layer.metadata or {}).get(PROJECTION_KEY)
+    proj = projection_or_none(layer)  # a time-lapse result: the frame the time slider shows
     if isinstance(proj, Projection):
         return proj
     data = np.asarray(layer.data)
