@@ -47,13 +47,14 @@ def main() -> None:
     viewer = napari.Viewer(show=True, title="napari-tissue-cartography")
     app = QApplication.instance()
     viewer.window._qt_window.resize(*SIZE)
-    docks = []
+    from napari_tissue_cartography.viewer._dock import TissueCartographyWidget
 
-    def dock(widget, name):
-        for d in docks:  # one widget at a time, so each screenshot shows its own
-            d.hide()
-        dw = viewer.window.add_dock_widget(widget, name=name, area="right")
-        docks.append(dw)
+    # the one "Tissue cartography" dock; each screenshot shows the stage's page open
+    main_dock = TissueCartographyWidget(viewer)
+    docks = [viewer.window.add_dock_widget(main_dock, name="Tissue cartography", area="right")]
+
+    def dock(attr):
+        widget = main_dock.show_stage(attr)
         settle()
         return widget
 
@@ -90,7 +91,7 @@ def main() -> None:
         camera.zoom = camera.zoom * 0.9 * float(ext_all[-2:].max() / ext[-2:].max())
 
     # 1. load ----------------------------------------------------------------------------
-    load = dock(w.LoadWidget(viewer), "1 Load volume")
+    load = dock("load")
     load.open_sample()
     wait(load)
     viewer.dims.ndisplay = 2
@@ -99,7 +100,7 @@ def main() -> None:
     shot("load_widget")
 
     # 2. segment and mesh ----------------------------------------------------------------
-    mesh_w = dock(w.MeshWidget(viewer), "2 Segment and mesh")
+    mesh_w = dock("mesh")
     mesh_w.layer.value = viewer.layers["membrane"]  # Otsu, σ 2 µm: the defaults
     mesh_w.surface_kind.value = "shell middle"
     mesh_w.edge_length.value = 3.0
@@ -116,7 +117,7 @@ def main() -> None:
     shot("mesh_widget")
 
     # 3. UV map: a seam through points picked at the two poles (long axis Y) ---------------
-    uv_w = dock(w.UVWidget(viewer), "3 UV map")
+    uv_w = dock("uv")
     uv_w.surface.value = surf
     uv_w.method.value = "seam from points"
     pts_layer = uv_w.add_points()
@@ -138,7 +139,7 @@ def main() -> None:
     shot("uv_widget_cylinder")
 
     # 4. project -------------------------------------------------------------------------
-    proj_w = dock(w.ProjectWidget(viewer), "4 Project")
+    proj_w = dock("project")
     proj_w.channels.value = [viewer.layers["membrane"], viewer.layers["nuclei"]]
     proj_w.surface.value = surf
     proj_w.size.value = 512
@@ -156,9 +157,15 @@ def main() -> None:
     viewer.reset_view()
     frame(viewer.layers["projection membrane"])
     shot("projection_2d")
+    # the map beside the volume in 2D, the volume's Z slider in the middle: both visible
+    for name in ("membrane", "projection membrane", "projection nuclei"):
+        viewer.layers[name].visible = True
+    viewer.dims.set_point(viewer.dims.ndim - 3, 55.0)
+    viewer.reset_view()
+    shot("projection_with_volume_2d")
 
     # 5. vertex shading --------------------------------------------------------------------
-    shade_w = dock(w.ShadingWidget(viewer), "5 Vertex shading")
+    shade_w = dock("shading")
     shade_w.image.value = viewer.layers["nuclei"]
     shade_w.surface.value = surf
     shade_w.offset.value = -2.0  # the nuclei sit 2 µm inside the sheet
@@ -170,7 +177,7 @@ def main() -> None:
     # 6. save ------------------------------------------------------------------------------
     import tempfile
 
-    save_w = dock(w.SaveWidget(viewer), "6 Save")
+    save_w = dock("save")
     save_w.surface.value = surf
     save_w.projection.value = viewer.layers["projection membrane"]
     tmp = tempfile.mkdtemp(prefix="ntc_screens_")
