@@ -83,8 +83,8 @@ def main() -> None:
     def frame(*layers):
         # reset_view fits every layer, hidden ones too; zoom onto these
         ext_all = np.ptp(np.asarray(viewer.layers.extent.world), axis=0)
-        lo = np.min([np.asarray(lay.extent.world)[0] for lay in layers], axis=0)
-        hi = np.max([np.asarray(lay.extent.world)[1] for lay in layers], axis=0)
+        lo = np.min([np.asarray(lay.extent.world)[0][-3:] for lay in layers], axis=0)  # (Z, Y, X)
+        hi = np.max([np.asarray(lay.extent.world)[1][-3:] for lay in layers], axis=0)
         ext = hi - lo
         center = tuple(lo + ext / 2)
         camera.center = center[-2:] if viewer.dims.ndisplay == 2 else center
