@@ -154,13 +154,15 @@ def _eigvalsh3(a00, a11, a22, a01, a02, a12, e0, e1, e2):
             b12 = x12 / p
             r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
             if r <= -1.0:
-                phi = np.pi / 3.0
+                c = 0.5
             elif r >= 1.0:
-                phi = 0.0
+                c = 1.0
             else:
-                phi = np.arccos(r) / 3.0
-            l0 = q + 2.0 * p * np.cos(phi)
-            l2 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+                c = np.cos(np.arccos(r) / 3.0)
+            # cos(phi + 2 pi / 3) = -c / 2 - sin(phi) sqrt(3) / 2, phi in [0, pi / 3]
+            sn = np.sqrt(max(1.0 - c * c, 0.0))
+            l0 = q + 2.0 * p * c
+            l2 = q + p * (-c - 1.7320508075688772 * sn)
             l1 = 3.0 * q - l0 - l2
         e0[i] = l0
         e1[i] = l1
