@@ -95,6 +95,7 @@ from .calculus import (
     uv_field_to_3d,
 )
 from .batch import batch_project, iter_batch_projection, transfer_meshes
+from .classifier import PixelClassifier, load_pixel_classifier, predict_probabilities, train_pixel_classifier
 from . import datasets
 
 __all__ = [
@@ -186,4 +187,8 @@ __all__ = [
     "surface_area",
     "vertex_normals",
     "datasets",
+    "PixelClassifier",
+    "train_pixel_classifier",
+    "predict_probabilities",
+    "load_pixel_classifier",
 ]
