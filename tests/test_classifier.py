@@ -91,22 +91,28 @@ def test_texture_segmented_from_one_percent_scribbles(texture):
 
 def test_blocks_equal_one_piece_exactly(texture):
     vol, fg, scr, clf = texture
-    v = ntc.Volume(vol, SPACING)
-    whole = predict_probabilities(clf, v, block_shape=SHAPE)
     h = clf.halo(SPACING)
     # structure tensor at 4 µm: inner Gaussian (2 µm, radius 3|6 voxels) + 1 difference + outer (4 µm, 6|12)
     assert tuple(h) == (10, 19, 19)
-    for bs in ((5, 7, 11), (32, 13, 64), (16, 64, 9)):
+    sub = vol[:20, 10:50, 14:54]  # a crop through the boundary keeps this test fast
+    v = ntc.Volume(sub, SPACING)
+    whole = predict_probabilities(clf, v, block_shape=sub.shape)
+    assert 0.1 < np.mean(whole[1] > 0.5) < 0.9
+    for bs in ((10, 20, 40), (20, 40, 17), (7, 40, 40)):
         assert np.array_equal(predict_probabilities(clf, v, block_shape=bs), whole), bs
     # a region (the GUI's live preview of one slice) equals the whole prediction there
     sl = predict_probabilities(clf, v, region=(17, slice(None), slice(None)))
     assert np.array_equal(sl, whole[:, 17:18])
-    box = predict_probabilities(clf, v, region=(slice(3, 9), slice(50, 64), slice(0, 20)), block_shape=(2, 3, 7))
-    assert np.array_equal(box, whole[:, 3:9, 50:64, 0:20])
+    box = predict_probabilities(clf, v, region=(slice(3, 9), slice(26, 40), slice(0, 20)), block_shape=(3, 7, 10))
+    assert np.array_equal(box, whole[:, 3:9, 26:40, 0:20])
     # a lazy (dask) volume gives the same result
     da = pytest.importorskip("dask.array")
-    lazy = da.from_array(vol[None], chunks=(1, 8, 16, 16))
-    assert np.array_equal(predict_probabilities(clf, ntc.Volume(lazy, SPACING), block_shape=(9, 20, 20)), whole)
+    lazy = da.from_array(sub[None], chunks=(1, 8, 16, 16))
+    assert np.array_equal(predict_probabilities(clf, ntc.Volume(lazy, SPACING), block_shape=(9, 20, 40)), whole)
+    # and so does the whole volume: the crop's interior equals the full prediction there
+    full = predict_probabilities(clf, ntc.Volume(vol, SPACING))
+    assert not np.array_equal(full[:, :20, 10:50, 14:54], whole)  # the crop's faces differ (reflected there)
+    assert np.array_equal(full[:, :10, 29:31, 33:35], whole[:, :10, 19:21, 19:21])
 
 
 def test_features_of_blocks_are_bit_identical():
