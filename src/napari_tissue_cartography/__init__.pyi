@@ -101,6 +101,7 @@ from .calculus import (
 from .batch import batch_project, console_progress, iter_batch_projection, transfer_meshes
 from .io.zarr import open_movie
 from .pipeline import MeshRecipe, mesh_from_volume, replay_session
+from .classifier import PixelClassifier, load_pixel_classifier, predict_probabilities, train_pixel_classifier
 from . import datasets
 
 __all__ = [
@@ -203,4 +204,8 @@ __all__ = [
     "surface_area",
     "vertex_normals",
     "datasets",
+    "PixelClassifier",
+    "train_pixel_classifier",
+    "predict_probabilities",
+    "load_pixel_classifier",
 ]
