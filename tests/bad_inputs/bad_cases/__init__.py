@@ -15,6 +15,7 @@ from . import (  # noqa: F401
     c_writers,
     c_cli,
     c_types,
+    c_viewer,
 )
 
 
