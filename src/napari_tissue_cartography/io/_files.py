@@ -30,6 +30,9 @@ def _check_input_path(path) -> Path:
         raise InputFileNotFoundError(f"{p}: no such file", p)
     if p.is_dir():
         raise InputError(f"{p}: is a directory, expected a file")
+    eff = os.access in os.supports_effective_ids
+    if not os.access(p, os.R_OK, effective_ids=eff):
+        raise InputError(f"{p}: permission denied: the file is not readable by this user")
     return p
 
 

@@ -72,3 +72,43 @@ def sheet_projection(size: int = 8, grid: str = "center") -> tuple[ntc.Mesh, ntc
 
 def finite(a) -> bool:
     return bool(np.all(np.isfinite(np.asarray(a, float))))
+
+
+def unprivileged(tmp):
+    """Context manager: run the block with an ordinary user's effective uid when the tests run
+    as root (CI does), so that file permissions apply; ``tmp`` (the case's folder) and its
+    parents are made traversable for that user. The saved uid lets the block end as root again."""
+    import contextlib
+    import os
+    from pathlib import Path
+
+    @contextlib.contextmanager
+    def cm():
+        if os.geteuid() != 0:
+            yield
+            return
+        # the Python installation may not be readable by that user: import what the block's
+        # calls import lazily while still root
+        import importlib
+
+        for mod in ("mmap", "tifffile", "json", "napari_tissue_cartography.io.obj",
+                    "napari_tissue_cartography.io.volume", "napari_tissue_cartography.io.projection",
+                    "napari_tissue_cartography.io._files", "napari_tissue_cartography.cli",
+                    "napari_tissue_cartography._project", "napari_tissue_cartography._kernels",
+                    "napari_tissue_cartography.surface", "napari_tissue_cartography.mesh"):
+            importlib.import_module(mod)
+        p = Path(tmp).resolve()
+        for d in [p, *p.parents]:
+            mode = d.stat().st_mode
+            if not mode & 0o001:
+                d.chmod(mode | 0o001)  # traverse only
+        p.chmod(p.stat().st_mode | 0o005)
+        os.setegid(65534)
+        os.seteuid(65534)
+        try:
+            yield
+        finally:
+            os.seteuid(0)
+            os.setegid(0)
+
+    return cm()

@@ -11,7 +11,7 @@ import numpy as np
 
 from _harness import case, unchanged
 
-from ._common import ntc, sphere, tetra
+from ._common import ntc, sphere, tetra, unprivileged
 
 
 def cli(*argv):
@@ -123,9 +123,8 @@ def project_out_in_read_only_folder(tmp):
     d.mkdir()
     d.chmod(0o500)
     try:
-        if os.geteuid() == 0:
-            return
-        rc, err, _ = cli("project", tmp / "v.npy", tmp / "m.obj", "--out", d / "o.tif", "--size", "8")
+        with unprivileged(tmp):
+            rc, err, _ = cli("project", tmp / "v.npy", tmp / "m.obj", "--out", d / "o.tif", "--size", "8")
         expect_one_line_error(rc, err, r"ro")
         assert list(d.iterdir()) == []
     finally:
@@ -291,12 +290,11 @@ def info_obj_with_vn_nan(tmp):
 
 @case("cli", ok=True)
 def info_permission_denied(tmp):
-    if os.geteuid() == 0:
-        return
     ntc.write_obj(tetra(), tmp / "p.obj")
     (tmp / "p.obj").chmod(0)
     try:
-        rc, err, _ = cli("info", tmp / "p.obj")
+        with unprivileged(tmp):
+            rc, err, _ = cli("info", tmp / "p.obj")
         expect_one_line_error(rc, err, r"p\.obj")
         assert len(err.strip().splitlines()) == 1, err
     finally:

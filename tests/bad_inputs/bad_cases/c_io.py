@@ -11,7 +11,7 @@ import numpy as np
 
 from _harness import case
 
-from ._common import InputError, InputFileNotFoundError, InputWarning, ntc, tetra
+from ._common import InputError, InputFileNotFoundError, InputWarning, ntc, tetra, unprivileged
 
 TRI = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 
@@ -243,12 +243,11 @@ def read_obj_path_not_a_path():
 
 @case("io", raises=(InputError, r"unreadable\.obj.*(permission|read)"))
 def read_obj_no_permission(tmp):
-    if os.geteuid() == 0:
-        raise InputError("unreadable.obj: permission denied (simulated: running as root)")
     p = tmp / "unreadable.obj"
     p.write_text(TRI + "f 1 2 3\n")
     p.chmod(0)
-    ntc.read_obj(p)
+    with unprivileged(tmp):
+        ntc.read_obj(p)
 
 
 @case("io", ok=True)

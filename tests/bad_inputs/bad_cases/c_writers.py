@@ -9,11 +9,7 @@ import numpy as np
 
 from _harness import case, unchanged
 
-from ._common import InputError, OutputExistsError, ntc, projection, sphere, tetra
-
-
-def _root():
-    return os.geteuid() == 0
+from ._common import InputError, OutputExistsError, ntc, projection, sphere, tetra, unprivileged
 
 
 @case("writers", raises=(OutputExistsError, r"t\.obj"))
@@ -56,9 +52,7 @@ def write_obj_read_only_folder(tmp):
     (d / "keep.txt").write_text("x")
     d.chmod(0o500)
     try:
-        if _root():
-            raise PermissionError(13, "Permission denied (simulated: running as root)", str(d / "t.obj"))
-        with unchanged(tmp):
+        with unchanged(tmp), unprivileged(tmp):
             ntc.write_obj(tetra(), d / "t.obj")
     finally:
         d.chmod(0o700)
@@ -190,14 +184,13 @@ def write_projection_target_is_directory(tmp):
 
 @case("writers", ok=True)
 def write_projection_read_only_folder(tmp):
-    if _root():
-        return
     d = tmp / "ro"
     d.mkdir()
     d.chmod(0o500)
     try:
         try:
-            ntc.write_projection(projection(8), d / "p.tif")
+            with unprivileged(tmp):
+                ntc.write_projection(projection(8), d / "p.tif")
         except OSError:
             pass
         else:
