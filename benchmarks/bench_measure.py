@@ -98,6 +98,7 @@ def main(argv=None):
 
     import napari_tissue_cartography as ntc
     from napari_tissue_cartography import measure as M
+    from napari_tissue_cartography.measure._distortion import _cell_weights
 
     tmp = tempfile.mkdtemp(prefix="bench_measure_")
     ico = trimesh.creation.icosphere(subdivisions=4, radius=10.0)
@@ -125,7 +126,7 @@ def main(argv=None):
             d = np.load(f"{tmp}/btc_distortion_{n}.npy")
             ours = M.area_factor(pos, grid="btc", mesh=mesh) * (n - 1) ** 2
             # undo the half-cell weights of the square's edge pixels for a like-for-like ratio
-            ours /= M._cell_weights(n, n, "btc")
+            ours /= _cell_weights(n, n, "btc")
             ok = np.isfinite(d) & np.isfinite(ours) & (d > 0)
             agree = f"{np.median(np.abs(ours[ok] / d[ok] - 1)):.3f}"
         area = ntc.surface_area(mesh)

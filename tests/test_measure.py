@@ -395,30 +395,7 @@ def test_orientation_angle_and_large_label_ids():
     np.testing.assert_allclose(df.loc[10**15].to_numpy(float), small.loc[7].to_numpy(float))
 
 
-def _douglas_peucker_reference(pts, tol):
-    """The hand-written Douglas-Peucker that measure used before skimage's approximate_polygon
-    (distance to the chord segment): the reference its perimeters are compared with."""
-    n = len(pts)
-    keep = np.zeros(n, bool)
-    keep[[0, n - 1]] = True
-    stack = [(0, n - 1)]
-    while stack:
-        s, e = stack.pop()
-        if e <= s + 1:
-            continue
-        a, d = pts[s], pts[e] - pts[s]
-        p = pts[s + 1 : e] - a
-        l2 = d @ d
-        t = np.clip(p @ d / l2, 0, 1) if l2 > 0 else np.zeros(len(p))
-        dist = ((p - t[:, None] * d) ** 2).sum(1)
-        k = int(np.argmax(dist))
-        if dist[k] > tol * tol:
-            keep[s + 1 + k] = True
-            stack += [(s, s + 1 + k), (s + 1 + k, e)]
-    return pts[keep]
-
-
-def test_outline_simplification_matches_the_former_douglas_peucker():
+def test_outline_simplification_kernel_matches_its_reference():
     from scipy import ndimage as ndi
     from skimage.measure import find_contours
 
@@ -427,11 +404,13 @@ def test_outline_simplification_matches_the_former_douglas_peucker():
     M = importlib.import_module("napari_tissue_cartography.measure._labels")
     img = ndi.gaussian_filter(np.random.default_rng(0).random((256, 256)), 4) > 0.5
 
-    def length(c):
-        return np.sqrt((np.diff(c, axis=0) ** 2).sum(1)).sum()
+    from napari_tissue_cartography._kernels import douglas_peucker_kernel, douglas_peucker_reference
 
+    raw = find_contours(np.pad(img.astype(float), 1), 0.5)
+    assert len(raw) > 20
+    for c in raw:
+        np.testing.assert_array_equal(douglas_peucker_kernel(np.ascontiguousarray(c), 0.5),
+                                      douglas_peucker_reference(c, 0.5))
     new = M._contours(img, 0.5)
-    old = [_douglas_peucker_reference(c, 0.5) - 1 for c in find_contours(np.pad(img.astype(float), 1), 0.5)]
-    assert len(new) == len(old) > 20
-    rel = [abs(length(a) - length(b)) / length(b) for a, b in zip(new, old)]
-    assert max(rel) < 0.01 and np.mean(rel) < 1e-3
+    assert len(new) == len(raw) and all(len(a) <= len(b) for a, b in zip(new, raw))
+    assert sum(len(a) for a in new) < 0.5 * sum(len(b) for b in raw)  # the staircase is simplified

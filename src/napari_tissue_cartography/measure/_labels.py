@@ -56,11 +56,11 @@ def _contours(mask: np.ndarray, tolerance: float) -> list[np.ndarray]:
     simplified (Douglas-Peucker, ``tolerance`` px) to remove the pixel staircase."""
     from skimage.measure import find_contours
 
-    from skimage.measure import approximate_polygon
-
     cs = find_contours(np.pad(mask.astype(np.float64), 1), 0.5)
     if tolerance > 0:
-        cs = [approximate_polygon(c, float(tolerance)) for c in cs]
+        from .._kernels import douglas_peucker_kernel  # compiled: skimage's approximate_polygon is 10x slower here
+
+        cs = [c[douglas_peucker_kernel(np.ascontiguousarray(c), float(tolerance))] for c in cs]
     return [c - 1 for c in cs]
 
 
