@@ -43,7 +43,7 @@ shape = a["shape"]
 c = np.array(shape) / 2
 meshes = [ellipsoid_mesh(c, (0.3 * min(shape),) * 3, 24, 48) for _ in range(a["T"])]
 import napari_tissue_cartography.batch as B
-vols = B._movie_frames(__import__("pathlib").Path(a["movie"]))[: a["T"]]
+vols = __import__("napari_tissue_cartography.batch._inputs", fromlist=["x"])._movie_frames(__import__("pathlib").Path(a["movie"]))[: a["T"]]
 t0 = time.perf_counter()
 if a.get("single"):
     v = ntc.read_volume(a["movie"], t=0)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import napari_tissue_cartography as ntc
-from napari_tissue_cartography import batch as B
+from napari_tissue_cartography import batch as B  # noqa: F401
+from napari_tissue_cartography.batch._inputs import _mesh_from_recipe
 from napari_tissue_cartography.errors import Cancelled, InputError
 from napari_tissue_cartography.pipeline import (
     MeshRecipe,
@@ -46,7 +47,7 @@ def test_same_mesh_through_viewer_step_batch_and_pipeline():
     assert MeshRecipe.from_dict(meta["ntc_recipe"]) == recipe
     # batch, from the recipe object and from its JSON form
     for r in (recipe, json.loads(json.dumps(recipe.to_dict()))):
-        m = B._mesh_from_recipe(vol, r)
+        m = _mesh_from_recipe(vol, r)
         assert np.array_equal(m.vertices, direct.vertices) and np.array_equal(m.faces, direct.faces)
     # the widget's defaults are the recipe's defaults
     data0, _ = _step_mesh(vol)
@@ -76,11 +77,11 @@ def test_shell_and_mask_routes_match_the_step():
 def test_old_batch_recipe_form_is_read_with_its_own_defaults():
     vol = blob_volume()
     old = {"segment": {"threshold": 50.0}, "marching_cubes": {}}
-    m = B._mesh_from_recipe(vol, old)
+    m = _mesh_from_recipe(vol, old)
     ref = ntc.marching_cubes(ntc.segment(vol, threshold=50.0), spacing=vol.spacing, largest_component=True)
     assert np.array_equal(m.vertices, ref.vertices) and np.array_equal(m.faces, ref.faces)
     with pytest.raises(InputError, match="unsupported keys"):
-        B._mesh_from_recipe(vol, {"segment": {"thresh": 50.0}})
+        _mesh_from_recipe(vol, {"segment": {"thresh": 50.0}})
 
 
 def test_recipe_dict_round_trip_and_bad_fields():

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import EXPECTED_ERRORS, InputError
+from ..errors import EXPECTED_ERRORS, InputError
 
 __all__ = ["project_frame", "open_scheduler", "Progress", "console_progress"]
 
@@ -37,8 +37,8 @@ def project_frame(i, vol_item, mesh, row, *, spacing, size, offsets, grid, chann
     -------
     (i, row, projection or None, files, failure reason or "")
     """
-    from . import _project
-    from .batch import _load_volume
+    from .. import _project
+    from ._inputs import _load_volume
 
     row = dict(row)
     proj = None
@@ -53,7 +53,7 @@ def project_frame(i, vol_item, mesh, row, *, spacing, size, offsets, grid, chann
             del vol
             proj.metadata.update(frame=i, qc_ok=bool(row["ok"]), qc_reason=row.get("reason", ""))
             if out_dir is not None:
-                from .io import write_obj, write_projection
+                from ..io import write_obj, write_projection
 
                 out = Path(out_dir)
                 written = write_projection(proj, out / f"projection_{i:04d}.tif", overwrite=overwrite)
@@ -72,7 +72,7 @@ def project_frame(i, vol_item, mesh, row, *, spacing, size, offsets, grid, chann
         row["ok"] = False
         row["reason"] = f"{row['reason']}; {failure}" if row.get("reason") else failure
     if store_path is not None:
-        from .io.zarr import MovieStore
+        from ..io.zarr import MovieStore
 
         store = MovieStore(store_path, "r+")
         if proj is not None and proj.data.shape != store.shape[1:]:
@@ -87,7 +87,7 @@ def project_frame(i, vol_item, mesh, row, *, spacing, size, offsets, grid, chann
 
 def mesh_frame(i, vol_item, recipe, spacing):
     """Mesh frame ``i`` by the recipe (a task of the meshing phase)."""
-    from .batch import _load_volume, _mesh_from_recipe
+    from ._inputs import _load_volume, _mesh_from_recipe
 
     vol = _load_volume(vol_item, f"volumes[{i}]", spacing)
     return _mesh_from_recipe(vol, recipe)
