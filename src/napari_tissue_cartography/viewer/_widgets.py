@@ -153,7 +153,13 @@ class _StepWidget(Container):
         show_error(msg)
 
     def _fail(self, exc: BaseException):
-        """Report bad input found on the GUI thread (before a worker starts)."""
+        """Report bad input found on the GUI thread (before a worker starts); a bug is logged
+        with its traceback as well."""
+        import traceback
+
+        from ._worker import log_failure
+
+        log_failure(self.what, exc, "".join(traceback.format_exception(exc)))
         self._show_error(error_message(exc, self.what))
         self._status.value = f"failed: {exc}"[:300]
 

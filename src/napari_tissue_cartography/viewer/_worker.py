@@ -108,6 +108,17 @@ def error_message(exc: BaseException, what: str = "") -> str:
     return prefix + f"{type(exc).__name__}: {exc}"
 
 
+def log_failure(what: str, exc: BaseException, tb: str) -> None:
+    """Log a failed step: the library's expected errors briefly, anything else (a bug) with its
+    traceback at error level, so that the notification the user sees is backed by a report."""
+    from ..errors import EXPECTED_ERRORS
+
+    if isinstance(exc, EXPECTED_ERRORS):
+        log.info("%s failed:\n%s", what, tb)
+    else:
+        log.error("%s failed with an unexpected error (a bug: please report it):\n%s", what, tb)
+
+
 def _guarded(step: Callable[..., Generator], args, kwargs):
     """Wrap a step generator so that an exception becomes a returned StepFailed."""
     try:
@@ -200,7 +211,7 @@ def start_step(
             return
         ended[0] = True
         if isinstance(result, StepFailed):
-            log.info("%s failed:\n%s", what, result.tb)
+            log_failure(what, result.exc, result.tb)
             notify(error_message(result.exc, what))
             if on_error is not None:
                 on_error(result.exc)
@@ -212,7 +223,7 @@ def start_step(
             for w in rec:
                 _warn(w.message, w.category)
         except Exception as exc:  # adding layers failed: same treatment as a failed step
-            log.info("%s failed while adding layers:\n%s", what, traceback.format_exc())
+            log_failure(f"{what} (adding layers)", exc, traceback.format_exc())
             notify(error_message(exc, what))
             if on_error is not None:
                 on_error(exc)
