@@ -10,6 +10,12 @@
 The projection is found in an Image layer's ``metadata["ntc_projection"]`` (layers made by
 the project widget, or opened from a projection file); a plain positions Image layer
 (3, H, W), µm, is accepted too (geometry only, no intensity columns).
+
+Movies (a Time-lapse result, or a movie store opened with the plugin's reader: layers
+``(L, T, 1, H, W)`` carrying every frame's Projection): a ``(T, H, W)`` (or ``(T, 1, H, W)``,
+which overlays the movie in the viewer) Labels layer is measured frame by frame, each frame
+with its own geometry, into one table with a ``frame`` column; Points and Tracks drawn on
+the movie are mapped to 3D through their own frame's positions (:func:`annotations_to_3d`).
 """
 
 from __future__ import annotations
@@ -31,17 +37,26 @@ from ..measure import (
 )
 from ..errors import InputError
 from ..types import Projection
-from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind, projection_or_none, surface_to_mesh
+from ._layers import (
+    PROJECTION_KEY,
+    add_layer_tuples,
+    layer_kind,
+    movie_frames,
+    movie_source,
+    projection_or_none,
+    surface_to_mesh,
+)
 from ._widgets import _StepWidget
 from ._worker import error_message
 
-__all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic", "layer_to_pixels"]
+__all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic", "layer_to_pixels",
+           "movie_labels", "measure_movie_labels", "annotations_to_3d"]
 
 
 def _is_projection_source(layer) -> bool:
     if layer_kind(layer) != "image":
         return False
-    if isinstance((layer.metadata or {}).get(PROJECTION_KEY), Projection):
+    if isinstance((layer.metadata or {}).get(PROJECTION_KEY), Projection) or movie_frames(layer) is not None:
         return True
     shape = getattr(layer.data, "shape", ())
     return len(shape) == 3 and shape[0] == 3
@@ -117,6 +132,114 @@ def write_csv_atomic(df, path, overwrite: bool = False) -> Path:
     return write_table(df, path, overwrite=overwrite)
 
 
+def movie_labels(labels_layer, projection_layer) -> np.ndarray | None:
+    """The ``(T, H, W)`` labels of a Labels layer drawn on a movie layer, or None when the
+    projection layer is not a movie of T > 1 frames or the labels are not one plane per frame.
+
+    Accepted: ``(T, H, W)`` and ``(T, 1, H, W)`` (the latter overlays the movie layer's time
+    and single-Z axes in the viewer).
+    """
+    frames = movie_frames(projection_layer)
+    if frames is None or len(frames) < 2 or labels_layer is None:
+        return None
+    proj = projection_or_none(projection_layer)
+    if proj is None:
+        return None
+    hw = tuple(proj.shape)
+    data = labels_layer.data
+    shape = tuple(getattr(data, "shape", ()))
+    n = len(frames)
+    if len(shape) == 3 and shape == (n,) + hw:
+        return np.asarray(data)
+    if len(shape) == 4 and shape == (n, 1) + hw:
+        return np.asarray(data)[:, 0]
+    return None
+
+
+def measure_movie_labels(labels_layer, projection_layer, *, intensity: bool = True):
+    """Measure a movie's labels frame by frame (each frame with its own geometry): one table
+    with a ``frame`` column (:func:`~napari_tissue_cartography.measure_labels` on the movie).
+
+    Raises
+    ------
+    InputError
+        The projection layer is not a movie, or the labels are not ``(T, H, W)`` /
+        ``(T, 1, H, W)`` on its grid.
+    """
+    lab = movie_labels(labels_layer, projection_layer)
+    if lab is None:
+        raise InputError(
+            f"labels: {getattr(labels_layer, 'name', None)!r} is not one (H, W) plane per frame of the movie "
+            f"{getattr(projection_layer, 'name', None)!r}; expected (T, H, W) or (T, 1, H, W) labels"
+        )
+    return measure_labels(movie_source(projection_layer), lab, intensity=intensity)
+
+
+def _frame_column(data: np.ndarray, kind: str) -> int | None:
+    """The column of an annotation layer's data that is the movie's time axis, or None.
+
+    Tracks: ``(id, t, ...)``: column 1. Points drawn on a movie layer (L, T, 1, H, W): with 4
+    or more columns the time axis is the 4th from the end (``(..., t, z, row, col)``).
+    """
+    if kind == "tracks":
+        return 1
+    return data.shape[1] - 4 if data.shape[1] >= 4 else None
+
+
+def annotations_to_3d(annotation_layer, projection_layer) -> np.ndarray:
+    """Points or Tracks drawn on a projection (a movie: each on its own frame) → 3D, µm.
+
+    Each point is mapped through the positions of the frame it lies on (a Time-lapse result
+    or a movie store: the per-frame Projections, :func:`~napari_tissue_cartography.tracks_to_3d`);
+    on a single projection, through that projection.
+
+    Returns
+    -------
+    Tracks: (N, 5) ``(track_id, t, z, y, x)``; Points on a movie: (N, 4) ``(t, z, y, x)``;
+    Points on one projection: (N, 3) ``(z, y, x)``. NaN rows for points off the layout (or on
+    a frame that failed).
+
+    Raises
+    ------
+    InputError
+        Not a Points or Tracks layer, no projection, a frame index out of range.
+    """
+    if annotation_layer is None:
+        raise InputError("map to 3D: no Points or Tracks layer chosen")
+    kind = layer_kind(annotation_layer)
+    if kind not in ("points", "tracks"):
+        raise InputError(f"map to 3D: {annotation_layer.name!r} is a {kind} layer; expected Points or Tracks")
+    geom = layer_geometry(projection_layer)
+    frames = movie_frames(projection_layer)
+    data = np.asarray(annotation_layer.data, float)
+    if data.ndim != 2 or data.shape[0] == 0:
+        raise InputError(f"map to 3D: {annotation_layer.name!r} holds no points")
+    rc = layer_to_pixels(data, annotation_layer, projection_layer)
+    tcol = _frame_column(data, kind) if frames is not None else None
+    if kind == "tracks":
+        t = data[:, 1] if frames is not None else np.zeros(len(data))
+    elif tcol is None:
+        return points_to_3d(geom, rc)
+    else:
+        t = data[:, tcol]
+    t = np.round(t).astype(int)
+    n = len(frames) if frames is not None else 1
+    bad = (t < 0) | (t >= n)
+    if bad.any():
+        raise InputError(f"map to 3D: frame {int(t[bad][0])} of {annotation_layer.name!r} is out of range for "
+                         f"{n} frames")
+    xyz = np.full((len(data), 3), np.nan)
+    for ti in np.unique(t):
+        sel = t == ti
+        proj = frames[int(ti)] if frames is not None else geom
+        if proj is None:
+            continue  # the frame failed: no geometry, NaN
+        xyz[sel] = points_to_3d(proj, rc[sel])
+    if kind == "tracks":
+        return np.column_stack([data[:, 0], t, xyz])
+    return np.column_stack([t, xyz])
+
+
 def _measure_step(geom, labels, intensity: bool):
     yield "measuring labels"
     df = measure_labels(geom, labels, intensity=intensity)
@@ -187,8 +310,17 @@ class MeasureWidget(_StepWidget):
         return lab_layer, geom, hw, _labels_plane(self.viewer, lab_layer, hw)
 
     def run(self, _=None):
-        """Start the measurement in a worker (errors become notifications)."""
+        """Start the measurement in a worker (errors become notifications).
+
+        On a movie layer with ``(T, H, W)`` labels every frame is measured with its own
+        geometry (one table, a ``frame`` column)."""
         try:
+            src = self.projection_box.value
+            lab_layer = self.labels_box.value
+            mlab = movie_labels(lab_layer, src) if src is not None else None
+            if mlab is not None:
+                return self._run(_measure_step, movie_source(src), mlab, bool(self.intensity.value),
+                                 on_done=lambda df: self._show(df, lab_layer))
             lab_layer, geom, hw, labels = self._labels_on_grid()
             if labels.shape != tuple(hw):
                 src = self.projection_box.value
@@ -216,15 +348,18 @@ class MeasureWidget(_StepWidget):
     def _show(self, df, lab_layer):
         self.results = df
         self._measured_layer = lab_layer
-        feats = df.copy()
-        feats.insert(0, "index", df["label"].to_numpy())
-        try:
-            lab_layer.features = feats
-        except Exception as exc:  # a layer whose data changed shape meanwhile: keep the table
-            show_error(f"measure labels: could not set the layer's features: {exc}")
+        movie = "frame" in df.columns
+        if not movie:  # a movie's labels repeat over frames: napari's features are per label value
+            feats = df.copy()
+            feats.insert(0, "index", df["label"].to_numpy())
+            try:
+                lab_layer.features = feats
+            except Exception as exc:  # a layer whose data changed shape meanwhile: keep the table
+                show_error(f"measure labels: could not set the layer's features: {exc}")
         self._fill_table(df)
         self.export_button.enabled = True
-        self._status.value = f"{len(df)} labels measured; total area {df['area_um2'].sum():.4g} µm²"
+        where = f" over {df['frame'].nunique()} frames" if movie else ""
+        self._status.value = f"{len(df)} labels measured{where}; total area {df['area_um2'].sum():.4g} µm²"
 
     def _fill_table(self, df):
         from magicgui.widgets import Table
@@ -269,6 +404,20 @@ class MeasureWidget(_StepWidget):
             if ann is None:
                 raise InputError("map to 3D: no Points, Shapes or Tracks layer chosen")
             kind = layer_kind(ann)
+            if kind in ("points", "tracks") and movie_frames(src) is not None:
+                out = annotations_to_3d(ann, src)
+                ok = np.all(np.isfinite(out[:, -3:]), axis=1)
+                if not ok.any():
+                    raise InputError(f"map to 3D: no point of {ann.name!r} lies on its frame's layout")
+                meta = {"units": "frame, µm (Z, Y, X)"}
+                if kind == "tracks":
+                    layer = self.viewer.add_tracks(out[ok], name=f"{ann.name} 3D", metadata=meta)
+                else:
+                    layer = self.viewer.add_points(out[ok], name=f"{ann.name} 3D", size=2.0, face_color="yellow",
+                                                   metadata=meta)
+                self._status.value = (f"{int(ok.sum())} {'track ' if kind == 'tracks' else ''}points in 3D through "
+                                      f"their frames' positions ({int((~ok).sum())} off the layout)")
+                return layer
             if kind == "points":
                 rc = layer_to_pixels(ann.data, ann, src)
                 p3 = points_to_3d(geom, rc)

@@ -19,6 +19,13 @@ and ilastik h5 maps.
   another h5 volume is read with
   :func:`napari_tissue_cartography.read_volume` (one with a time axis in its axistags:
   (T, Z, Y, X) layers too).
+* ``*.ome.zarr`` / ``*.zarr``: a movie store written by
+  :func:`napari_tissue_cartography.batch_project` (``out="name.ome.zarr"``) opens lazily as
+  one (L, T, 1, H, W) Image layer per channel (dask over the store: a frame is read when the
+  time slider shows it; the offsets have their own slider); each layer carries the per-frame
+  Projections (:class:`~._layers.StoreFrames`), so
+  :func:`napari_tissue_cartography.viewer.projection_of` gives the frame shown, with that
+  frame's own positions and normals. Other zarr folders are left to other readers.
 """
 
 from __future__ import annotations
@@ -31,8 +38,8 @@ from .. import io as ntc_io
 from ..types import Projection
 from ._layers import PROJECTION_KEY, mesh_to_surface_tuple, projection_texture, volume_to_layer_tuples
 
-__all__ = ["get_reader", "read_obj_layers", "read_h5_layers", "read_tif_layers", "find_projection",
-           "projection_sidecar"]
+__all__ = ["get_reader", "read_obj_layers", "read_h5_layers", "read_tif_layers", "read_movie_layers",
+           "is_movie_store", "find_projection", "projection_sidecar"]
 
 _H5 = (".h5", ".hdf5", ".hdf")
 _TIF = (".tif", ".tiff")
@@ -44,7 +51,9 @@ def get_reader(path):
         if len(path) != 1:
             return None
         path = path[0]
-    p = str(path).lower()
+    p = str(path).lower().rstrip("/\\")
+    if p.endswith(".zarr"):
+        return read_movie_layers if is_movie_store(str(path).rstrip("/\\")) else None
     if p.endswith(".obj"):
         return read_obj_layers
     if p.endswith(_H5):
@@ -52,6 +61,29 @@ def get_reader(path):
     if p.endswith(_TIF):
         return read_tif_layers
     return None
+
+
+def is_movie_store(path) -> bool:
+    """Whether ``path`` is a movie store of this package (a zarr folder with ``ntc`` attributes)."""
+    from ..io.zarr import STORE_FORMAT, is_ome_zarr
+
+    if not is_ome_zarr(path):
+        return False
+    try:
+        import zarr
+
+        attrs = dict(zarr.open_group(str(path), mode="r").attrs)
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return (attrs.get("ntc") or {}).get("format") == STORE_FORMAT
+
+
+def read_movie_layers(path):
+    """A movie store → one lazy (L, T, 1, H, W) Image layer per channel (see the module docstring)."""
+    from ._layers import store_to_layer_tuples
+
+    p = _one(path)
+    return store_to_layer_tuples(Path(str(p).rstrip("/\\")))
 
 
 def projection_sidecar(path) -> Path | None:

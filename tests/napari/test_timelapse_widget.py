@@ -1,0 +1,220 @@
+"""The Time-lapse widget: chain / direct, directions, transfer-only, the movie store, progress,
+cancel and resume (napari under Xvfb).
+
+The movie is a sphere that grows (radius 7 + 1.5 t µm) in a linear intensity field; the
+reference UV map lies on frame 0 (or the key frame) and is carried to the others.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+pytest.importorskip("zarr")
+pytest.importorskip("ome_zarr")
+
+import napari_tissue_cartography as ntc  # noqa: E402
+from napari_tissue_cartography.datasets import ellipsoid_mesh  # noqa: E402
+from napari_tissue_cartography.errors import Cancelled  # noqa: E402
+
+T = 3
+SHAPE = (26, 28, 30)
+CENTER = np.array([13.0, 14.0, 15.0])
+SIZE = 24
+
+
+def radius(t):
+    return 7.0 + 1.5 * t
+
+
+def sphere(t, uv=False):
+    m = ellipsoid_mesh(CENTER, (radius(t),) * 3, 12, 24)
+    return m if uv else ntc.Mesh(m.vertices, m.faces, name=f"frame {t}")
+
+
+def volumes():
+    zz, yy, xx = np.meshgrid(*[np.arange(n, dtype=np.float32) for n in SHAPE], indexing="ij")
+    return np.stack([100 + 2 * zz - yy + 0.5 * xx + 3 * t for t in range(T)]).astype(np.float32)
+
+
+@pytest.fixture
+def scene(make_napari_viewer, tmp_path):
+    from napari_tissue_cartography.io import write_obj
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
+    from napari_tissue_cartography.viewer._timelapse_widget import TimelapseWidget
+
+    (tmp_path / "meshes").mkdir()
+    for t in range(T):
+        write_obj(sphere(t), tmp_path / "meshes" / f"frame_{t}.obj")
+    viewer = make_napari_viewer(show=True)
+    data, kw, _ = mesh_to_surface_tuple(sphere(0, uv=True), "reference")
+    viewer.add_surface(data, **kw)
+    viewer.add_image(volumes(), name="movie", scale=(1, 1, 1, 1))
+    for t in range(T):
+        data, kw, _ = mesh_to_surface_tuple(sphere(t), f"mesh {t}")
+        viewer.add_surface(data, **kw)
+    w = TimelapseWidget(viewer)
+    viewer.window.add_dock_widget(w, name="Time-lapse")
+    w.reference.value = viewer.layers["reference"]
+    w.mesh_glob.value = str(tmp_path / "meshes" / "*.obj")
+    w.volume_layer.value = viewer.layers["movie"]
+    w.size.value = SIZE
+    w.offsets.value = "-1, 0, 1"
+    return viewer, w, tmp_path
+
+
+def _messages(w):
+    seen = []
+    w._status.changed.connect(lambda v: seen.append(str(v)))
+    return seen
+
+
+def test_project_into_a_movie_store(scene, wait_widget, errors):
+    viewer, w, tmp = scene
+    store = tmp / "tl.ome.zarr"
+    w.store.value = str(store)
+    seen = _messages(w)
+    worker = w.run()
+    assert worker is not None
+    assert worker.pbar.total == 2 * T + 2  # napari's progress: transfer, projection, start, layers
+    wait_widget(w, 180_000)
+    assert not errors(), errors()
+    # progress per phase reached the status line, with counts and the frame
+    assert any("transfer" in m and f"{T}/{T}" in m for m in seen), seen
+    assert any(m.startswith("Time-lapse: project 3/3") and "done 3, failed 0" in m for m in seen), seen
+    assert w._status.value.startswith("Time-lapse: done")
+    lay = viewer.layers["timelapse channel 0"]
+    assert lay.data.shape == (3, T, 1, SIZE, SIZE) and hasattr(lay.data, "compute")  # read back from the store
+    assert lay.metadata["ntc_store"] == str(store)
+    # every QC row is in the widget's table
+    assert w.qc_view.native.rowCount() == T and w.qc_table["ok"].all()
+    assert list(w.qc_table["status"]) == ["done"] * T
+    assert "3 frames, 0 flagged" in w.qc_label.value
+    for t in range(T):
+        p = ntc.read_projection(store, t=t)
+        assert np.array_equal(np.asarray(lay.data[:, t, 0]), p.data[0], equal_nan=True)
+        r = np.nanmax(np.linalg.norm(p.positions - CENTER[:, None, None], axis=0))
+        np.testing.assert_allclose(r, radius(t), rtol=0.03)
+    # run again: the store is complete, every frame skipped (resume)
+    seen.clear()
+    assert w.run() is not None
+    wait_widget(w, 180_000)
+    assert list(w.qc_table["status"]) == ["skipped"] * T
+    assert any("skipped 3" in m for m in seen), seen
+    from qtpy.QtWidgets import QApplication
+
+    QApplication.processEvents()
+    img = w.native.grab().toImage()
+    img.save(str(tmp / "timelapse_widget.png"))
+    assert img.width() > 100 and img.height() > 300
+
+
+def test_direct_forward_from_a_key_frame(scene, wait_widget, errors):
+    viewer, w, tmp = scene
+    w.mesh_source.value = "Surface layers"
+    w.mesh_layers.value = [viewer.layers[f"mesh {t}"] for t in range(T)]
+    assert w.mesh_layers.visible and not w.mesh_glob.visible
+    w.mode.value = "direct"
+    w.direction.value = "forward"
+    w.key_frame.value = 1
+    # the reference lies on frame 1 here: frame 1's sphere with the UV map
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
+
+    data, kw, _ = mesh_to_surface_tuple(sphere(1, uv=True), "reference 1")
+    viewer.add_surface(data, **kw)
+    w.reference.value = viewer.layers["reference 1"]
+    w.name.value = "direct"
+    assert w.run() is not None
+    wait_widget(w, 180_000)
+    assert not errors(), errors()
+    q = w.qc_table
+    assert list(q["frame"]) == [0, 1, 2]
+    assert not q["ok"][0] and "not computed (direction=forward)" in q["reason"][0]
+    assert q["ok"][1] and q["ok"][2], q["reason"].tolist()
+    assert list(q["status"]) == ["failed", "done", "done"]
+    assert w.qc_view.native.rowCount() == T and "1 flagged" in w.qc_label.value
+    lay = viewer.layers["direct channel 0"]
+    assert lay.data.shape == (3, T, 1, SIZE, SIZE)
+    assert np.isnan(lay.data[:, 0]).all() and np.isfinite(lay.data[:, 2]).mean() > 0.5
+
+
+def test_transfer_meshes_only(scene, wait_widget, errors):
+    viewer, w, tmp = scene
+    w.job.value = "transfer meshes only"
+    assert not w.volume_layer.visible and not w.size.visible and not w.store.visible
+    w.out_dir.value = str(tmp / "transferred")
+    n_images = sum(1 for lay in viewer.layers if type(lay).__name__ == "Image")
+    seen = _messages(w)
+    assert w.run() is not None
+    wait_widget(w, 180_000)
+    assert not errors(), errors()
+    assert any("transfer 3/3" in m for m in seen), seen
+    assert w.qc_table["ok"].all() and w.qc_view.native.rowCount() == T
+    for t in range(T):
+        lay = viewer.layers[f"timelapse {t}"]
+        m = lay.metadata["ntc_mesh"]
+        assert m.has_uv and np.allclose(m.vertices, sphere(t).vertices)
+        assert lay.visible == (t == 0)
+    # the files ntc transfer writes; no volume read, no image layer made
+    assert sorted(p.name for p in (tmp / "transferred").iterdir()) == [
+        "frame_0_uv.obj", "frame_1_uv.obj", "frame_2_uv.obj", "qc.csv", "qc.svg"]
+    assert sum(1 for lay in viewer.layers if type(lay).__name__ == "Image") == n_images
+    # the library's own answer: the same meshes
+    ref = w.reference.value.metadata["ntc_mesh"]
+    lib, _, _ = ntc.batch.transfer_meshes(ref, [sphere(t) for t in range(T)])
+    for t in range(T):
+        assert np.allclose(viewer.layers[f"timelapse {t}"].metadata["ntc_mesh"].uv, lib[t].uv)
+
+
+def _store_equal(a, b):
+    from napari_tissue_cartography.io import zarr as Z
+
+    sa, sb = Z.open_movie(a), Z.open_movie(b)
+    assert np.array_equal(sa.status(), sb.status())
+    for nm in ("0", "positions", "normals"):
+        assert np.array_equal(sa._group[nm][:], sb._group[nm][:], equal_nan=True), nm
+    for t in range(sa.n_frames):
+        ma, mb = sa.mesh(t), sb.mesh(t)
+        assert np.array_equal(ma.vertices, mb.vertices) and np.array_equal(ma.uv, mb.uv)
+        qa, qb = ({k: v for k, v in s._frame_attrs(t)["qc"].items() if "seconds" not in k} for s in (sa, sb))
+        assert qa == qb
+    assert sa.parameters == sb.parameters
+
+
+def test_cancel_leaves_a_resumable_store(scene, wait_widget, errors):
+    from napari_tissue_cartography.io.zarr import open_movie
+    from napari_tissue_cartography.viewer._worker import drain
+    from napari_tissue_cartography.viewer._timelapse_widget import timelapse_step
+
+    viewer, w, tmp = scene
+    ref = sphere(0, uv=True)
+    meshes = str(tmp / "meshes" / "*.obj")
+    kw = dict(spacing=(1.0, 1.0, 1.0), size=SIZE, offsets=(-1.0, 0.0, 1.0))
+    clean = tmp / "clean.ome.zarr"
+    drain(timelapse_step(volumes(), meshes, ref, out=str(clean), **kw))
+    # cancel mid-run: after the first frame is in the store
+    part = tmp / "part.ome.zarr"
+
+    def after_first():
+        return part.exists() and int((open_movie(part).status() == 1).sum()) >= 1
+
+    with pytest.raises(Cancelled, match="resume"):
+        drain(timelapse_step(volumes(), meshes, ref, out=str(part), cancel=after_first, **kw))
+    assert list(open_movie(part).status()) == [1, 0, 0]
+    # the widget: Cancel at once, then Run again with resume ticked
+    w.store.value = str(part)
+    w.name.value = "resumed"
+    assert w.run() is not None
+    w.cancel()
+    wait_widget(w, 180_000)
+    assert "resumed channel 0" not in viewer.layers and w._event.is_set()
+    assert w.run_button.enabled and not w._cancel.enabled
+    assert w.resume.value
+    assert w.run() is not None
+    wait_widget(w, 180_000)
+    assert not errors(), errors()
+    assert "resumed channel 0" in viewer.layers
+    assert list(w.qc_table["status"]) == ["skipped", "done", "done"]
+    _store_equal(part, clean)
