@@ -65,25 +65,38 @@ def scene(make_napari_viewer, tmp_path):
     return viewer, w, tmp_path
 
 
-def _messages(w):
-    seen = []
-    w._status.changed.connect(lambda v: seen.append(str(v)))
-    return seen
+def _wait(w, seen=None, timeout=180.0):
+    """Wait for the widget's worker, recording what its status line shows meanwhile."""
+    import time
+
+    from qtpy.QtWidgets import QApplication
+
+    t0 = time.time()
+    while w.worker is not None and time.time() - t0 < timeout:
+        QApplication.processEvents()
+        if seen is not None and (not seen or seen[-1] != w._status.value):
+            seen.append(w._status.value)
+        time.sleep(0.005)
+    assert w.worker is None
 
 
 def test_project_into_a_movie_store(scene, wait_widget, errors):
     viewer, w, tmp = scene
     store = tmp / "tl.ome.zarr"
     w.store.value = str(store)
-    seen = _messages(w)
+    seen = []
     worker = w.run()
     assert worker is not None
     assert worker.pbar.total == 2 * T + 2  # napari's progress: transfer, projection, start, layers
-    wait_widget(w, 180_000)
+    _wait(w, seen)
     assert not errors(), errors()
-    # progress per phase reached the status line, with counts and the frame
-    assert any("transfer" in m and f"{T}/{T}" in m for m in seen), seen
-    assert any(m.startswith("Time-lapse: project 3/3") and "done 3, failed 0" in m for m in seen), seen
+    # progress per phase: every step of the transfer and of the projection, with counts
+    msgs = w.messages
+    assert [m.split(":")[0] for m in msgs if m.startswith(("transfer", "project"))] == [
+        f"transfer {k}/{T}" for k in range(1, T + 1)] + [f"project {k}/{T}" for k in range(1, T + 1)], msgs
+    assert "done 3, failed 0, skipped 0" in msgs[-2], msgs
+    # ... and reached the status line
+    assert any(m.startswith("Time-lapse: transfer") or m.startswith("Time-lapse: project") for m in seen), seen
     assert w._status.value.startswith("Time-lapse: done")
     lay = viewer.layers["timelapse channel 0"]
     assert lay.data.shape == (3, T, 1, SIZE, SIZE) and hasattr(lay.data, "compute")  # read back from the store
@@ -98,11 +111,10 @@ def test_project_into_a_movie_store(scene, wait_widget, errors):
         r = np.nanmax(np.linalg.norm(p.positions - CENTER[:, None, None], axis=0))
         np.testing.assert_allclose(r, radius(t), rtol=0.03)
     # run again: the store is complete, every frame skipped (resume)
-    seen.clear()
     assert w.run() is not None
     wait_widget(w, 180_000)
     assert list(w.qc_table["status"]) == ["skipped"] * T
-    assert any("skipped 3" in m for m in seen), seen
+    assert any("skipped 3" in m for m in w.messages), w.messages
     from qtpy.QtWidgets import QApplication
 
     QApplication.processEvents()
@@ -146,11 +158,10 @@ def test_transfer_meshes_only(scene, wait_widget, errors):
     assert not w.volume_layer.visible and not w.size.visible and not w.store.visible
     w.out_dir.value = str(tmp / "transferred")
     n_images = sum(1 for lay in viewer.layers if type(lay).__name__ == "Image")
-    seen = _messages(w)
     assert w.run() is not None
     wait_widget(w, 180_000)
     assert not errors(), errors()
-    assert any("transfer 3/3" in m for m in seen), seen
+    assert any(m.startswith("transfer 3/3") for m in w.messages), w.messages
     assert w.qc_table["ok"].all() and w.qc_view.native.rowCount() == T
     for t in range(T):
         lay = viewer.layers[f"timelapse {t}"]

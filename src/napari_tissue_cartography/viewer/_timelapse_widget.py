@@ -360,6 +360,9 @@ class TimelapseWidget(_StepWidget):
         self._event = None
         self.qc_table = None
         self._z_range = None
+        #: the progress messages of the last run, in order (each also went to the status line
+        #: and advanced napari's progress bar)
+        self.messages: list[str] = []
         self.extend([self.job, self.reference, self.mesh_source, self.mesh_glob, self.mesh_layers,
                      self.volume_source, self.volume_layer, self.volume_glob, self.key_frame, self.mode,
                      self.direction, self.method, self.size, self.offsets, self.grid, self.store, self.resume,
@@ -425,6 +428,13 @@ class TimelapseWidget(_StepWidget):
     # running ----------------------------------------------------------------------------
     def run(self, _=None):
         """Start the job in a thread worker (returns the worker, or None on bad input)."""
+        worker = self._start()
+        if worker is not None:
+            self.messages = []
+            worker.yielded.connect(lambda m: self.messages.append(m) if isinstance(m, str) else None)
+        return worker
+
+    def _start(self):
         self._z_range = None
         common = dict(key_frame=int(self.key_frame.value), mode=self.mode.value, direction=self.direction.value,
                       method=self.method.value, out_dir=self._out_dir(), overwrite=bool(self.overwrite.value))
