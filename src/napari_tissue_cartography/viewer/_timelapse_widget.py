@@ -480,6 +480,7 @@ class TimelapseWidget(_StepWidget):
         self.qc_label.value = f"{len(table)} frames, {bad} flagged" + (" (see the reason column)" if bad else "")
         tv = self.qc_view.native
         tv.resizeRowsToContents()
+        tv.resizeColumnsToContents()
         # every row visible (up to 25; beyond, the table scrolls)
         rows_h = sum(tv.rowHeight(i) for i in range(min(len(table), 25)))
         tv.setMinimumHeight(min(max(160, rows_h + tv.horizontalHeader().height() + 24), 720))
