@@ -229,3 +229,37 @@ def test_cancel_leaves_a_resumable_store(scene, wait_widget, errors):
     assert "resumed channel 0" in viewer.layers
     assert list(w.qc_table["status"]) == ["skipped", "done", "done"]
     _store_equal(part, clean)
+
+
+def test_segment_each_frame_reports_the_meshing_phase(scene, wait_widget, errors):
+    viewer, w, tmp = scene
+    zz, yy, xx = np.meshgrid(*[np.arange(n, dtype=np.float32) for n in SHAPE], indexing="ij")
+    d = np.sqrt((zz - CENTER[0]) ** 2 + (yy - CENTER[1]) ** 2 + (xx - CENTER[2]) ** 2)
+    balls = np.stack([(d < radius(t)).astype(np.float32) * 100 for t in range(T)])
+    viewer.add_image(balls, name="balls", scale=(1, 1, 1, 1))
+    w.volume_layer.value = viewer.layers["balls"]
+    w.mesh_source.value = "segment each frame"
+    assert w.threshold.visible and not w.mesh_glob.visible and not w.mesh_layers.visible
+    w.threshold.value = "50"
+    w.sigma.value = 1.0
+    w.name.value = "segmented"
+    worker = w.run()
+    assert worker is not None and worker.pbar.total == 3 * T + 2
+    wait_widget(w, 300_000)
+    assert not errors(), errors()
+    phases = [m.split(" ")[0] for m in w.messages if m.startswith(("mesh", "transfer", "project"))]
+    assert phases == ["mesh"] * T + ["transfer"] * T + ["project"] * T, w.messages
+    # every frame projected; the key frame's analytic reference sits ~0.15 µm off the segmented
+    # surface, above the strict QC limit: flagged (with its reason), its neighbours pass
+    q = w.qc_table
+    assert list(q["status"]) == ["done"] * T
+    assert q["ok"][1] and q["ok"][2], q["reason"].tolist()
+    assert q["ok"][0] or "mean distance" in q["reason"][0]
+    lay = viewer.layers["segmented channel 0"]
+    assert lay.data.shape == (3, T, 1, SIZE, SIZE)
+    from napari_tissue_cartography.viewer._layers import FRAMES_KEY
+
+    for t in range(T):  # each frame's own surface: the ball's radius
+        p = lay.metadata[FRAMES_KEY][t]
+        r = np.nanmedian(np.linalg.norm(p.positions - CENTER[:, None, None], axis=0))
+        np.testing.assert_allclose(r, radius(t), atol=0.6)

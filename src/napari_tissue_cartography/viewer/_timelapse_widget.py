@@ -1,8 +1,9 @@
 """Time-lapse dock widget: carry a reference UV map through a movie (and project every frame).
 
 The widget only translates layers: the reference Surface layer becomes a
-:class:`~napari_tissue_cartography.Mesh`, the frame meshes come from OBJ files (a glob) or
-from Surface layers, the volumes from a 4D Image layer (T, Z, Y, X) (one channel) or files.
+:class:`~napari_tissue_cartography.Mesh`, the frame meshes come from OBJ files (a glob), from
+Surface layers, or from segmenting each frame (a
+:class:`~napari_tissue_cartography.pipeline.MeshRecipe`: threshold and smoothing), the volumes from a 4D Image layer (T, Z, Y, X) (one channel) or files.
 Two jobs:
 
 * **project movie**: :func:`napari_tissue_cartography.batch.iter_batch_projection` (``chain``:
@@ -35,6 +36,7 @@ from magicgui.widgets import (
     CheckBox,
     ComboBox,
     FileEdit,
+    FloatSpinBox,
     Label,
     LineEdit,
     PushButton,
@@ -63,6 +65,7 @@ _QC_SHOWN = ["frame", "ok", "status", "source_frame", "mean_distance", "hausdorf
              "reason"]
 
 JOBS = ("project movie", "transfer meshes only")
+MESH_SOURCES = ("files (glob)", "Surface layers", "segment each frame")
 MODES = ("chain", "direct")
 DIRECTIONS = ("both", "forward", "backward")
 
@@ -171,14 +174,16 @@ def _direct_transfer(reference, meshes, *, key_frame, direction, method, cancel,
 
 def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, size=256, offsets=(0.0,),
                    method="shrinkwrap", mode="chain", direction="both", grid="center", out_dir=None, out=None,
-                   resume=True, overwrite=False, cancel=None, name="timelapse", z_range=None):
+                   resume=True, overwrite=False, cancel=None, name="timelapse", z_range=None, recipe=None):
     """Step generator of the *project movie* job: yields progress messages, returns
     ``(layer tuples, qc table)``.
 
     Parameters are those of :func:`~napari_tissue_cartography.batch.iter_batch_projection`;
     ``mode="direct"`` transfers the reference onto each frame independently (then projects
     every frame with its own map); ``out`` is a movie store ``NAME.ome.zarr`` (``resume``
-    goes on with an interrupted one). The movie is returned as one Image layer tuple per
+    goes on with an interrupted one); ``meshes=None`` with a ``recipe``
+    (:class:`~napari_tissue_cartography.pipeline.MeshRecipe`) segments and meshes every frame
+    (chain mode). The movie is returned as one Image layer tuple per
     channel, data ``(L, T, 1, H, W)`` float32 (NaN where a frame failed), a movie projection
     (:func:`~._layers.movie_to_layer_tuples`, or :func:`~._layers.store_to_layer_tuples`
     read lazily from the store): every frame's Projection travels with it, so Measure,
@@ -199,6 +204,8 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
         raise InputError(f"mode: expected one of {MODES}, got {mode!r}")
     if direction not in DIRECTIONS:
         raise InputError(f"direction: expected one of {DIRECTIONS}, got {direction!r}")
+    if meshes is None and mode == "direct":
+        raise InputError("mode: 'direct' needs the frame meshes; segmenting each frame works with 'chain'")
     out = None if out in (None, "") else str(out)
     yield "carrying the UV map through the frames"
 
@@ -223,7 +230,7 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
         for fr in iter_batch_projection(
             vols, ms, ref, key_frame=key_frame, size=size, offsets=offsets, grid=grid, method=method,
             direction=direction, spacing=spacing, out_dir=out_dir, out=out, resume=resume, overwrite=overwrite,
-            cancel=cancel, keep_projections=out is None, progress=lambda d, t, m: put(m),
+            cancel=cancel, keep_projections=out is None, progress=lambda d, t, m: put(m), recipe=recipe,
         ):
             results.append(fr)
         return results, transfer_rows
@@ -320,8 +327,10 @@ class TimelapseWidget(_StepWidget):
         super().__init__(napari_viewer, labels=True)
         self.job = ComboBox(label="job", choices=list(JOBS), value=JOBS[0])
         self.reference = self._layer_box("reference (UV)", ("surface",))
-        self.mesh_source = ComboBox(label="frame meshes", choices=["files (glob)", "Surface layers"],
-                                    value="files (glob)")
+        self.mesh_source = ComboBox(label="frame meshes", choices=list(MESH_SOURCES), value="files (glob)")
+        self.threshold = LineEdit(label="threshold", value="otsu",
+                                  tooltip="segmentation of each frame: 'otsu', 'li', ... or a number")
+        self.sigma = FloatSpinBox(label="smoothing σ (px)", value=2.0, min=0.0, max=50.0, step=0.5)
         self.mesh_glob = LineEdit(label="mesh files", value="meshes/*.obj")
 
         def surface_choices(_w=None):
@@ -363,7 +372,8 @@ class TimelapseWidget(_StepWidget):
         #: the progress messages of the last run, in order (each also went to the status line
         #: and advanced napari's progress bar)
         self.messages: list[str] = []
-        self.extend([self.job, self.reference, self.mesh_source, self.mesh_glob, self.mesh_layers,
+        self.extend([self.job, self.reference, self.mesh_source, self.mesh_glob, self.mesh_layers, self.threshold,
+                     self.sigma,
                      self.volume_source, self.volume_layer, self.volume_glob, self.key_frame, self.mode,
                      self.direction, self.method, self.size, self.offsets, self.grid, self.store, self.resume,
                      self.out_dir, self.overwrite, self.name, self.run_button, self._cancel, self._status,
@@ -375,8 +385,10 @@ class TimelapseWidget(_StepWidget):
     def _sources_changed(self, _=None):
         project = self.job.value == JOBS[0]
         files = self.mesh_source.value == "files (glob)"
+        segment = self.mesh_source.value == "segment each frame"
         self.mesh_glob.visible = files
-        self.mesh_layers.visible = not files
+        self.mesh_layers.visible = self.mesh_source.value == "Surface layers"
+        self.threshold.visible = self.sigma.visible = segment and project
         vfiles = self.volume_source.value == "files (glob)"
         for w in (self.volume_source, self.size, self.offsets, self.grid, self.store, self.resume):
             w.visible = project
@@ -385,6 +397,10 @@ class TimelapseWidget(_StepWidget):
 
     # inputs -----------------------------------------------------------------------------
     def _meshes(self):
+        if self.mesh_source.value == "segment each frame":
+            if self.job.value == JOBS[1]:
+                raise InputError("frame meshes: 'transfer meshes only' needs meshes (OBJ files or Surface layers)")
+            return None
         if self.mesh_source.value == "files (glob)":
             meshes = self.mesh_glob.value.strip()
             if not meshes:
@@ -449,6 +465,16 @@ class TimelapseWidget(_StepWidget):
                                  total=(n + 2) if n else 0, **common)
             volumes, meshes, ref, spacing, offs, store = self._inputs()
             n = volumes.shape[0] if hasattr(volumes, "shape") else (len(meshes) if isinstance(meshes, list) else None)
+            recipe = None
+            if meshes is None:
+                from ..pipeline import MeshRecipe
+
+                th = self.threshold.value.strip() or "otsu"
+                try:
+                    th = float(th)
+                except ValueError:
+                    pass
+                recipe = MeshRecipe(threshold=th, sigma=float(self.sigma.value))
         except InputError as exc:
             self._fail(exc)
             return None
@@ -456,8 +482,8 @@ class TimelapseWidget(_StepWidget):
         return self._run(
             timelapse_step, volumes, meshes, ref, spacing=spacing, size=int(self.size.value), offsets=offs,
             grid=self.grid.value, out=store, resume=bool(self.resume.value), cancel=self._event,
-            name=self.name.value or "timelapse", z_range=self._z_range, on_done=self._done,
-            total=(2 * n + 2) if n else 0, **common,
+            name=self.name.value or "timelapse", z_range=self._z_range, on_done=self._done, recipe=recipe,
+            total=((3 if recipe is not None else 2) * n + 2) if n else 0, **common,
         )
 
     def cancel(self, _=None):
