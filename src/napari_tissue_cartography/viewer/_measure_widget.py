@@ -37,15 +37,8 @@ from ..measure import (
 )
 from ..errors import InputError
 from ..types import Projection
-from ._layers import (
-    PROJECTION_KEY,
-    add_layer_tuples,
-    layer_kind,
-    movie_frames,
-    movie_source,
-    projection_or_none,
-    surface_to_mesh,
-)
+from ._layers import PROJECTION_KEY, add_layer_tuples, layer_kind, projection_or_none, surface_to_mesh
+from ._movie import movie_frames, movie_source
 from ._widgets import _StepWidget
 from ._worker import error_message
 

@@ -23,7 +23,7 @@ and ilastik h5 maps.
   :func:`napari_tissue_cartography.batch_project` (``out="name.ome.zarr"``) opens lazily as
   one (L, T, 1, H, W) Image layer per channel (dask over the store: a frame is read when the
   time slider shows it; the offsets have their own slider); each layer carries the per-frame
-  Projections (:class:`~._layers.StoreFrames`), so
+  Projections (:class:`~._movie.StoreFrames`), so
   :func:`napari_tissue_cartography.viewer.projection_of` gives the frame shown, with that
   frame's own positions and normals. Other zarr folders are left to other readers.
 """
@@ -80,7 +80,7 @@ def is_movie_store(path) -> bool:
 
 def read_movie_layers(path):
     """A movie store → one lazy (L, T, 1, H, W) Image layer per channel (see the module docstring)."""
-    from ._layers import store_to_layer_tuples
+    from ._movie import store_to_layer_tuples
 
     p = _one(path)
     return store_to_layer_tuples(Path(str(p).rstrip("/\\")))

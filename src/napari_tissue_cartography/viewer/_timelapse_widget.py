@@ -185,7 +185,7 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
     (:class:`~napari_tissue_cartography.pipeline.MeshRecipe`) segments and meshes every frame
     (chain mode). The movie is returned as one Image layer tuple per
     channel, data ``(L, T, 1, H, W)`` float32 (NaN where a frame failed), a movie projection
-    (:func:`~._layers.movie_to_layer_tuples`, or :func:`~._layers.store_to_layer_tuples`
+    (:func:`~._layers.movie_to_layer_tuples`, or :func:`~._movie.store_to_layer_tuples`
     read lazily from the store): every frame's Projection travels with it, so Measure,
     Distortion and Save take the frame the time slider shows.
 
@@ -198,7 +198,8 @@ def timelapse_step(volumes, meshes, reference, *, spacing=None, key_frame=0, siz
     from ..batch import iter_batch_projection
     from ..transfer import qc_table
 
-    from ._layers import movie_to_layer_tuples, store_to_layer_tuples
+    from ._layers import movie_to_layer_tuples
+    from ._movie import store_to_layer_tuples
 
     if mode not in MODES:
         raise InputError(f"mode: expected one of {MODES}, got {mode!r}")
