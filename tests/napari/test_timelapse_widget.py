@@ -7,7 +7,6 @@ reference UV map lies on frame 0 (or the key frame) and is carried to the others
 
 from __future__ import annotations
 
-import threading
 
 import numpy as np
 import pytest

@@ -26,7 +26,6 @@ table (failing frames flagged, with the reason).
 
 from __future__ import annotations
 
-import logging
 import queue
 import threading
 from pathlib import Path
@@ -51,8 +50,6 @@ from ._layers import layer_kind, surface_to_mesh
 from ._widgets import _StepWidget
 
 __all__ = ["TimelapseWidget", "timelapse_step", "transfer_step", "JOBS", "MODES", "DIRECTIONS"]
-
-log = logging.getLogger(__name__)
 
 #: What this widget uses of the private ``_StepWidget`` base (``viewer/_widgets.py``):
 #: ``__init__(viewer, **container_kwargs)`` setting ``viewer``, ``worker``, ``_status``,
@@ -489,9 +486,16 @@ class TimelapseWidget(_StepWidget):
 
     def cancel(self, _=None):
         """Stop after the current frame; nothing is added (a movie store keeps the frames done)."""
+        running = self.worker is not None
         if self._event is not None:
             self._event.set()
         super().cancel()
+        store = self.store.value.strip()
+        if running and store and self.job.value == JOBS[0]:
+            from napari.utils.notifications import show_info
+
+            show_info(f"Time-lapse: the movie store {store} keeps the frames done; Run again with "
+                      "'resume' ticked to finish it")
 
     def _show_qc(self, table):
         self.qc_table = table
