@@ -30,6 +30,7 @@ from ._api import (
     shade_vertices,
     show_pipeline,
 )
+from ._measure import annotations_to_3d, measure_movie_labels
 from ._steps import SEGMENT_METHODS, SURFACE_KINDS, UV_METHODS, parse_offsets, uv_distortion
 
 __all__ = [
@@ -44,6 +45,8 @@ __all__ = [
     "shade_vertices",
     "save_results",
     "projection_of",
+    "measure_movie_labels",
+    "annotations_to_3d",
     "show_pipeline",
     "parse_offsets",
     "uv_distortion",

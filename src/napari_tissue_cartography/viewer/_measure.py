@@ -1,0 +1,205 @@
+"""Measuring layers of the viewer: the geometry behind a layer, label planes on the projection
+grid, movie labels measured frame by frame, annotations mapped to 3D (no Qt: the Measure widget
+and the viewer API both use these)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..measure import measure_labels, points_to_3d
+from ..errors import InputError
+from ..types import Projection
+from ._layers import PROJECTION_KEY, layer_kind, projection_or_none
+from ._movie import movie_frames, movie_source
+
+__all__ = ["layer_geometry", "write_csv_atomic", "layer_to_pixels",
+           "movie_labels", "measure_movie_labels", "annotations_to_3d"]
+
+
+def _is_projection_source(layer) -> bool:
+    if layer_kind(layer) != "image":
+        return False
+    if isinstance((layer.metadata or {}).get(PROJECTION_KEY), Projection) or movie_frames(layer) is not None:
+        return True
+    shape = getattr(layer.data, "shape", ())
+    return len(shape) == 3 and shape[0] == 3
+
+
+def layer_geometry(layer):
+    """The Projection of an Image layer, or its (3, H, W) positions array.
+
+    Raises
+    ------
+    InputError
+        The layer is not a projection layer nor a (3, H, W) positions image.
+    """
+    if layer is None:
+        raise InputError("projection: no projection layer chosen")
+    proj = projection_or_none(layer)  # a time-lapse result: the frame the time slider shows
+    if isinstance(proj, Projection):
+        return proj
+    data = np.asarray(layer.data)
+    if layer_kind(layer) == "image" and data.ndim == 3 and data.shape[0] == 3:
+        return data.astype(np.float64)
+    raise InputError(
+        f"projection: layer {layer.name!r} carries no projection (metadata['{PROJECTION_KEY}']) and is not a "
+        f"(3, H, W) positions image (shape {getattr(layer.data, 'shape', None)})"
+    )
+
+
+def _labels_plane(viewer, layer, hw: tuple[int, int]) -> np.ndarray:
+    """The (H, W) labels of a Labels layer; a stack (…, H, W) drawn over an (L, H, W)
+    projection gives the plane at the viewer's current slider position."""
+    data = np.asarray(layer.data)
+    if data.ndim > 2 and tuple(data.shape[-2:]) == tuple(hw):
+        lead = data.shape[:-2]
+        step = tuple(viewer.dims.current_step)[-data.ndim :][: len(lead)] if viewer is not None else ()
+        idx = tuple(min(int(s), n - 1) for s, n in zip(step, lead)) if len(step) == len(lead) else (0,) * len(lead)
+        plane = data[idx]
+        if not plane.any():
+            # the current plane is empty: use the only non-empty one, if there is one
+            flat = data.reshape((-1,) + tuple(hw))
+            nz = [i for i in range(len(flat)) if flat[i].any()]
+            if len(nz) == 1:
+                plane = flat[nz[0]]
+        return plane
+    return data
+
+
+def layer_to_pixels(coords, layer, image_layer) -> np.ndarray:
+    """(N, 2) (row, col) pixels of the image layer for (N, D) data coordinates of ``layer``.
+
+    Applies both layers' scale and translate on the last two axes (world coordinates in
+    between), so points drawn on a scaled projection land on the right pixels.
+    """
+    c = np.asarray(coords, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] < 2:
+        raise InputError(f"{layer.name}: expected (N, 2+) coordinates, got shape {c.shape}")
+    c = c[:, -2:]
+    world = c * np.asarray(layer.scale, float)[-2:] + np.asarray(layer.translate, float)[-2:]
+    return (world - np.asarray(image_layer.translate, float)[-2:]) / np.asarray(image_layer.scale, float)[-2:]
+
+
+def write_csv_atomic(df, path, overwrite: bool = False) -> Path:
+    """Write a DataFrame to CSV atomically (``.csv`` appended when missing; folders created).
+
+    Raises ``FileExistsError`` (:class:`~napari_tissue_cartography.OutputExistsError`) when
+    ``path`` exists and ``overwrite`` is False.
+    """
+    from ..io import write_table
+
+    path = Path(path)
+    if path.suffix.lower() != ".csv":
+        path = path.with_suffix(".csv")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_table(df, path, overwrite=overwrite)
+
+
+def movie_labels(labels_layer, projection_layer) -> np.ndarray | None:
+    """The ``(T, H, W)`` labels of a Labels layer drawn on a movie layer, or None when the
+    projection layer is not a movie of T > 1 frames or the labels are not one plane per frame.
+
+    Accepted: ``(T, H, W)`` and ``(T, 1, H, W)`` (the latter overlays the movie layer's time
+    and single-Z axes in the viewer).
+    """
+    frames = movie_frames(projection_layer)
+    if frames is None or len(frames) < 2 or labels_layer is None:
+        return None
+    proj = projection_or_none(projection_layer)
+    if proj is None:
+        return None
+    hw = tuple(proj.shape)
+    data = labels_layer.data
+    shape = tuple(getattr(data, "shape", ()))
+    n = len(frames)
+    if len(shape) == 3 and shape == (n,) + hw:
+        return np.asarray(data)
+    if len(shape) == 4 and shape == (n, 1) + hw:
+        return np.asarray(data)[:, 0]
+    return None
+
+
+def measure_movie_labels(labels_layer, projection_layer, *, intensity: bool = True):
+    """Measure a movie's labels frame by frame (each frame with its own geometry): one table
+    with a ``frame`` column (:func:`~napari_tissue_cartography.measure_labels` on the movie).
+
+    Raises
+    ------
+    InputError
+        The projection layer is not a movie, or the labels are not ``(T, H, W)`` /
+        ``(T, 1, H, W)`` on its grid.
+    """
+    lab = movie_labels(labels_layer, projection_layer)
+    if lab is None:
+        raise InputError(
+            f"labels: {getattr(labels_layer, 'name', None)!r} is not one (H, W) plane per frame of the movie "
+            f"{getattr(projection_layer, 'name', None)!r}; expected (T, H, W) or (T, 1, H, W) labels"
+        )
+    return measure_labels(movie_source(projection_layer), lab, intensity=intensity)
+
+
+def _frame_column(data: np.ndarray, kind: str) -> int | None:
+    """The column of an annotation layer's data that is the movie's time axis, or None.
+
+    Tracks: ``(id, t, ...)``: column 1. Points drawn on a movie layer (L, T, 1, H, W): with 4
+    or more columns the time axis is the 4th from the end (``(..., t, z, row, col)``).
+    """
+    if kind == "tracks":
+        return 1
+    return data.shape[1] - 4 if data.shape[1] >= 4 else None
+
+
+def annotations_to_3d(annotation_layer, projection_layer) -> np.ndarray:
+    """Points or Tracks drawn on a projection (a movie: each on its own frame) → 3D, µm.
+
+    Each point is mapped through the positions of the frame it lies on (a Time-lapse result
+    or a movie store: the per-frame Projections, :func:`~napari_tissue_cartography.tracks_to_3d`);
+    on a single projection, through that projection.
+
+    Returns
+    -------
+    Tracks: (N, 5) ``(track_id, t, z, y, x)``; Points on a movie: (N, 4) ``(t, z, y, x)``;
+    Points on one projection: (N, 3) ``(z, y, x)``. NaN rows for points off the layout (or on
+    a frame that failed).
+
+    Raises
+    ------
+    InputError
+        Not a Points or Tracks layer, no projection, a frame index out of range.
+    """
+    if annotation_layer is None:
+        raise InputError("map to 3D: no Points or Tracks layer chosen")
+    kind = layer_kind(annotation_layer)
+    if kind not in ("points", "tracks"):
+        raise InputError(f"map to 3D: {annotation_layer.name!r} is a {kind} layer; expected Points or Tracks")
+    geom = layer_geometry(projection_layer)
+    frames = movie_frames(projection_layer)
+    data = np.asarray(annotation_layer.data, float)
+    if data.ndim != 2 or data.shape[0] == 0:
+        raise InputError(f"map to 3D: {annotation_layer.name!r} holds no points")
+    rc = layer_to_pixels(data, annotation_layer, projection_layer)
+    tcol = _frame_column(data, kind) if frames is not None else None
+    if kind == "tracks":
+        t = data[:, 1] if frames is not None else np.zeros(len(data))
+    elif tcol is None:
+        return points_to_3d(geom, rc)
+    else:
+        t = data[:, tcol]
+    t = np.round(t).astype(int)
+    n = len(frames) if frames is not None else 1
+    bad = (t < 0) | (t >= n)
+    if bad.any():
+        raise InputError(f"map to 3D: frame {int(t[bad][0])} of {annotation_layer.name!r} is out of range for "
+                         f"{n} frames")
+    xyz = np.full((len(data), 3), np.nan)
+    for ti in np.unique(t):
+        sel = t == ti
+        proj = frames[int(ti)] if frames is not None else geom
+        if proj is None:
+            continue  # the frame failed: no geometry, NaN
+        xyz[sel] = points_to_3d(proj, rc[sel])
+    if kind == "tracks":
+        return np.column_stack([data[:, 0], t, xyz])
+    return np.column_stack([t, xyz])
