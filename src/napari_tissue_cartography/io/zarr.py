@@ -394,6 +394,56 @@ class MovieStore:
         self._ntc["qc"] = _json_safe(table.to_dict("list"))
         self._group.attrs["ntc"] = self._ntc
 
+    # ---- tissue flow (written by flow_movie): one entry per frame pair t -> t+1
+    def write_flow(self, k: int, maps: dict, *, n_pairs: int, parameters: dict, summary: dict) -> None:
+        """Write the flow maps of frame pair ``k`` (``velocity`` (3, H, W), the others (H, W)),
+        then ``flow_status[k]`` = complete; the arrays are made on the first call."""
+        k = int(k)
+        g = self._group
+        _, _, _, h, w = self.shape
+        zf = g.metadata.zarr_format
+        th, tw = min(TILE, h), min(TILE, w)
+        if "flow_status" not in g or g["flow_status"].shape[0] != n_pairs:
+            kw = dict(fill_value=np.nan, dtype="float32", overwrite=True)
+            if zf == 2:
+                kw["chunk_key_encoding"] = {"name": "v2", "separator": "/"}
+            for nm, a in maps.items():
+                a = np.asarray(a)
+                shape = (n_pairs,) + a.shape
+                chunks = (1,) + a.shape[:-2] + (th, tw)
+                kw2 = dict(kw)
+                if zf == 3:
+                    kw2["dimension_names"] = ["t", "axis", "y", "x"] if a.ndim == 3 else ["t", "y", "x"]
+                g.create_array(nm, shape=shape, chunks=chunks, **kw2)
+            g.create_array("flow_status", shape=(n_pairs,), chunks=(1,), dtype="uint8", fill_value=0, overwrite=True)
+            self._ntc["flow"] = {"parameters": _json_safe(parameters), "arrays": sorted(maps), "summary": []}
+        g["flow_status"][k] = NOT_DONE
+        for nm, a in maps.items():
+            g[nm][k] = np.asarray(a, dtype=np.float32)
+        flow = dict(self._ntc.get("flow") or {})
+        rows = [r for r in flow.get("summary", []) if r.get("pair") != k] + [_json_safe(summary)]
+        flow["summary"] = sorted(rows, key=lambda r: r.get("pair", 0))
+        self._ntc["flow"] = flow
+        g.attrs["ntc"] = self._ntc
+        g["flow_status"][k] = COMPLETE  # last: the pair counts only now
+
+    def flow_status(self) -> np.ndarray:
+        """(T-1,) uint8 per frame pair: 0 not done, 1 complete; empty without flow."""
+        if "flow_status" not in self._group:
+            return np.zeros(0, np.uint8)
+        return np.asarray(self._group["flow_status"][:])
+
+    def flow_arrays(self) -> dict:
+        """name -> the store's (T-1, ...) flow array (zarr, lazy)."""
+        names = (self._ntc.get("flow") or {}).get("arrays", [])
+        return {nm: self._group[nm] for nm in names if nm in self._group}
+
+    def flow_table(self):
+        """The per-pair flow summary (pandas DataFrame) written by flow_movie."""
+        import pandas as pd
+
+        return pd.DataFrame((self._ntc.get("flow") or {}).get("summary", []))
+
     def remove_partial_files(self) -> None:
         """Temporary chunk files a killed writer left behind (zarr renames them into place)."""
         for q in self.path.rglob("*.partial"):
