@@ -100,6 +100,7 @@ from .calculus import (
 )
 from .batch import batch_project, console_progress, iter_batch_projection, transfer_meshes
 from .io.zarr import open_movie
+from .flow import area_rate, flow_maps, flow_movie, surface_velocity, velocity_curl, velocity_divergence
 from .pipeline import MeshRecipe, mesh_from_volume, replay_session
 from .classifier import PixelClassifier, load_pixel_classifier, predict_probabilities, train_pixel_classifier
 from . import datasets
@@ -168,6 +169,12 @@ __all__ = [
     "batch_project",
     "console_progress",
     "open_movie",
+    "surface_velocity",
+    "velocity_divergence",
+    "velocity_curl",
+    "area_rate",
+    "flow_maps",
+    "flow_movie",
     "iter_batch_projection",
     "transfer_meshes",
     "MeshRecipe",
