@@ -368,8 +368,8 @@ def surface_velocity(
         raise InputError(f"dt: expected a positive number (time between frames), got {dt!r}")
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
-    if margin is not None and (not float(margin) >= 0 or int(margin) != margin):
-        raise InputError(f"margin: expected a non-negative number of pixels, got {margin!r}")
+    if margin is not None and not (isinstance(margin, (int, np.integer)) and not isinstance(margin, bool) and margin >= 0):
+        raise InputError(f"margin: expected a non-negative integer number of pixels, got {margin!r}")
 
     a, b = _image(p0, channel, layer), _image(p1, channel, layer)
     i0, i1 = _normalise_pair(a, b)
@@ -602,7 +602,8 @@ def flow_movie(
         One row per pair: ``pair``, ``t0``, ``t1``, area-weighted ``mean_divergence``,
         ``mean_abs_curl``, ``mean_normal_velocity``, ``mean_abs_normal_velocity``,
         ``mean_speed``, ``mean_area_rate``, ``valid_fraction`` (share of layout pixels with a
-        velocity) and ``seconds``.
+        velocity) and ``seconds``; a pair whose frame failed (or whose flow raised an expected
+        error) has an ``error`` message instead, NaN maps and, in a store, ``flow_status`` 0.
     maps : dict
         name -> (T-1, ...) array: numpy arrays for a sequence of projections, the store's
         (lazy, zarr) arrays for a store.
@@ -644,15 +645,27 @@ def flow_movie(
 
     if n < 2:
         raise InputError(f"source: a flow needs at least 2 frames, got {n}")
+    from .errors import EXPECTED_ERRORS
+
     rows, out = [], {}
     try:
-        cur = frame(0)
+        cur = None
         for k in range(n - 1):
             if _cancelled(cancel):
                 raise Cancelled(f"flow_movie: cancelled after {k} of {n - 1} frame pairs")
             t0 = time.perf_counter()
-            nxt = frame(k + 1)
-            maps = flow_maps(cur[0], nxt[0], dt, mesh=cur[1], method=method, **kw)
+            try:
+                cur = frame(k) if cur is None else cur
+                nxt = frame(k + 1)
+                maps = flow_maps(cur[0], nxt[0], dt, mesh=cur[1], method=method, **kw)
+            except EXPECTED_ERRORS as e:
+                # a failed frame (or pair) leaves its pairs not done; the movie goes on
+                log.warning("flow_movie: frame pair %d -> %d failed: %s", k, k + 1, e)
+                rows.append({"pair": k, "t0": k, "t1": k + 1, "error": str(e)})
+                cur = None
+                if progress is not None:
+                    progress(k + 1, n - 1, f"frame pair {k}→{k + 1} failed")
+                continue
             sec = time.perf_counter() - t0
             rows.append(_summary_row(k, maps, cur[0], cur[1], sec))
             if store is not None and write:
