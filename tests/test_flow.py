@@ -158,12 +158,14 @@ def test_flow_movie_sequence_and_cancel(rotating_texture):
         ntc.flow_movie(frames, method="ilk", cancel=lambda: True)
 
 
-def test_flow_movie_writes_store(tmp_path, rotating_texture):
+@pytest.mark.parametrize("ngff", ["0.5", "0.4"])
+def test_flow_movie_writes_store(tmp_path, rotating_texture, ngff):
     from napari_tissue_cartography.io.zarr import MovieStore
 
     m, frames = rotating_texture
     p = tmp_path / "movie.ome.zarr"
-    st = MovieStore.create(p, (3, 1, 1) + SIZE, parameters={}, offsets=[0.0], grid="center", channel_names=["c"])
+    st = MovieStore.create(p, (3, 1, 1) + SIZE, parameters={}, offsets=[0.0], grid="center", channel_names=["c"],
+                           ngff=ngff)
     for t, f in enumerate(frames):
         st.write_frame(t, f, m, {"frame": t})
     table, maps = ntc.flow_movie(p, method="ilk")
@@ -176,7 +178,8 @@ def test_flow_movie_writes_store(tmp_path, rotating_texture):
     assert e_v < 0.15
     # a failed frame: its pairs are reported, not computed; the others are
     q = tmp_path / "failed.ome.zarr"
-    st = MovieStore.create(q, (3, 1, 1) + SIZE, parameters={}, offsets=[0.0], grid="center", channel_names=["c"])
+    st = MovieStore.create(q, (3, 1, 1) + SIZE, parameters={}, offsets=[0.0], grid="center", channel_names=["c"],
+                           ngff=ngff)
     st.write_frame(0, frames[0], m, {"frame": 0})
     st.write_frame(1, frames[1], m, {"frame": 1})
     st.write_frame(2, None, None, {"frame": 2})
