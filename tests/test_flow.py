@@ -200,3 +200,11 @@ def test_bad_inputs(rotating_texture):
         ntc.velocity_divergence(frames[0], np.zeros((2,) + SIZE))
     with pytest.raises(InputError, match="2 frames"):
         ntc.flow_movie(frames[:1])
+
+
+def test_flow_movie_refuses_bad_arguments_before_any_pair(rotating_texture):
+    _, frames = rotating_texture
+    with pytest.raises(InputError, match="method"):
+        ntc.flow_movie(frames, method="magic")
+    with pytest.raises(InputError, match="dt"):
+        ntc.flow_movie(frames, dt=-1)

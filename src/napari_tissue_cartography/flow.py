@@ -613,6 +613,11 @@ def flow_movie(
     from .io.zarr import MovieStore, lock_store
     from .transfer.propagate import _cancelled
 
+    # bad arguments are the caller's error, not a failed frame: refuse them before any pair
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    if not (isinstance(dt, (int, float, np.number)) and not isinstance(dt, bool) and np.isfinite(dt) and dt > 0):
+        raise InputError(f"dt: expected a positive number (time between frames), got {dt!r}")
     store = None
     fd = None
     if isinstance(source, MovieStore) or isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
@@ -623,7 +628,13 @@ def flow_movie(
         n = store.n_frames
         if write:
             fd = lock_store(store.path)
-            store = MovieStore(store.path, "r+")
+            try:
+                store = MovieStore(store.path, "r+")
+            except BaseException:
+                import os
+
+                os.close(fd)
+                raise
 
         def frame(t):
             return store.projection(t), store.mesh(t)
@@ -644,7 +655,13 @@ def flow_movie(
             return frames[t], (meshes[t] if meshes is not None else None)
 
     if n < 2:
+        if fd is not None:
+            import os
+
+            os.close(fd)
         raise InputError(f"source: a flow needs at least 2 frames, got {n}")
+    if store is not None and write:
+        store.clear_flow_status()  # pairs of an earlier run count only once rewritten
     from .errors import EXPECTED_ERRORS
 
     rows, out = [], {}

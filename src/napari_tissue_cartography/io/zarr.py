@@ -427,6 +427,11 @@ class MovieStore:
         g.attrs["ntc"] = self._ntc
         g["flow_status"][k] = COMPLETE  # last: the pair counts only now
 
+    def clear_flow_status(self) -> None:
+        """Mark every frame pair's flow not done (a new flow run starts)."""
+        if "flow_status" in self._group:
+            self._group["flow_status"][:] = NOT_DONE
+
     def flow_status(self) -> np.ndarray:
         """(T-1,) uint8 per frame pair: 0 not done, 1 complete; empty without flow."""
         if "flow_status" not in self._group:
