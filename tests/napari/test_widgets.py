@@ -494,3 +494,181 @@ def test_pick_on_surface_and_seam_from_points(make_napari_viewer, wait_widget, e
     assert len(seam.data) > 10 and np.abs(seam.data[:, 0] - c[0]).max() < 2.0
     assert surf.metadata["ntc_uv_method"] == "seam from points" and surf.metadata["ntc_mesh"].has_uv
     assert surf.metadata["ntc_uv_quality"]["n_flipped"] == 0
+
+
+# -- GUI words, channel names from the file, new names instead of overwriting ------------------
+
+
+def _literals(path):
+    """The string literals of a module (f-strings with "X" for their fields), docstrings left out."""
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docs = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Module)):
+            doc = ast.get_docstring(node, clean=False)
+            if doc:
+                docs.add(doc)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.JoinedStr):
+            out.append("".join(v.value if isinstance(v, ast.Constant) else "X" for v in node.values))
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value not in docs:
+            out.append(node.value)
+    return out
+
+
+def _library_hints():
+    """Every string literal of the library that gives a "pass x=" hint."""
+    import re
+    from pathlib import Path
+
+    import napari_tissue_cartography as ntc
+
+    root = Path(ntc.__file__).parent
+    return [(path.name, text) for path in sorted(root.rglob("*.py")) if path.name != "_worker.py"
+            for text in _literals(path) if re.search(r"\bpass \w+=", text)]
+
+
+def test_gui_words_cover_every_library_hint():
+    """No message a widget shows tells the user to "pass x=" (Python): every hint of the library
+    is reworded by gui_words (the messages are often split over several string literals, so the
+    check is on each literal and on the hints joined with the literal after them)."""
+    import re
+
+    from napari_tissue_cartography.viewer._worker import error_message, gui_words
+
+    hints = _library_hints()
+    assert len(hints) >= 15  # spacing, overwrite, axes, t, dataset, split_labels, resume, ...
+    for where, text in hints:
+        out = gui_words(text)
+        assert not re.search(r"\bpass \w+=", out), (where, text, out)
+        assert "=True" not in out and "=None" not in out and "=False" not in out, (where, text, out)
+    # the whole messages as they reach a widget
+    from napari_tissue_cartography.errors import OutputExistsError
+
+    for msg, want in [
+        ("a.tif: file exists; pass overwrite=True to replace it", "tick 'overwrite' to replace it"),
+        ("x.tif: no spacing in the file (pass spacing=(z, y, x) in µm to set it)", "tick 'override spacing'"),
+        ("x.tif: 4D image of shape (2, 3, 4, 5) has no axis metadata (axes 'QQYX'), so its channel / z / time "
+         "axes are ambiguous; pass axes= (a string such as 'ZCYX' or 'TZCYX', one letter per axis)",
+         "ambiguous; choose the channel axis in Load volume"),
+        ("out: o exists; pass resume=True to go on with it or overwrite=True", "tick 'overwrite'"),
+    ]:
+        shown = error_message(OutputExistsError(msg), "Save")
+        assert want in shown and "pass " not in shown and "()" not in shown, shown
+        assert shown.count("(") == shown.count(")"), shown
+
+
+def test_gui_messages_print_no_python():
+    """The widgets' own messages (notifications, status lines) use GUI words: no "pass x=",
+    no "overwrite=True", no code to type."""
+    import re
+    from pathlib import Path
+
+    from napari_tissue_cartography import viewer as v
+
+    for name in ("_widgets.py", "_steps.py", "_api.py"):
+        for text in _literals(Path(v.__file__).parent / name):
+            assert not re.search(r"\bpass \w+=|\b\w+=(True|False|None)\b|viewer\.add_", text), (name, text)
+
+
+def _write_channel_tifs(tmp_path):
+    import tifffile
+
+    rng = np.random.default_rng(0)
+    zcyx = rng.integers(0, 1000, (5, 2, 16, 18)).astype(np.uint16)
+    ij = tmp_path / "labels.tif"
+    # ImageJ: one label per plane (channels fastest), the same names on every Z plane
+    tifffile.imwrite(ij, zcyx, imagej=True, metadata={"axes": "ZCYX", "Labels": ["DAPI", "actin"] * 5,
+                                                       "spacing": 2.0, "unit": "um"},
+                     resolution=(2.0, 2.0))
+    ome = tmp_path / "named.ome.tif"
+    tifffile.imwrite(ome, zcyx, ome=True, metadata={"axes": "ZCYX", "Channel": {"Name": ["nuclei", "membrane"]},
+                                                     "PhysicalSizeX": 0.5, "PhysicalSizeY": 0.5,
+                                                     "PhysicalSizeZ": 2.0})
+    slices = tmp_path / "slices.tif"  # per-plane labels that differ between planes: not channel names
+    tifffile.imwrite(slices, zcyx, imagej=True, metadata={"axes": "ZCYX",
+                                                           "Labels": [f"plane {k}" for k in range(10)]})
+    return zcyx, ij, ome, slices
+
+
+def test_channel_names_from_the_file(tmp_path):
+    from napari_tissue_cartography.io import read_volume
+
+    zcyx, ij, ome, slices = _write_channel_tifs(tmp_path)
+    vol = read_volume(ij)
+    assert vol.channel_names == ["DAPI", "actin"] and vol.shape == (2, 5, 16, 18)
+    assert np.array_equal(vol.data[1], zcyx[:, 1])
+    vol = read_volume(ome)
+    assert vol.channel_names == ["nuclei", "membrane"]
+    assert np.allclose(vol.spacing, (2.0, 0.5, 0.5))
+    assert read_volume(slices).channel_names == ["channel 0", "channel 1"]
+
+
+def test_load_widget_names_layers_after_the_file_channels(make_napari_viewer, wait_widget, errors, tmp_path):
+    zcyx, ij, ome, slices = _write_channel_tifs(tmp_path)
+    viewer = make_napari_viewer()
+    load = _widgets().LoadWidget(viewer)
+    for path in (ij, ome):
+        load.path.value = path
+        load.load()
+        wait_widget(load)
+    assert errors() == []
+    assert _names(viewer) == ["DAPI", "actin", "nuclei", "membrane"]
+    assert np.array_equal(viewer.layers["membrane"].data, zcyx[:, 1])
+    assert viewer.layers["nuclei"].metadata["ntc_channel_name"] == "nuclei"
+
+
+def test_project_and_segment_make_new_names_unless_in_place(make_napari_viewer, wait_widget, errors):
+    """A second run does not replace the first run's layers: "projection 2 …", "… segmentation 2";
+    with "replace the earlier result" ticked the layers are updated in place."""
+    from napari_tissue_cartography.viewer._layers import add_layer_tuples, mesh_to_surface_tuple, volume_to_layer_tuples
+
+    w = _widgets()
+    viewer = make_napari_viewer()
+    vol = datasets.synthetic_embryo()
+    add_layer_tuples(viewer, volume_to_layer_tuples(vol))
+    mesh = datasets.embryo_mesh()
+    from napari_tissue_cartography.pipeline import uv_map
+
+    mesh, _ = uv_map(mesh, "sphere", axis=1)
+    add_layer_tuples(viewer, [mesh_to_surface_tuple(mesh, "embryo")])
+
+    proj_w = w.ProjectWidget(viewer)
+    proj_w.channels.value = [viewer.layers["membrane"]]
+    proj_w.surface.value = viewer.layers["embryo"]
+    proj_w.size.value = 32
+    proj_w.texture.value = False
+    proj_w.project()
+    wait_widget(proj_w)
+    first = viewer.layers["projection membrane"]
+    proj_w.project()
+    wait_widget(proj_w)
+    assert viewer.layers["projection membrane"] is first
+    for nm in ("projection 2 membrane", "projection 2 positions", "projection 2 normals"):
+        assert nm in viewer.layers
+    proj_w.in_place.value = True
+    n = len(viewer.layers)
+    proj_w.project()
+    wait_widget(proj_w)
+    assert len(viewer.layers) == n and viewer.layers["projection membrane"] is first
+
+    mesh_w = w.MeshWidget(viewer)
+    mesh_w.layer.value = viewer.layers["membrane"]
+    mesh_w.otsu.value = False
+    mesh_w.threshold.value = 300.0
+    mesh_w.downsample.value = 2
+    mesh_w.preview()
+    wait_widget(mesh_w)
+    seg = viewer.layers["membrane segmentation"]
+    mesh_w.preview()
+    wait_widget(mesh_w)
+    assert viewer.layers["membrane segmentation"] is seg and "membrane segmentation 2" in viewer.layers
+    mesh_w.in_place.value = True
+    n = len(viewer.layers)
+    mesh_w.preview()
+    wait_widget(mesh_w)
+    assert len(viewer.layers) == n and viewer.layers["membrane segmentation"] is seg
+    assert errors() == []

@@ -246,7 +246,7 @@ def _tif_spacing(tf, series, path):
             sz, sy, sx = vals
             chans = [el for el in pix if el.tag.endswith("Channel")]
             if chans and all(c.get("Name") for c in chans):
-                names = [c.get("Name") for c in chans]
+                names = [c.get("Name").strip() for c in chans]
     if tf.is_imagej and tf.imagej_metadata is not None:
         md = tf.imagej_metadata
         f = unit_to_um(md.get("unit"))
@@ -334,6 +334,7 @@ def _read_tif(path: Path, axes, t, lazy, lazy_bytes):
                     )
             _check_tif_extent(tf, series, path, size)
             spacing, names = _tif_spacing(tf, series, path)
+            imagej_labels = (tf.imagej_metadata or {}).get("Labels") if tf.is_imagej else None
             data = None
             want_map = lazy or (lazy is None and series.nbytes > MEMMAP_BYTES)
             if want_map and _is_memmappable(series):
@@ -373,7 +374,30 @@ def _read_tif(path: Path, axes, t, lazy, lazy_bytes):
     if axes is not None and len(axes) != len(s_shape):
         raise InputError(f"{path}: axes={axes!r} has {len(axes)} letters for the {len(s_shape)}D image {s_shape}")
     out = _axes_to_czyx(data, src_axes, path, t)
+    if names is None and "C" in src_axes.upper():
+        names = _imagej_channel_names(imagej_labels, out.shape[0])
     return out, spacing, names
+
+
+def _imagej_channel_names(labels, n: int) -> list[str] | None:
+    """Channel names from ImageJ's ``Labels`` (one label per plane, channels fastest), or None.
+
+    ImageJ (and tifffile's ``metadata={"Labels": [...]}``) stores one label per image plane;
+    they name the channels when there is one label per channel, or when the labels repeat
+    with the channel period (the same names on every Z plane). Per-plane labels that differ
+    between planes (slice names) are not channel names.
+    """
+    if not labels or isinstance(labels, (str, bytes)) or n < 1:
+        return None
+    labels = [str(x).strip() for x in labels]
+    if len(labels) < n or len(labels) % n:
+        return None
+    names = labels[:n]
+    if any(labels[k] != names[k % n] for k in range(len(labels))):
+        return None
+    if not all(names) or len(set(names)) != n:
+        return None
+    return names
 
 
 def _is_memmappable(series) -> bool:

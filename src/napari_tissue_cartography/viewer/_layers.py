@@ -99,11 +99,19 @@ def kind_phrase(layer) -> str:
 def _finite_limits(a: np.ndarray, lo: float = 0.5, hi: float = 99.8) -> tuple[float, float]:
     """Robust contrast limits of the finite values of ``a`` (percentiles)."""
     a = np.asarray(a)
-    fin = a[np.isfinite(a)]
+    flat = a.reshape(-1)  # a view for contiguous arrays (layer data are)
+    fin = None
+    if flat.size > 2_000_000:
+        # percentiles of a strided subsample (about 1M values) are as good and much faster;
+        # taking the subsample first avoids a full-size finite mask and copy
+        sub = flat[:: flat.size // 1_000_000]
+        fin = sub[np.isfinite(sub)]
+        if fin.size < 1000:  # a small finite region the stride misses: look at everything
+            fin = None
+    if fin is None:
+        fin = flat[np.isfinite(flat)]
     if fin.size == 0:
         return (0.0, 1.0)
-    if fin.size > 2_000_000:  # percentiles on a subsample are as good and much faster
-        fin = fin[:: fin.size // 1_000_000]
     a0, a1 = np.percentile(fin, [lo, hi])
     if not a1 > a0:
         a1 = a0 + 1.0
@@ -430,8 +438,6 @@ def projection_texture(projection: Projection, channels=None, layer: int = 0, co
     filters the texture, and black there would draw the UV seams as dark lines on the
     surface. Row 0 is v = 1, as napari's Surface texture expects.
     """
-    from scipy import ndimage
-
     c_all = projection.data.shape[0]
     if channels is None:
         channels = list(range(c_all))
@@ -451,12 +457,83 @@ def projection_texture(projection: Projection, channels=None, layer: int = 0, co
         lo, hi = _finite_limits(img)
         bad = ~np.isfinite(img)
         if bad.any() and not bad.all():
-            # texture padding: each empty pixel copies its nearest filled one
-            idx = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
-            img = img[tuple(idx)]
-        g = np.clip((np.nan_to_num(img, nan=lo) - lo) / (hi - lo), 0, 1)
-        rgb += g[..., None] * np.asarray(_CHANNEL_RGB.get(cm, (1.0, 1.0, 1.0)), np.float32)
-    return np.clip(rgb, 0, 1)
+            img = _pad_outside(img, bad)
+        # scaled in place: a 4096² texture should not make a handful of full-size temporaries
+        g = np.subtract(img, np.float32(lo), dtype=np.float32)
+        g *= np.float32(1.0 / (hi - lo))
+        if bad.all():  # nothing to pad from: black (NaN would poison the sum)
+            g[:] = 0.0
+        np.clip(g, 0, 1, out=g)
+        for k, weight in enumerate(_CHANNEL_RGB.get(cm, (1.0, 1.0, 1.0))):
+            if weight:
+                rgb[..., k] += g if weight == 1.0 else np.float32(weight) * g
+    return np.clip(rgb, 0, 1, out=rgb)
+
+
+#: up to this many pixels the texture padding is exact (nearest filled pixel everywhere)
+_EXACT_PAD_PIXELS = 1 << 21
+
+
+def _dilate8(mask: np.ndarray) -> np.ndarray:
+    """``mask`` grown by one pixel in the 8-neighbourhood (slices: much faster than ndimage)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    grown = out.copy()
+    out[:, 1:] |= grown[:, :-1]
+    out[:, :-1] |= grown[:, 1:]
+    return out
+
+
+def _pad_outside(img: np.ndarray, bad: np.ndarray, ring: int = 2) -> np.ndarray:
+    """``img`` with its empty pixels (``bad``) filled from the filled ones (texture padding).
+
+    Up to :data:`_EXACT_PAD_PIXELS` each empty pixel copies its nearest filled one (a
+    Euclidean distance transform). Above, where that transform takes seconds and gigabytes:
+    the ``ring`` pixels around the layout (what the GPU's linear filter reads across a seam)
+    copy a neighbour, one ring at a time (the first ring copies pixels of the layout), and
+    the pixels farther out take the nearest filled pixel of a coarse grid (they are never
+    drawn, only seen through filtering of far-away texels).
+    """
+    from scipy import ndimage
+
+    if img.size <= _EXACT_PAD_PIXELS:
+        idx = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
+        return img[tuple(idx)]
+    h, w = img.shape
+    out = img.copy()
+    filled = ~bad
+    steps = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
+    for _ in range(ring):
+        ys, xs = np.nonzero(_dilate8(filled) & ~filled)
+        if len(ys) == 0:
+            break
+        val = np.full(len(ys), np.nan, np.float32)
+        todo = np.ones(len(ys), bool)
+        for dy, dx in steps:
+            ny, nx = np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)
+            ok = todo & filled[ny, nx]
+            val[ok] = out[ny[ok], nx[ok]]
+            todo &= ~ok
+        out[ys, xs] = val
+        filled[ys, xs] = True
+    rest = ~filled
+    if rest.any():
+        f = int(np.ceil(max(h, w) / 1024))
+        coarse = out[::f, ::f]
+        cbad = ~filled[::f, ::f]
+        if cbad.all():
+            coarse = np.full(coarse.shape, np.nanmean(out[filled]), np.float32)
+        elif cbad.any():
+            idx = ndimage.distance_transform_edt(cbad, return_distances=False, return_indices=True)
+            coarse = coarse[tuple(idx)]
+        up = np.take(np.take(coarse, np.arange(h) // f, axis=0), np.arange(w) // f, axis=1)
+        np.copyto(out, up, where=rest)
+    return out
+
+
+#: the placement of a projection is computed on at most this many rows and columns
+_PLACEMENT_GRID = 512
 
 
 def projection_placement(projection: Projection) -> tuple[float, float, float]:
@@ -470,12 +547,17 @@ def projection_placement(projection: Projection) -> tuple[float, float, float]:
     from ..io.projection import nominal_pixel_size
 
     h, w = projection.shape
-    pos = projection.positions.reshape(3, -1)
+    # above 512² pixels the placement is computed on every k-th row and column: a k × k block
+    # of pixels has k² times a pixel's area (the full-size float64 cross products took seconds)
+    k = max(1, int(np.ceil(max(h, w) / _PLACEMENT_GRID)))
+    grid = projection.positions[:, ::k, ::k]
+    pos = grid.reshape(3, -1)
     fin = np.all(np.isfinite(pos), axis=0)
     if not fin.any():
         return (1.0, 0.0, 0.0)
     lo, hi = pos[:, fin].min(axis=1), pos[:, fin].max(axis=1)
-    px = nominal_pixel_size(projection.positions) or float((hi - lo).max() / max(h, w))
+    block = nominal_pixel_size(grid)
+    px = (block / k if block else None) or float((hi - lo).max() / max(h, w))
     gap = 0.1 * max(float((hi - lo).max()), w * px)
     y0 = float((lo[1] + hi[1]) / 2 - h * px / 2)
     x0 = float(hi[2] + gap)
@@ -656,6 +738,14 @@ _UPDATABLE = ("scale", "translate", "metadata", "colormap", "contrast_limits", "
               "depiction")
 
 
+def _refresh_blocked(layer):
+    """napari's refresh blocker of ``layer`` (private API; a no-op where it is missing)."""
+    import contextlib
+
+    block = getattr(_unwrap(layer), "_block_refresh", None)
+    return block() if callable(block) else contextlib.nullcontext()
+
+
 def add_layer_tuples(viewer, tuples, replace: bool = True) -> list:
     """Add layer data tuples to ``viewer``; a layer of the same name and kind is updated in place.
 
@@ -669,22 +759,24 @@ def add_layer_tuples(viewer, tuples, replace: bool = True) -> list:
         existing = viewer.layers[name] if (replace and name in viewer.layers) else None
         same_ndim = existing is not None and (ltype == "surface" or getattr(existing, "ndim", None) == np.ndim(data))
         if existing is not None and layer_kind(existing) == ltype and same_ndim:
-            if ltype == "surface":
-                # drop the old texture first: its texcoords may not fit the new vertices
-                existing.texture = None
-                existing.texcoords = None
-            existing.data = data
-            if ltype == "surface":
-                texcoords, texture = kw.pop("texcoords", None), kw.pop("texture", None)
-                if texcoords is not None and texture is not None:
-                    existing.texcoords = texcoords
-                    existing.texture = texture
-            for k in _UPDATABLE:
-                if k in kw:
-                    try:
-                        setattr(existing, k, kw[k])
-                    except (AttributeError, TypeError, ValueError):
-                        pass
+            # one refresh (one slice, one thumbnail) at the end, not one per property set
+            with _refresh_blocked(existing):
+                if ltype == "surface":
+                    # drop the old texture first: its texcoords may not fit the new vertices
+                    existing.texture = None
+                    existing.texcoords = None
+                existing.data = data
+                if ltype == "surface":
+                    texcoords, texture = kw.pop("texcoords", None), kw.pop("texture", None)
+                    if texcoords is not None and texture is not None:
+                        existing.texcoords = texcoords
+                        existing.texture = texture
+                for k in _UPDATABLE:
+                    if k in kw:
+                        try:
+                            setattr(existing, k, kw[k])
+                        except (AttributeError, TypeError, ValueError):
+                            pass
             existing.refresh()
             layers.append(existing)
         else:

@@ -9,6 +9,8 @@ nothing half-made is added.
 
 from __future__ import annotations
 
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -27,23 +29,24 @@ from magicgui.widgets import (
 )
 from napari.utils.notifications import show_error, show_info, show_warning
 
-from ..errors import InputError
+from ..errors import EXPECTED_ERRORS, InputError
 from . import _api as api
 from . import _steps as s
 from ._layers import (
     MESH_KEY,
     NEW_TO_OLD_KEY,
     PROJECTION_KEY,
+    _unwrap,
     add_layer_tuples,
     layer_kind,
     layer_projection,
     layers_to_volume,
     surface_to_mesh,
 )
-from ._worker import error_message, start_step
+from ._worker import error_message, start_step, warning_message
 
 __all__ = ["LoadWidget", "MeshWidget", "UVWidget", "ProjectWidget", "ShadingWidget", "SaveWidget", "hide_volumes",
-           "show_volumes", "new_name"]
+           "show_volumes", "new_name", "new_base_name"]
 
 _AXES = {"Z (0)": 0, "Y (1)": 1, "X (2)": 2}
 
@@ -71,6 +74,23 @@ def new_name(viewer, name: str) -> str:
     while f"{name} {k}" in viewer.layers:
         k += 1
     return f"{name} {k}"
+
+
+def new_base_name(viewer, base: str, suffixes) -> str:
+    """``base``, or ``"base 2"``, ``"base 3"``, ...: the first for which no layer is named
+    ``"<base> <suffix>"`` for any of ``suffixes`` (a step that makes several layers, e.g. one
+    per channel, never replaces another run's layers)."""
+    suffixes = list(suffixes)
+
+    def taken(b):
+        return any(f"{b} {x}" in viewer.layers for x in suffixes)
+
+    if not taken(base):
+        return base
+    k = 2
+    while taken(f"{base} {k}"):
+        k += 1
+    return f"{base} {k}"
 
 
 #: the volumes hidden so that 3D results show (per viewer): restored by :func:`show_volumes`
@@ -282,6 +302,7 @@ class MeshWidget(_StepWidget):
         self.downsample = SpinBox(label="downsample", value=1, min=1, max=16)
         self.smooth_iterations = SpinBox(label="Taubin iterations", value=10, min=0, max=1000)
         self.edge_length = FloatSpinBox(label="remesh edge µm (0: off)", value=0.0, min=0.0, max=1e4, step=0.5)
+        self.in_place = CheckBox(text="replace the earlier result (same name)", value=False)
         self.preview_button = PushButton(text="Preview segmentation")
         self.mesh_button = PushButton(text="Make mesh")
         self.preview_button.changed.connect(self.preview)
@@ -292,7 +313,7 @@ class MeshWidget(_StepWidget):
         self.quality = status_label()
         self.extend([self.layer, self.method, self.otsu, self.threshold, self.sigma, self.surface_kind,
                      self.closing, self.downsample,
-                     self.smooth_iterations, self.edge_length, self.preview_button, self.mesh_button,
+                     self.smooth_iterations, self.edge_length, self.in_place, self.preview_button, self.mesh_button,
                      self._cancel, self._status, self.quality])
 
     def _otsu_changed(self, _=None):
@@ -315,11 +336,17 @@ class MeshWidget(_StepWidget):
             self._fail(exc)
             return lay, None
 
+    def _name(self, name: str) -> str:
+        """The layer name of a result: a new one ("… 2") unless "replace the earlier result"
+        is ticked (then a layer of that name is updated in place)."""
+        return name if self.in_place.value else new_name(self.viewer, name)
+
     def preview(self, _=None):
         lay, vol = self._chosen_volume("image: no Image layer chosen")
         if vol is None:
             return None
-        return self._run(s.segment_step, vol, **self._seg_kwargs(), name=f"{lay.name} segmentation",
+        name = self._name(f"{lay.name} segmentation")
+        return self._run(s.segment_step, vol, **self._seg_kwargs(), name=name,
                          history=api._history([lay]), inputs=[lay.name], on_done=self._add, total=1, what="Segment")
 
     def make_mesh(self, _=None):
@@ -328,7 +355,7 @@ class MeshWidget(_StepWidget):
             return None
         is_mask = layer_kind(lay) == "labels"
         edge = self.edge_length.value or None
-        name = new_name(self.viewer, lay.name.replace(" segmentation", "") + " surface")
+        name = self._name(lay.name.replace(" segmentation", "") + " surface")
 
         def done(tuples):
             self._add(tuples)
@@ -457,11 +484,12 @@ class ProjectWidget(_StepWidget):
         self.grid = ComboBox(label="grid", choices=["center", "btc"], value="center")
         self.texture = CheckBox(text="show as texture on the surface", value=True)
         self.name = LineEdit(label="name", value="projection")
+        self.in_place = CheckBox(text="replace the earlier projection (same name)", value=False)
         self.project_button = PushButton(text="Project")
         self.project_button.changed.connect(self.project)
         self._busy_buttons = [self.project_button]
         self.extend([self.channels, self.surface, self.size, self.offsets, self.grid, self.texture, self.name,
-                     self.project_button, self._cancel, self._status])
+                     self.in_place, self.project_button, self._cancel, self._status])
 
     def project(self, _=None):
         lay = self.surface.value
@@ -476,6 +504,10 @@ class ProjectWidget(_StepWidget):
             self._fail(exc)
             return None
         meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
+        name = self.name.value or "projection"
+        if not self.in_place.value:  # "projection 2 <channel>", ...: another run's layers stay
+            name = new_base_name(self.viewer, name, [*vol.channel_names, "positions", "normals"])
+
         def done(tuples):
             self._add(tuples)
             api.show_projection_layer(self.viewer, tuples)
@@ -483,7 +515,7 @@ class ProjectWidget(_StepWidget):
                 hide_volumes(self.viewer, self)  # the texture shows only without the volumes
 
         return self._run(s.project_step, vol, mesh, size=int(self.size.value), offsets=offs, grid=self.grid.value,
-                         texture=self.texture.value, texture_channels=None, name=self.name.value or "projection",
+                         texture=self.texture.value, texture_channels=None, name=name,
                          surface_name=lay.name, surface_metadata=meta, history=api._history([*chans, lay]),
                          images=[c.name for c in chans], on_done=done, total=2)
 
@@ -491,9 +523,37 @@ class ProjectWidget(_StepWidget):
 # -- vertex shading -----------------------------------------------------------------------
 
 
+#: live slider steps of meshes up to this many vertices are sampled on the GUI thread (about
+#: a millisecond per 10k vertices); bigger meshes go through a worker
+LIVE_SYNC_VERTICES = 300_000
+
+
+def _set_vertex_values(layer, values: np.ndarray) -> None:
+    """New ``vertex_values`` of the same shape for a Surface layer, redrawn without the rest.
+
+    The public setter also recomputes the layer's extent, which makes the viewer recompute
+    its dims for every layer (three quarters of a slider step's time): values of the same
+    shape change neither, so only the displayed slice is refreshed (napari's private
+    ``_vertex_values``; the public setter where that is missing)."""
+    old = getattr(layer, "_vertex_values", None)
+    if old is not None and np.shape(old) == np.shape(values):
+        layer._vertex_values = values
+        try:
+            layer.refresh(extent=False, thumbnail=False, highlight=False)
+            return
+        except TypeError:  # an older napari's refresh() without these keywords
+            pass
+    layer.vertex_values = values
+
+
 class ShadingWidget(_StepWidget):
     """Intensity at a chosen offset along the normals, shown on the surface (no UV needed);
     refreshed live while the offset slider moves.
+
+    The first shading (and every press of Shade) makes the "<surface> shading" layer in a
+    worker. A slider step after that only resamples the intensities and sets the
+    ``vertex_values`` of that same layer (no new layer, no normals or seams recomputed, the
+    contrast limits as they are), on the GUI thread: a slider step takes milliseconds.
 
     While the slider moves, an error (bad layers, a failed sampling) is notified once, not
     once per slider step: a repeat of the last error is shown only in the status line, until
@@ -516,6 +576,7 @@ class ShadingWidget(_StepWidget):
         self.surface.changed.connect(self._inputs_changed)
         self._pending = False
         self._last_error: str | None = None  # the error last notified (live repeats are dropped)
+        self._live_state: dict | None = None  # what a slider step resamples in place (see _live_target)
         self._busy_buttons = [self.shade_button]
         self.extend([self.image, self.surface, self.offset, self.live, self.shade_button, self._cancel,
                      self._status])
@@ -526,10 +587,82 @@ class ShadingWidget(_StepWidget):
         if self.worker is not None:
             self._pending = True  # rerun with the latest offset when this one finishes
             return
+        if self.shade_in_place(float(self.offset.value)):
+            return
         self.shade(live=True)
 
     def _inputs_changed(self, _=None):
         self._last_error = None  # another problem, if any: notify it again
+
+    def _live_target(self) -> dict | None:
+        """The state of the last shading when a slider step can update its layer in place:
+        the same image and surface are chosen, neither was changed (data, placement), the
+        shading layer is still in the viewer with its vertices; else None."""
+        st = self._live_state
+        if st is None:
+            return None
+        img, surf, lay = _unwrap(self.image.value), _unwrap(self.surface.value), st["layer"]
+        if img is not st["image"] or surf is not st["surface"]:
+            return None
+        if not any(_unwrap(x) is lay for x in self.viewer.layers):
+            return None
+        if img.data is not st["image_data"] or surf.vertices is not st["vertices"] or lay.vertices is not st["shown"]:
+            return None
+        for a, b in ((img.scale, st["image_scale"]), (img.translate, st["image_translate"]),
+                     (surf.scale, st["surface_scale"]), (surf.translate, st["surface_translate"])):
+            if not np.array_equal(np.asarray(a), b):
+                return None
+        return st
+
+    def shade_in_place(self, offset: float) -> bool:
+        """Resample at ``offset`` µm into the existing shading layer's ``vertex_values``.
+
+        Returns False (nothing done) when there is no such layer to update (see
+        :meth:`_live_target`) or the mesh is too big for the GUI thread; :meth:`shade` then
+        makes the layer."""
+        st = self._live_target()
+        if st is None or st["mesh"].n_vertices > LIVE_SYNC_VERTICES:
+            return False
+        from .._project import project_vertices
+
+        try:
+            with warnings.catch_warnings(record=True) as rec:
+                warnings.simplefilter("always")
+                vals = project_vertices(st["volume"], st["mesh"], offsets=(float(offset),), channels=[st["channel"]])
+        except EXPECTED_ERRORS as exc:
+            self._fail(exc)
+            return True
+        lay = st["layer"]
+        v = vals[0, 0]
+        # NaN (outside the volume) shows as the lowest colour, as when the layer was made
+        np.copyto(v, np.float32(lay.contrast_limits[0]), where=~np.isfinite(v))
+        lay.metadata["ntc_offset"] = float(offset)
+        _set_vertex_values(lay, v)
+        msgs = [warning_message(w.message) for w in rec if not issubclass(w.category, DeprecationWarning)]
+        if msgs:
+            # once, not once per slider step (the message names the offset: compare without numbers)
+            key = re.sub(r"-?\d+(\.\d+)?", "#", msgs[0])
+            if key != self._last_error:
+                self._last_error = key
+                self._warn(msgs[0])
+            else:
+                self._status.value = f"warning: {msgs[0]}"[:300]
+        else:
+            self._last_error = None
+            self._status.value = f"{self.what}: offset {float(offset):g} µm"
+        return True
+
+    def _remember(self, img, surf, layer, vol, mesh, channel: int):
+        img, surf, layer = _unwrap(img), _unwrap(surf), _unwrap(layer)
+        if getattr(img, "ndim", 0) != 3 or layer_kind(layer) != "surface":
+            self._live_state = None  # a time-lapse frame may change under the slider: no shortcut
+            return
+        self._live_state = dict(
+            image=img, surface=surf, layer=layer, volume=vol, mesh=mesh, channel=int(channel),
+            image_data=img.data, vertices=surf.vertices, shown=layer.vertices,
+            image_scale=np.array(img.scale), image_translate=np.array(img.translate),
+            surface_scale=np.array(surf.scale), surface_translate=np.array(surf.translate),
+        )
 
     def _show_error(self, msg: str):
         if msg == self._last_error:
@@ -550,8 +683,10 @@ class ShadingWidget(_StepWidget):
             self._fail(exc)
             return None
         def done(tuples):
-            api.add_shading_layer(self.viewer, tuples, lay)
+            layers = api.add_shading_layer(self.viewer, tuples, lay)
             self._last_error = None  # the problem is gone: a new one is notified
+            if layers:
+                self._remember(img, lay, layers[0], vol, mesh, 0)
 
         w = self._run(s.shade_step, vol, mesh, offset=float(self.offset.value), channel=0, name=f"{lay.name} shading",
                       on_done=done, total=1)
@@ -561,7 +696,7 @@ class ShadingWidget(_StepWidget):
     def _after(self):
         if self._pending:
             self._pending = False
-            if self.worker is None:
+            if self.worker is None and not self.shade_in_place(float(self.offset.value)):
                 self.shade(live=True)
 
 

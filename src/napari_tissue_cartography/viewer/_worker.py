@@ -54,14 +54,29 @@ def drain(gen: Generator):
             return stop.value
 
 
-#: library advice in Python terms → the same advice in the widgets' terms
+#: library advice in Python terms → the same advice in the widgets' terms (every "pass x=" hint
+#: the library gives; tests/napari/test_widgets.py checks that none is left in Python words)
 _GUI_WORDS = (
     (re.compile(r"\(?pass spacing=\(z, y, x\) in µm to set it\)?"),
      "(tick 'override spacing' in Load volume to set it)"),
+    (re.compile(r"pass resume=True to go on with it or overwrite=True"),
+     "tick 'overwrite' to replace it, or choose another output folder"),
     (re.compile(r"pass overwrite=True to replace it"), "tick 'overwrite' to replace it"),
     (re.compile(r"pass overwrite=True"), "tick 'overwrite'"),
+    (re.compile(r"unless overwrite=True"), "unless 'overwrite' is ticked"),
+    (re.compile(r"pass axes= to name it \(T, Z, C, Y, X or S\)"),
+     "save it as an ImageJ or OME tif that names its axes (T, Z, C, Y, X)"),
+    (re.compile(r"pass axes= \((?:a string such as|e\.g\.)[^)]*\)"), "choose the channel axis in Load volume"),
     (re.compile(r"pass axes=[^;)]*"), "choose the channel axis in Load volume"),
+    (re.compile(r"pass t= \(0 to (\d+)\) to choose one"), r"it opens as a time-lapse (frames 0 to \1)"),
+    (re.compile(r"pass dataset= one of "), "Load volume reads files with a single image dataset; found "),
     (re.compile(r"pass split_labels=False to read it as one channel"), "it is read as one layer per label"),
+    (re.compile(r"\(pass mask=None to march everywhere\)"), "(the segmentation is empty: try another threshold)"),
+    (re.compile(r"pass mesh= \(the mesh that made the projection\) for the exact per-face Jacobian, or use"),
+     "use"),
+    (re.compile(r"pass out= \(a memory-mapped array\) or a region="), "predict a smaller region"),
+    # a hint without its own wording above: its option's name, without Python syntax
+    (re.compile(r"\bpass (\w+)=\S*"), r"set '\1'"),
 )
 
 
