@@ -464,7 +464,11 @@ def projection_texture(projection: Projection, channels=None, layer: int = 0, co
         if bad.all():  # nothing to pad from: black (NaN would poison the sum)
             g[:] = 0.0
         np.clip(g, 0, 1, out=g)
-        for k, weight in enumerate(_CHANNEL_RGB.get(cm, (1.0, 1.0, 1.0))):
+        col = _CHANNEL_RGB.get(cm, (1.0, 1.0, 1.0))
+        if len(channels) == 1 and col == (1.0, 1.0, 1.0):
+            rgb[...] = g[..., None]  # grey: one pass, already in [0, 1]
+            return rgb
+        for k, weight in enumerate(col):
             if weight:
                 rgb[..., k] += g if weight == 1.0 else np.float32(weight) * g
     return np.clip(rgb, 0, 1, out=rgb)
@@ -504,8 +508,14 @@ def _pad_outside(img: np.ndarray, bad: np.ndarray, ring: int = 2) -> np.ndarray:
     out = img.copy()
     filled = ~bad
     steps = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
-    for _ in range(ring):
-        ys, xs = np.nonzero(_dilate8(filled) & ~filled)
+    ys, xs = np.nonzero(_dilate8(filled) & ~filled)  # the first ring: one full-size pass
+    for r in range(ring):
+        if r:  # the next ring: the empty neighbours of the last one (no full-size pass)
+            cy = np.clip(ys[:, None] + np.array([s[0] for s in steps]), 0, h - 1).ravel()
+            cx = np.clip(xs[:, None] + np.array([s[1] for s in steps]), 0, w - 1).ravel()
+            keep = ~filled[cy, cx]
+            flat = np.unique(cy[keep] * w + cx[keep])
+            ys, xs = flat // w, flat % w
         if len(ys) == 0:
             break
         val = np.full(len(ys), np.nan, np.float32)
