@@ -142,9 +142,8 @@ class MeasureWidget(_StepWidget):
                 src = self.projection_box.value
                 raise InputError(
                     f"labels: layer {lab_layer.name!r} has shape {labels.shape}; expected a 2D label image of "
-                    f"shape (H, W) = {tuple(hw)} (the projection's grid). Make it with "
-                    f"viewer.add_labels(np.zeros({tuple(hw)}, int), scale={tuple(np.round(src.scale[-2:], 6))}, "
-                    f"translate={tuple(np.round(src.translate[-2:], 6))})"
+                    f"{hw[0]} × {hw[1]} pixels, the grid of {src.name!r}: draw the cells on a Labels layer of that size "
+                    f"placed on that projection (same scale and translate in the layer controls)"
                 )
             src = self.projection_box.value
             if not (np.allclose(lab_layer.scale[-2:], src.scale[-2:]) and np.allclose(lab_layer.translate[-2:], src.translate[-2:])):

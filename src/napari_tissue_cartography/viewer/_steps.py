@@ -245,36 +245,11 @@ def load_volume_step(path, *, spacing=None, channel_axis=None, kind: str = "auto
     yield "making layers"
     if not name and len(tuples) == 1 and not ilastik:
         tuples[0][1]["name"] = path.stem
-    if not ilastik and len(tuples) > 1 and path.suffix.lower() in (".tif", ".tiff"):
-        names = _imagej_channel_names(path, len(tuples))
-        if names:  # the file names its channels: use them, not "channel 0/1"
-            for t, nm in zip(tuples, names):
-                t[1]["name"] = f"{name} {nm}" if name else nm
-                t[1]["metadata"]["ntc_channel_name"] = nm
     record = dict(step="load_volume", path=str(path), spacing=None if spacing is None else [float(s) for s in np.broadcast_to(spacing, 3)],
                   axes=axes, kind=kind, names=[t[1]["name"] for t in tuples])
     for t in tuples:
         t[1].setdefault("metadata", {})[HISTORY_KEY] = [record]
     return tuples
-
-
-def _imagej_channel_names(path, n: int):
-    """Channel names an ImageJ tif stores (``Labels``, one per plane, channels fastest), or None."""
-    import tifffile
-
-    try:
-        with tifffile.TiffFile(path) as tf:
-            meta = tf.imagej_metadata or {}
-            series_axes = tf.series[0].axes if tf.series else ""
-    except (OSError, ValueError, tifffile.TiffFileError):
-        return None
-    labels = meta.get("Labels")
-    if not labels or "C" not in series_axes:
-        return None
-    names = [str(x) for x in labels[:n]]
-    if len(names) == n and len(set(names)) == n and all(names):
-        return names
-    return None
 
 
 def _axes_for_channel_axis(channel_axis) -> str | None:
