@@ -186,7 +186,7 @@ def test_measure_widget_bad_input(make_napari_viewer, wait_widget, errors):
     w.run()
     wait_widget(w)
     msgs = errors()
-    assert any("(H, W) = (64, 64)" in m for m in msgs), msgs
+    assert any("64 × 64 pixels" in m and "viewer.add_labels" not in m for m in msgs), msgs
     assert w.results is None
     # nothing measured: export refuses with a message
     assert w.export_csv() is None
