@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, OutputExistsError
+from ..errors import InputError
 from ..types import Mesh
 from ._files import _atomic_write_bytes, _check_output_path
 

@@ -83,7 +83,7 @@ def _open_group(path):
 
 def _image_level0(path):
     """(zarr array of level 0, axis letters, scale in µm per axis (None: no unit), names)."""
-    from .volume import unit_to_um
+    from ._axes import unit_to_um
 
     p = Path(os.fspath(path))
     g = _open_group(p)
@@ -146,7 +146,7 @@ def read_ome_zarr(path, axes=None, t=None, lazy=None, lazy_bytes=1 << 30):
     """
     import dask.array as da
 
-    from .volume import _axes_to_czyx
+    from ._axes import _axes_to_czyx
 
     arr, letters, um, names = _image_level0(path)
     if axes is not None:
