@@ -108,8 +108,9 @@ def check_finite(data, name="volume"):
 
 
 def as_real(x, name: str, expected: str) -> float:
-    """``x`` as a float, or an InputError naming the argument (not numpy's bare TypeError)."""
-    if isinstance(x, (bool, np.bool_)) or np.ndim(x) != 0:
+    """``x`` as a float, or an InputError naming the argument (not numpy's bare TypeError).
+    Bools, text and complex numbers are refused."""
+    if isinstance(x, (bool, np.bool_, str, bytes)) or np.ndim(x) != 0:
         raise InputError(f"{name}: expected {expected}, got {x!r}")
     try:
         if np.iscomplexobj(x):
@@ -206,44 +207,22 @@ def check_alloc(nbytes: float, name: str, what: str, hint: str = "") -> None:
 
 
 def real(x, name: str, expected: str = "a finite number") -> float:
-    """``x`` as a finite float (not a bool, a string or a complex), or an InputError."""
-    if isinstance(x, (bool, np.bool_, str, bytes)) or np.ndim(x) != 0 or np.iscomplexobj(x):
-        raise InputError(f"{name}: expected {expected}, got {x!r}")
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected {expected}, got {x!r}") from None
-    if not np.isfinite(v):
-        raise InputError(f"{name}: expected {expected}, got {x!r}")
-    return v
+    """``x`` as a finite float (not a bool, text or a complex), or an InputError."""
+    return as_finite_real(x, name, expected)
 
 
 def nonneg_real(x, name: str, unit: str = "") -> float:
-    v = real(x, name, f"a finite number >= 0{unit}")
-    if v < 0:
-        raise InputError(f"{name}: expected a finite number >= 0{unit}, got {x!r}")
-    return v
+    return as_finite_real(x, name, f"a finite number >= 0{unit}", lo=0.0)
 
 
 def positive_real(x, name: str, unit: str = "") -> float:
-    v = real(x, name, f"a finite number > 0{unit}")
-    if v <= 0:
-        raise InputError(f"{name}: expected a finite number > 0{unit}, got {x!r}")
-    return v
+    return as_finite_real(x, name, f"a finite number > 0{unit}", lo=0.0, lo_open=True)
 
 
 def count(x, name: str, minimum: int = 0, maximum: int | None = None) -> int:
     """``x`` as an int in [minimum, maximum] (integral floats accepted), or an InputError."""
     rng = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
-    ok = isinstance(x, numbers.Integral) and not isinstance(x, (bool, np.bool_))
-    if not ok and isinstance(x, (float, np.floating)) and np.isfinite(x) and float(x).is_integer():
-        ok = True
-    if not ok:
-        raise InputError(f"{name}: expected an integer {rng}, got {x!r}")
-    v = int(x)
-    if v < minimum or (maximum is not None and v > maximum):
-        raise InputError(f"{name}: expected an integer {rng}, got {x!r}")
-    return v
+    return as_int(x, name, lo=minimum, hi=maximum, expected=f"an integer {rng}")
 
 
 def volume_array(data, name: str = "volume") -> None:
