@@ -28,22 +28,22 @@ contributions:
       python_name: napari_tissue_cartography.viewer._dock:TissueCartographyWidget
     - id: napari-tissue-cartography.load_widget
       title: Load volume
-      python_name: napari_tissue_cartography.viewer._widgets:LoadWidget
+      python_name: napari_tissue_cartography.viewer._load_widget:LoadWidget
     - id: napari-tissue-cartography.mesh_widget
       title: Segment and mesh
-      python_name: napari_tissue_cartography.viewer._widgets:MeshWidget
+      python_name: napari_tissue_cartography.viewer._mesh_widget:MeshWidget
     - id: napari-tissue-cartography.uv_widget
       title: UV map
-      python_name: napari_tissue_cartography.viewer._widgets:UVWidget
+      python_name: napari_tissue_cartography.viewer._uv_widget:UVWidget
     - id: napari-tissue-cartography.project_widget
       title: Project
-      python_name: napari_tissue_cartography.viewer._widgets:ProjectWidget
+      python_name: napari_tissue_cartography.viewer._project_widget:ProjectWidget
     - id: napari-tissue-cartography.shading_widget
       title: Vertex shading
-      python_name: napari_tissue_cartography.viewer._widgets:ShadingWidget
+      python_name: napari_tissue_cartography.viewer._shading_widget:ShadingWidget
     - id: napari-tissue-cartography.save_widget
       title: Save
-      python_name: napari_tissue_cartography.viewer._widgets:SaveWidget
+      python_name: napari_tissue_cartography.viewer._save_widget:SaveWidget
     - id: napari-tissue-cartography.timelapse_widget
       title: Time-lapse
       python_name: napari_tissue_cartography.viewer._timelapse_widget:TimelapseWidget

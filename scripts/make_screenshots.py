@@ -25,9 +25,10 @@ def main() -> None:
     from qtpy.QtWidgets import QApplication
 
     from napari_tissue_cartography import datasets
-    from napari_tissue_cartography.viewer import _widgets as w
+    from napari_tissue_cartography.viewer._dock import step_widgets
     from napari_tissue_cartography import viewer as scripting
 
+    w = step_widgets()
     OUT.mkdir(parents=True, exist_ok=True)
 
     def settle(n: int = 30):

@@ -393,7 +393,7 @@ def test_timelapse_widget(movie, tmp_path):
 
 
 def test_timelapse_widget_step_widget_coupling():
-    """TimelapseWidget subclasses the private ``_StepWidget`` of ``_napari/_widgets.py``.
+    """TimelapseWidget subclasses the private ``_StepWidget`` of ``viewer/_base.py``.
 
     These are the members it relies on; a change there that breaks them fails here, by name.
     """
@@ -401,7 +401,7 @@ def test_timelapse_widget_step_widget_coupling():
 
     pytest.importorskip("napari")
     from napari_tissue_cartography.viewer._timelapse_widget import _STEP_WIDGET_API, TimelapseWidget
-    from napari_tissue_cartography.viewer._widgets import _StepWidget
+    from napari_tissue_cartography.viewer._base import _StepWidget
 
     assert issubclass(TimelapseWidget, _StepWidget)
     for name in ("_layer_box", "_run", "_fail", "_add", "cancel", "_set_busy"):

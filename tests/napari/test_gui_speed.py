@@ -33,7 +33,7 @@ def _volume():
 @pytest.fixture
 def shading(make_napari_viewer, wait_widget):
     from napari_tissue_cartography.viewer._layers import add_layer_tuples, mesh_to_surface_tuple, volume_to_layer_tuples
-    from napari_tissue_cartography.viewer._widgets import ShadingWidget
+    from napari_tissue_cartography.viewer._shading_widget import ShadingWidget
 
     viewer = make_napari_viewer()
     vol, mesh = _volume(), _sheet()
@@ -218,7 +218,7 @@ def test_sample_embryo_shading_equals_the_step(make_napari_viewer, wait_widget):
     """On the sample embryo (a closed surface with a UV-less mesh): the in-place values equal
     the step's, NaN shown as the lowest colour."""
     from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple, volume_to_layer_tuples, add_layer_tuples
-    from napari_tissue_cartography.viewer._widgets import ShadingWidget
+    from napari_tissue_cartography.viewer._shading_widget import ShadingWidget
 
     viewer = make_napari_viewer()
     vol = datasets.synthetic_embryo()

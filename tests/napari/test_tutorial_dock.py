@@ -90,7 +90,7 @@ def test_tutorial_through_the_dock(make_napari_viewer, qtbot, wait_widget, notes
     dock.show_volumes_button.clicked.emit()
     assert viewer.layers["membrane"].visible and viewer.layers["nuclei"].visible
     # the seam-points button with no surface: a notification, no dead layer
-    from napari_tissue_cartography.viewer._widgets import UVWidget
+    from napari_tissue_cartography.viewer._uv_widget import UVWidget
 
     empty = make_napari_viewer()
     lone = UVWidget(empty)

@@ -14,12 +14,12 @@ pytestmark = pytest.mark.gui
 from napari_tissue_cartography import datasets  # noqa: E402
 from napari_tissue_cartography.io import read_obj  # noqa: E402
 from napari_tissue_cartography._project import project_vertices  # noqa: E402
+from napari_tissue_cartography.viewer._dock import step_widgets  # noqa: E402
 
 
 def _widgets():
-    from napari_tissue_cartography.viewer import _widgets as w
-
-    return w
+    """The step widgets, one module each (viewer/_<stage>_widget.py)."""
+    return step_widgets()
 
 
 def _names(viewer):
@@ -569,8 +569,12 @@ def test_gui_messages_print_no_python():
 
     from napari_tissue_cartography import viewer as v
 
-    for name in ("_widgets.py", "_steps.py", "_api.py"):
-        for text in _literals(Path(v.__file__).parent / name):
+    here = Path(v.__file__).parent
+    files = sorted(here.glob("_*widget.py")) + [here / n for n in ("_base.py", "_steps.py", "_api.py")]
+    assert len(files) >= 10, files
+    for path in files:
+        name = path.name
+        for text in _literals(path):
             assert not re.search(r"\bpass \w+=|\b\w+=(True|False|None)\b|viewer\.add_", text), (name, text)
 
 

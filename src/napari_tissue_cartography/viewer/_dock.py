@@ -10,16 +10,16 @@ from __future__ import annotations
 from magicgui.widgets import Container, PushButton
 from qtpy.QtWidgets import QScrollArea, QSizePolicy, QToolBox, QVBoxLayout, QWidget
 
-__all__ = ["TissueCartographyWidget", "STAGES"]
+__all__ = ["TissueCartographyWidget", "STAGES", "step_widgets"]
 
 #: (page title, attribute, factory path) in pipeline order
 STAGES = (
-    ("1 Load volume", "load", "._widgets:LoadWidget"),
-    ("2 Segment and mesh", "mesh", "._widgets:MeshWidget"),
-    ("3 UV map", "uv", "._widgets:UVWidget"),
-    ("4 Project", "project", "._widgets:ProjectWidget"),
-    ("5 Vertex shading", "shading", "._widgets:ShadingWidget"),
-    ("6 Save", "save", "._widgets:SaveWidget"),
+    ("1 Load volume", "load", "._load_widget:LoadWidget"),
+    ("2 Segment and mesh", "mesh", "._mesh_widget:MeshWidget"),
+    ("3 UV map", "uv", "._uv_widget:UVWidget"),
+    ("4 Project", "project", "._project_widget:ProjectWidget"),
+    ("5 Vertex shading", "shading", "._shading_widget:ShadingWidget"),
+    ("6 Save", "save", "._save_widget:SaveWidget"),
     ("7 Time-lapse", "timelapse", "._timelapse_widget:TimelapseWidget"),
     ("8 Measure", "measure", "._measure_widget:MeasureWidget"),
     ("9 Distortion", "distortion", "._measure_widget:DistortionWidget"),
@@ -33,6 +33,13 @@ def _factory(path: str):
     return getattr(importlib.import_module(mod, __package__), name)
 
 
+def step_widgets():
+    """Every stage widget class by name (``.LoadWidget``, ``.MeshWidget``, ...), for scripts and tests."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(**{path.split(":")[1]: _factory(path) for _, _, path in STAGES})
+
+
 class TissueCartographyWidget(QWidget):
     """One dock holding every stage widget (pages of a tool box, in pipeline order).
 
@@ -42,7 +49,7 @@ class TissueCartographyWidget(QWidget):
 
     def __init__(self, napari_viewer):
         super().__init__()
-        from ._widgets import show_volumes
+        from ._base import show_volumes
 
         self.viewer = napari_viewer
         lay = QVBoxLayout(self)

@@ -49,7 +49,7 @@ from ._measure import (  # noqa: F401 -- layer_geometry & co. were importable fr
     movie_labels,
     write_csv_atomic,
 )
-from ._widgets import _StepWidget
+from ._base import _StepWidget
 from ._worker import error_message
 
 __all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic", "layer_to_pixels",

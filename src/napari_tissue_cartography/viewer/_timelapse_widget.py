@@ -47,11 +47,11 @@ from magicgui.widgets import (
 from ..errors import Cancelled, InputError
 from ..transfer import METHODS
 from ._layers import layer_kind, surface_to_mesh
-from ._widgets import _StepWidget
+from ._base import _StepWidget
 
 __all__ = ["TimelapseWidget", "timelapse_step", "transfer_step", "JOBS", "MODES", "DIRECTIONS"]
 
-#: What this widget uses of the private ``_StepWidget`` base (``viewer/_widgets.py``):
+#: What this widget uses of the private ``_StepWidget`` base (``viewer/_base.py``):
 #: ``__init__(viewer, **container_kwargs)`` setting ``viewer``, ``worker``, ``_status``,
 #: ``_cancel`` and ``_busy_buttons``; ``_layer_box(label, kinds)``; ``_run(step, *args,
 #: on_done=..., total=..., **kwargs)``; ``_fail(exc)``; ``_add(tuples)``; ``cancel()``.
