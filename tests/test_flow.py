@@ -208,3 +208,42 @@ def test_flow_movie_refuses_bad_arguments_before_any_pair(rotating_texture):
         ntc.flow_movie(frames, method="magic")
     with pytest.raises(InputError, match="dt"):
         ntc.flow_movie(frames, dt=-1)
+
+
+# -- a flat sheet with a speckle texture: translation and dilation (tests/_flow_movies.py) --------
+@pytest.mark.parametrize("method", ["ilk", "piv"])
+def test_plane_translation_and_dilation(method):
+    """Speckle on a flat sheet: translation (0.4, -0.6) µm/frame, then dilation g = 1 %/frame."""
+    if method == "piv":
+        pytest.importorskip("openpiv")  # the `flow` extra; installed in the project's venv and CI
+    from _flow_movies import plane_movie, plane_velocity
+
+    frames, cen = plane_movie(2, n=128)
+    v = ntc.surface_velocity(frames[0], frames[1], method=method)
+    exact = plane_velocity(frames, cen)
+    ok = np.isfinite(v[0])
+    assert ok.mean() > 0.8
+    err = np.linalg.norm(v - exact, axis=0)[ok] / np.linalg.norm(exact, axis=0)[ok]
+    # measured: ILK 1.5 %, PIV (32 px windows, 48 px search) 2.0 %
+    assert np.median(err) < 0.05
+    # the sign of each component (a flipped PIV axis would give -0.4 or +0.6)
+    np.testing.assert_allclose(np.nanmedian(v[1:], axis=(1, 2)), [0.4, -0.6], rtol=0.05)
+    assert np.all(np.abs(v[0][ok]) < 1e-9)
+
+    g = 0.01
+    frames, cen = plane_movie(2, n=128, growth=g)
+    maps = flow.flow_maps(frames[0], frames[1], 1.0, method=method)
+    mid = (slice(32, 96), slice(32, 96))  # PIV's vectors are constant beyond the window grid
+    # measured: ILK 0.0195, PIV 0.0208 (exact 2 g = 0.02)
+    assert abs(np.nanmedian(maps["divergence"][mid]) / (2 * g) - 1) < 0.08
+    assert abs(np.nanmedian(maps["area_rate"][mid]) / (2 * g) - 1) < 0.08
+    assert np.nanmedian(np.abs(maps["curl"][mid])) < 0.25 * 2 * g
+
+
+def test_piv_without_openpiv_is_a_clear_error(monkeypatch):
+    from _flow_movies import plane_movie
+
+    frames, _ = plane_movie(2, n=64)
+    monkeypatch.setitem(__import__("sys").modules, "openpiv", None)  # import openpiv -> ImportError
+    with pytest.raises(InputError, match=r"method='piv' needs OpenPIV \(pip install openpiv\)"):
+        ntc.surface_velocity(frames[0], frames[1], method="piv")

@@ -153,7 +153,9 @@ def _piv(i0: np.ndarray, i1: np.ndarray, options: dict) -> np.ndarray:
 
     win = int(options.get("window_size", 32))
     ovl = int(options.get("overlap", win // 2))
-    search = int(options.get("search_area_size", win))
+    # a search area larger than the window keeps the pairs that moved out of it (with equal
+    # sizes the displacement is biased low by about |f| / window: 8 % at 1.2 px and 32 px)
+    search = int(options.get("search_area_size", win + win // 2))
     h, w = i0.shape
     if min(h, w) < 2 * search:
         raise InputError(f"method='piv': the image ({h}×{w}) is too small for windows of {search} pixels")
@@ -162,10 +164,12 @@ def _piv(i0: np.ndarray, i1: np.ndarray, options: dict) -> np.ndarray:
         search_area_size=search, sig2noise_method="peak2peak",
     )
     x, y = pyprocess.get_coordinates(image_size=i0.shape, search_area_size=search, overlap=ovl)
-    # OpenPIV: u along columns, v along rows with y up (v > 0 moves to smaller row indices);
-    # the window centres x[0, :], y[:, 0] are in pixels of the image array
+    # OpenPIV's pyprocess (0.27): u along columns, v along rows, both in array order (the
+    # y-up flip is a later, separate step of OpenPIV's own pipeline, not applied here); the
+    # window centres x[0, :], y[:, 0] are in pixels of the image array (tests/test_flow.py
+    # checks the signs on a known translation)
     rows, cols = y[:, 0], x[0, :]
-    d_row, d_col = -np.asarray(v, float), np.asarray(u, float)
+    d_row, d_col = np.asarray(v, float), np.asarray(u, float)
     order = np.argsort(rows)
     rr, cc = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
     pts = np.stack([np.clip(rr, rows.min(), rows.max()), np.clip(cc, cols.min(), cols.max())], -1)
@@ -329,7 +333,9 @@ def surface_velocity(
         Image motion: ``"optical_flow"`` scikit-image's TV-L1 (``optical_flow_tvl1``, robust,
         dense); ``"ilk"`` its iterative Lucas-Kanade (``optical_flow_ilk``, several times
         faster, smoother); ``"piv"`` OpenPIV's windowed cross-correlation (needs ``openpiv``;
-        options ``window_size``, ``overlap``, ``search_area_size``).
+        options ``window_size`` (default 32 px), ``overlap`` (window / 2),
+        ``search_area_size`` (1.5 × window); the vectors of the window grid are interpolated
+        back onto every pixel, constant beyond the outermost window centres).
     channel : int or str, default 0
         Channel that carries the texture followed.
     layer : int, optional
