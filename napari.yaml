@@ -53,6 +53,9 @@ contributions:
     - id: napari-tissue-cartography.distortion_widget
       title: Distortion
       python_name: napari_tissue_cartography.viewer._measure_widget:DistortionWidget
+    - id: napari-tissue-cartography.flow_widget
+      title: Tissue flow
+      python_name: napari_tissue_cartography.viewer._flow_widget:FlowWidget
   readers:
     - command: napari-tissue-cartography.get_reader
       filename_patterns: ["*.obj", "*.OBJ", "*.h5", "*.hdf5", "*.tif", "*.tiff", "*.TIF", "*.TIFF", "*.zarr"]
@@ -94,3 +97,5 @@ contributions:
       display_name: 8 Measure
     - command: napari-tissue-cartography.distortion_widget
       display_name: 9 Distortion
+    - command: napari-tissue-cartography.flow_widget
+      display_name: 10 Tissue flow

@@ -53,6 +53,7 @@ __all__ = [
     "area_rate",
     "flow_maps",
     "flow_movie",
+    "velocity_to_pixels",
 ]
 
 log = logging.getLogger(__name__)
@@ -493,6 +494,29 @@ def area_rate(projection: Projection, velocity, *, mesh: Mesh | None = None, mea
     geo = _Geometry(projection, mesh)
     v = _check_velocity(velocity, projection.shape)
     return _area_rate(geo, v, mean_curvature)
+
+
+def velocity_to_pixels(projection: Projection, velocity, *, mesh: Mesh | None = None) -> np.ndarray:
+    """The tangential part of a velocity as a motion on the projection's pixel grid, (2, H, W).
+
+    ``a = g⁻¹ Jᵀ v`` (rows, cols) pixels per time unit: the image-plane vector whose image
+    through the map's Jacobian ``J`` is the tangential velocity (the least-squares inverse of
+    ``v_t = J a``; the normal part drops out). What a 2D arrow on the map shows.
+
+    Parameters
+    ----------
+    projection, velocity, mesh
+        As :func:`velocity_divergence` (velocity µm/time, (Z, Y, X) components).
+
+    Returns
+    -------
+    (2, H, W) float64, pixels per time unit along (rows, cols); NaN where the velocity or the
+    map is undefined.
+    """
+    geo = _Geometry(projection, mesh)
+    v = _check_velocity(velocity, projection.shape)
+    b = np.einsum("akhw,khw->ahw", geo.jac, v)  # J_a · v
+    return np.einsum("abhw,bhw->ahw", geo.ginv, b)
 
 
 def _area_rate(geo: _Geometry, v: np.ndarray, mean_curvature=None) -> np.ndarray:

@@ -18,6 +18,7 @@ layers it added or updated.
 
 from ._api import (
     add_seam_points_layer,
+    compute_flow,
     compute_uv,
     load_sample,
     load_volume,
@@ -48,6 +49,7 @@ __all__ = [
     "measure_movie_labels",
     "annotations_to_3d",
     "show_pipeline",
+    "compute_flow",
     "parse_offsets",
     "uv_distortion",
     "UV_METHODS",

@@ -71,6 +71,7 @@ __all__ = [
     "save_results",
     "projection_of",
     "show_pipeline",
+    "compute_flow",
 ]
 
 
@@ -492,3 +493,53 @@ def show_pipeline(viewer, volume: Volume, mesh: Mesh, projection: Projection, *,
     viewer.dims.ndisplay = 3
     viewer.reset_view()
     return layers
+
+
+# -- tissue flow --------------------------------------------------------------------------
+
+
+def compute_flow(viewer, movie_layer=None, *, store=None, dt: float = 1.0, time_unit: str = "frame",
+                 method: str = "optical_flow", channel=0, margin=None, write: bool = False, stride=None,
+                 name: str = "flow"):
+    """Tissue flow of a projected movie: velocity Vectors (2D on the map, 3D on the surface)
+    and divergence / curl / area-rate / normal-velocity map layers (what the Flow widget runs).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    movie_layer : Image layer, optional
+        A projected movie: a Time-lapse result or a movie store opened with the plugin.
+    store : str or path, optional
+        A movie store (``NAME.ome.zarr``), used instead of ``movie_layer``.
+    dt : float
+        Time between frames in ``time_unit``; velocities are µm per ``time_unit``, the maps
+        1 per ``time_unit``.
+    method, channel, margin
+        As :func:`napari_tissue_cartography.surface_velocity`.
+    write : bool
+        Write the flow into the movie store (replaces its earlier flow).
+    stride : int, optional
+        One arrow every ``stride`` pixels (default max(H, W) / 32).
+    name : str
+        Prefix of the layer names.
+
+    Returns
+    -------
+    list
+        The layers added or updated (layer data tuples with ``viewer=None``):
+        ``"<name> divergence"``, ``"<name> curl"``, ``"<name> area rate"``, ``"<name> normal
+        velocity"`` (Image, (T-1, 1, H, W)), ``"<name> velocity 2D"`` and ``"<name> velocity 3D"``
+        (Vectors, (N, 2, 4)). The per-pair summary table is in each layer's
+        ``metadata["ntc_flow"]["table"]``.
+    """
+    from ._flow_steps import flow_inputs, flow_step
+
+    source, ref, _ = flow_inputs(movie_layer, store)
+    z_range = None
+    if movie_layer is not None and store is None:
+        sc, tr = np.asarray(movie_layer.scale, float), np.asarray(movie_layer.translate, float)
+        z_range = (tr[-3] - sc[-3] / 2, tr[-3] + sc[-3] / 2)
+    tuples, _table = _drain(viewer, flow_step(source, reference=ref, dt=dt, time_unit=time_unit, method=method,
+                                              channel=channel, margin=margin, write=write, stride=stride,
+                                              name=name, z_range=z_range))
+    return _add(viewer, tuples)

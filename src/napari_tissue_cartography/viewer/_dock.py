@@ -23,6 +23,7 @@ STAGES = (
     ("7 Time-lapse", "timelapse", "._timelapse_widget:TimelapseWidget"),
     ("8 Measure", "measure", "._measure_widget:MeasureWidget"),
     ("9 Distortion", "distortion", "._measure_widget:DistortionWidget"),
+    ("10 Tissue flow", "flow", "._flow_widget:FlowWidget"),
 )
 
 
@@ -44,7 +45,7 @@ class TissueCartographyWidget(QWidget):
     """One dock holding every stage widget (pages of a tool box, in pipeline order).
 
     The stage widgets are attributes (``load``, ``mesh``, ``uv``, ``project``, ``shading``,
-    ``save``, ``timelapse``, ``measure``, ``distortion``); :meth:`show_stage` opens a page.
+    ``save``, ``timelapse``, ``measure``, ``distortion``, ``flow``); :meth:`show_stage` opens a page.
     """
 
     def __init__(self, napari_viewer):
