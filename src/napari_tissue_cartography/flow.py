@@ -72,8 +72,13 @@ _JUMP_RATIO = 3.0
 def _check_projection(p, name: str) -> Projection:
     if not isinstance(p, Projection):
         raise InputError(f"{name}: expected a Projection (with data, positions and normals), got {type(p).__name__}")
-    if not np.isfinite(p.positions[0]).any():
+    pos = np.asarray(p.positions)
+    fin = np.all(np.isfinite(pos), axis=0)
+    if not fin.any():
         raise InputError(f"{name}: positions are all NaN (no pixel lies in the UV layout)")
+    if not np.ptp(pos[:, fin], axis=1).max() > 0:
+        raise InputError(f"{name}: the positions put every pixel at one point (degenerate geometry: a projection "
+                         "made with a zero spacing or a collapsed mesh?)")
     return p
 
 
@@ -104,11 +109,12 @@ def _image(p: Projection, channel, layer) -> np.ndarray:
     return np.asarray(p.data[c, lay], dtype=np.float64)
 
 
-def _normalise_pair(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _normalise_pair(a: np.ndarray, b: np.ndarray, names=("p0", "p1")) -> tuple[np.ndarray, np.ndarray]:
     """Both images on one intensity scale (1st–99th percentile of both -> 0..1), NaN -> the mean."""
+    for x, nm in zip((a, b), names):
+        if not np.isfinite(x).any():
+            raise InputError(f"{nm}: no finite intensity in the chosen channel and layer (an empty or failed frame)")
     both = np.concatenate([a[np.isfinite(a)], b[np.isfinite(b)]])
-    if both.size == 0:
-        raise InputError("projections: no finite intensity in the layout of either frame")
     lo, hi = np.percentile(both, [1, 99])
     if not hi > lo:
         raise InputError("projections: the images are uniform (no texture to follow)")
@@ -152,11 +158,19 @@ def _piv(i0: np.ndarray, i1: np.ndarray, options: dict) -> np.ndarray:
         ) from None
     from scipy.interpolate import RegularGridInterpolator
 
-    win = int(options.get("window_size", 32))
-    ovl = int(options.get("overlap", win // 2))
+    from ._validate import as_int
+
+    unknown = set(options) - {"window_size", "overlap", "search_area_size"}
+    if unknown:
+        raise InputError(f"method='piv': unknown option(s) {sorted(unknown)}; expected window_size, overlap, "
+                         "search_area_size")
+    win = as_int(options.get("window_size", 32), "window_size", lo=4, expected="a whole number of pixels ≥ 4")
+    ovl = as_int(options.get("overlap", win // 2), "overlap", lo=0, hi=win - 1,
+                 expected=f"a whole number of pixels from 0 to window_size - 1 = {win - 1}")
     # a search area larger than the window keeps the pairs that moved out of it (with equal
     # sizes the displacement is biased low by about |f| / window: 8 % at 1.2 px and 32 px)
-    search = int(options.get("search_area_size", win + win // 2))
+    search = as_int(options.get("search_area_size", win + win // 2), "search_area_size", lo=win,
+                    expected=f"a whole number of pixels ≥ window_size = {win}")
     h, w = i0.shape
     if min(h, w) < 2 * search:
         raise InputError(f"method='piv': the image ({h}×{w}) is too small for windows of {search} pixels")
@@ -267,6 +281,8 @@ class _Geometry:
         for a in range(2):
             for b in range(2):
                 out += self.ginv[a, b] * np.einsum("khw,khw->hw", self.jac[a], dx[b])
+        # no field, no derivative: a NaN pixel stays NaN (its neighbours use one-sided differences)
+        out[~np.all(np.isfinite(x), axis=0)] = np.nan
         return out
 
     def mean_curvature(self) -> np.ndarray:
@@ -279,6 +295,13 @@ class _Geometry:
             return vertex_field_to_uv(self.mesh, hv, self.projection.shape, self.projection.grid)
         # H = ½ div_Γ n̂ (the shape operator's trace) from the projection's own normals
         return 0.5 * self.divergence(self.normals)
+
+
+def _check_dt(dt) -> float:
+    if not (isinstance(dt, (int, float, np.number)) and not isinstance(dt, (bool, np.bool_)) and np.isfinite(dt)
+            and dt > 0):
+        raise InputError(f"dt: expected a positive number (time between frames), got {dt!r}")
+    return float(dt)
 
 
 def _check_velocity(velocity, shape, name: str = "velocity") -> np.ndarray:
@@ -367,12 +390,7 @@ def surface_velocity(
         raise InputError(
             f"p1: expected the size and grid of p0 ({p0.shape}, {p0.grid!r}), got ({p1.shape}, {p1.grid!r})"
         )
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise InputError(f"dt: expected a positive number (time between frames), got {dt!r}") from None
-    if not (np.isfinite(dt) and dt > 0):
-        raise InputError(f"dt: expected a positive number (time between frames), got {dt!r}")
+    dt = _check_dt(dt)
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
     if margin is not None and not (isinstance(margin, (int, np.integer)) and not isinstance(margin, bool) and margin >= 0):
@@ -447,7 +465,8 @@ def velocity_divergence(projection: Projection, velocity, *, mesh: Mesh | None =
     projection : Projection
         The frame the velocity lives on (``p0`` of :func:`surface_velocity`).
     velocity : (3, H, W) array_like
-        µm/time, (Z, Y, X) components; NaN pixels give NaN around them.
+        µm/time, (Z, Y, X) components; NaN at a pixel gives NaN there (its neighbours
+        take one-sided differences).
     mesh : Mesh, optional
         The projection's mesh: the exact per-face Jacobian of its UV map is used.
 
@@ -646,8 +665,7 @@ def flow_movie(
     # bad arguments are the caller's error, not a failed frame: refuse them before any pair
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
-    if not (isinstance(dt, (int, float, np.number)) and not isinstance(dt, bool) and np.isfinite(dt) and dt > 0):
-        raise InputError(f"dt: expected a positive number (time between frames), got {dt!r}")
+    _check_dt(dt)
     store = None
     fd = None
     if isinstance(source, MovieStore) or isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
@@ -675,6 +693,10 @@ def flow_movie(
             raise InputError("source: expected a movie store (path) or a sequence of Projection") from None
         for i, p in enumerate(frames):
             _check_projection(p, f"source[{i}]")
+            # one grid for the whole movie: refused before any pair, not a failed pair at the end
+            if i and (p.shape != frames[0].shape or p.grid != frames[0].grid):
+                raise InputError(f"source[{i}]: expected the size and grid of source[0] ({frames[0].shape}, "
+                                 f"{frames[0].grid!r}), got ({p.shape}, {p.grid!r})")
         n = len(frames)
         if meshes is not None:
             meshes = list(meshes)

@@ -27,7 +27,7 @@ from typing import Callable
 
 STAGES = (
     "io", "segmentation", "meshing", "cleanup", "uv", "projection", "transfer", "batch",
-    "measurement", "calculus", "writers", "cli", "mesh_utils", "types", "viewer",
+    "measurement", "calculus", "writers", "cli", "mesh_utils", "types", "viewer", "flow",
 )
 
 
