@@ -150,10 +150,31 @@ def test_flow_widget_on_a_known_movie(make_napari_viewer, qtbot, wait_widget, er
     assert shot3[..., :3].std() > 5
     v2.visible = True
 
-    # a second run gets its own names (never replaces the first)
+    # a movie whose last frame has no intensity: that pair fails with a warning notification,
+    # the other is computed; a second run gets its own names (never replaces the first)
+    from napari.utils.notifications import notification_manager
+
+    from napari_tissue_cartography.viewer._layers import add_layer_tuples, movie_to_layer_tuples
+
+    import napari_tissue_cartography as ntc
+
+    f2 = frames[2]
+    empty = ntc.Projection(data=np.full_like(f2.data, np.nan), positions=f2.positions, normals=f2.normals,
+                           offsets=f2.offsets, channel_names=f2.channel_names)
+    (broken,) = add_layer_tuples(viewer, movie_to_layer_tuples([frames[0], frames[1], empty], name="broken"))
+    start = len(notification_manager.records)
+    w.movie_box.value = broken
     w.run()
     wait_widget(w, timeout=120_000)
     assert "flow 2 divergence" in viewer.layers and "flow divergence" in viewer.layers
+    warned = [r.message for r in notification_manager.records[start:]
+              if str(getattr(r.severity, "value", r.severity)) == "warning"]
+    assert any("frame pair 1→2 failed" in m and "no finite intensity" in m for m in warned), warned
+    assert "2 frame pairs (1 failed)" in w.summary.value
+    assert "no finite intensity" in str(w.table["error"][1]) and w.table["error"].isna()[0]
+    d2 = viewer.layers["flow 2 divergence"].data
+    assert np.isfinite(d2[0]).any() and np.isnan(d2[1]).all()
+    assert set(np.unique(viewer.layers["flow 2 velocity 2D"].data[:, 0, 0])) == {0.0}
 
 
 def test_flow_widget_store_cancel_and_bad_input(make_napari_viewer, qtbot, wait_widget, errors, tmp_path, movie):
