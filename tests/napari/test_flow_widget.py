@@ -86,8 +86,8 @@ def test_flow_widget_on_a_known_movie(make_napari_viewer, qtbot, wait_widget, er
     wait_widget(w, timeout=120_000)
     assert errors() == []
     names = [lay.name for lay in w.layers_made]
-    assert names == ["flow divergence", "flow curl", "flow area rate", "flow normal velocity",
-                     "flow velocity 2D", "flow velocity 3D"]
+    assert names == ["flow divergence (1/min)", "flow curl (1/min)", "flow area rate (1/min)",
+                     "flow normal velocity (µm/min)", "flow velocity 2D", "flow velocity 3D"]
     div, curl, area, vn = (viewer.layers[n] for n in names[:4])
     for t in (0, 1):
         d_ex, c_ex = plane_rates(t, MOTION["growth"], MOTION["spin"], DT)
@@ -104,7 +104,7 @@ def test_flow_widget_on_a_known_movie(make_napari_viewer, qtbot, wait_widget, er
         np.testing.assert_allclose(lay.scale[-2:], layer.scale[-2:])
         np.testing.assert_allclose(lay.translate[-3:], layer.translate[-3:])
         assert lay.data.shape == (2, 1, 128, 128)
-    assert div.visible and not curl.visible
+    assert div.visible and not curl.visible and div.colorbar.visible
     assert div.metadata["ntc_flow"]["unit"] == "1/min"
     _check_vectors(viewer, frames, cen)
 
@@ -166,13 +166,13 @@ def test_flow_widget_on_a_known_movie(make_napari_viewer, qtbot, wait_widget, er
     w.movie_box.value = broken
     w.run()
     wait_widget(w, timeout=120_000)
-    assert "flow 2 divergence" in viewer.layers and "flow divergence" in viewer.layers
+    assert "flow 2 divergence (1/min)" in viewer.layers and "flow divergence (1/min)" in viewer.layers
     warned = [r.message for r in notification_manager.records[start:]
               if str(getattr(r.severity, "value", r.severity)) == "warning"]
     assert any("frame pair 1→2 failed" in m and "no finite intensity" in m for m in warned), warned
     assert "2 frame pairs (1 failed)" in w.summary.value
     assert "no finite intensity" in str(w.table["error"][1]) and w.table["error"].isna()[0]
-    d2 = viewer.layers["flow 2 divergence"].data
+    d2 = viewer.layers["flow 2 divergence (1/min)"].data
     assert np.isfinite(d2[0]).any() and np.isnan(d2[1]).all()
     assert set(np.unique(viewer.layers["flow 2 velocity 2D"].data[:, 0, 0])) == {0.0}
 
@@ -218,17 +218,27 @@ def test_flow_widget_store_cancel_and_bad_input(make_napari_viewer, qtbot, wait_
     w.run()
     wait_widget(w, timeout=120_000)
     assert list(ntc.open_movie(p).flow_status()) == [1, 1]
-    div = viewer.layers["flow divergence"]
+    div = viewer.layers["flow divergence (1/min)"]
     d_ex = plane_rates(0, MOTION["growth"], MOTION["spin"], DT)[0]
     assert abs(float(np.nanmedian(np.asarray(div.data[0, 0])[MID])) / d_ex - 1) < 0.08
     _check_vectors(viewer, frames, cen)
     err_before = len(errors())
 
+    # a layer read from the store: its source is the store
+    from napari_tissue_cartography.viewer._flow_steps import flow_inputs
+    from napari_tissue_cartography.viewer._layers import add_layer_tuples
+    from napari_tissue_cartography.viewer._movie import store_to_layer_tuples
+
+    (store_layer,) = add_layer_tuples(viewer, store_to_layer_tuples(p))
+    assert store_layer in w.movie_box.choices
+    src, ref, n = flow_inputs(store_layer)
+    assert src == str(p) and n == 3 and ref.shape == (128, 128)
+
     # the viewer API: the same numbers, layers returned
     from napari_tissue_cartography import viewer as ntv
 
     layers = ntv.compute_flow(viewer, store=p, dt=DT, time_unit="min", method="ilk", name="api")
-    assert [lay.name for lay in layers][:2] == ["api divergence", "api curl"]
+    assert [lay.name for lay in layers][:2] == ["api divergence (1/min)", "api curl (1/min)"]
     np.testing.assert_allclose(np.asarray(layers[0].data), np.asarray(div.data), equal_nan=True)
     assert len(errors()) == err_before
 

@@ -527,12 +527,13 @@ def compute_flow(viewer, movie_layer=None, *, store=None, dt: float = 1.0, time_
     -------
     list
         The layers added or updated (layer data tuples with ``viewer=None``):
-        ``"<name> divergence"``, ``"<name> curl"``, ``"<name> area rate"``, ``"<name> normal
-        velocity"`` (Image, (T-1, 1, H, W)), ``"<name> velocity 2D"`` and ``"<name> velocity 3D"``
+        ``"<name> divergence (1/<time_unit>)"``, ``"<name> curl (…)"``, ``"<name> area rate (…)"``,
+        ``"<name> normal velocity (µm/<time_unit>)"`` (Image, (T-1, 1, H, W)), ``"<name> velocity
+        2D"`` and ``"<name> velocity 3D"``
         (Vectors, (N, 2, 4)). The per-pair summary table is in each layer's
         ``metadata["ntc_flow"]["table"]``.
     """
-    from ._flow_steps import flow_inputs, flow_step
+    from ._flow_steps import flow_inputs, flow_step, show_flow_layers
 
     source, ref, _ = flow_inputs(movie_layer, store)
     z_range = None
@@ -542,4 +543,7 @@ def compute_flow(viewer, movie_layer=None, *, store=None, dt: float = 1.0, time_
     tuples, _table = _drain(viewer, flow_step(source, reference=ref, dt=dt, time_unit=time_unit, method=method,
                                               channel=channel, margin=margin, write=write, stride=stride,
                                               name=name, z_range=z_range))
-    return _add(viewer, tuples)
+    layers = _add(viewer, tuples)
+    if viewer is not None:
+        show_flow_layers(viewer, layers)
+    return layers

@@ -30,7 +30,8 @@ from ..types import Projection
 from ._layers import _z_slab, projection_placement
 from ._movie import movie_source
 
-__all__ = ["FLOW_METHODS", "FLOW_MAPS", "flow_inputs", "flow_step", "flow_summary_text", "symmetric_limits"]
+__all__ = ["FLOW_METHODS", "FLOW_MAPS", "flow_inputs", "flow_step", "flow_summary_text", "symmetric_limits",
+           "flow_layer_suffixes", "show_flow_layers"]
 
 #: the image-motion estimators, in the widget's order
 FLOW_METHODS = METHODS
@@ -57,6 +58,24 @@ def symmetric_limits(values, q: float = 99.0) -> tuple[float, float]:
     m = float(np.percentile(a, q)) if a.size else 0.0
     m = m if m > 0 else 1e-12
     return (-m, m)
+
+
+def flow_layer_suffixes(time_unit: str = "frame") -> list[str]:
+    """The names of the flow layers after the prefix, with their units (``"divergence (1/min)"``, ...)."""
+    unit = str(time_unit).strip() or "frame"
+    units = {"rate": f"1/{unit}", "speed": f"µm/{unit}"}
+    return [f"{label} ({units[kind]})" for _, label, kind in FLOW_MAPS] + ["velocity 2D", "velocity 3D"]
+
+
+def show_flow_layers(viewer, layers) -> None:
+    """Make a flow result visible: the first pair on the time slider, the divergence's colorbar."""
+    if not layers:
+        return
+    if viewer.dims.ndim >= 4:
+        viewer.dims.set_point(viewer.dims.ndim - 4, 0)  # the layers' first (pair) axis
+    for lay in layers:
+        if (lay.metadata or {}).get(FLOW_KEY, {}).get("field") == "divergence" and hasattr(lay, "colorbar"):
+            lay.colorbar.visible = True
 
 
 def flow_inputs(layer=None, store=None):
@@ -212,7 +231,7 @@ def flow_step(source, *, reference: Projection, dt: float = 1.0, time_unit: str 
     zs, zt = _z_slab(reference, z_range)
     units = {"rate": f"1/{unit}", "speed": f"µm/{unit}"}
     tuples = []
-    for key, label, kind in FLOW_MAPS:
+    for (key, _, kind), label in zip(FLOW_MAPS, flow_layer_suffixes(unit)):
         arr = arrays[key]
         data = arr[:, None] if isinstance(arr, np.ndarray) else _lazy(arr)[:, None]
         lim = symmetric_limits(np.asarray(arr[: min(n_pairs, 8)]))

@@ -16,7 +16,14 @@ from magicgui.widgets import CheckBox, ComboBox, FloatSpinBox, Label, LineEdit, 
 
 from ..errors import InputError
 from ._base import _StepWidget, new_base_name, status_label
-from ._flow_steps import FLOW_MAPS, FLOW_METHODS, flow_inputs, flow_step, flow_summary_text
+from ._flow_steps import (
+    FLOW_METHODS,
+    flow_inputs,
+    flow_layer_suffixes,
+    flow_step,
+    flow_summary_text,
+    show_flow_layers,
+)
 from ._movie import movie_frames
 
 __all__ = ["FlowWidget", "TABLE_COLUMNS"]
@@ -98,12 +105,11 @@ class FlowWidget(_StepWidget):
                 # the map layers span the movie layer's Z plane (it may be the volume's extent)
                 sc, tr = np.asarray(layer.scale, float), np.asarray(layer.translate, float)
                 z_range = (tr[-3] - sc[-3] / 2, tr[-3] + sc[-3] / 2)
-            suffixes = [lab for _, lab, _ in FLOW_MAPS] + ["velocity 2D", "velocity 3D"]
-            name = new_base_name(self.viewer, self.name.value.strip() or "flow", suffixes)
+            self._unit = self.time_unit.value.strip() or "frame"
+            name = new_base_name(self.viewer, self.name.value.strip() or "flow", flow_layer_suffixes(self._unit))
         except InputError as exc:
             self._fail(exc)
             return None
-        self._unit = self.time_unit.value.strip() or "frame"
         self._event = threading.Event()
         return self._run(flow_step, source, reference=ref, dt=float(self.dt.value), time_unit=self._unit,
                          method=self.method.value, channel=int(self.channel.value), margin=margin,
@@ -146,7 +152,4 @@ class FlowWidget(_StepWidget):
         tuples, table = result
         self._show_table(table)
         self.layers_made = self._add(tuples)
-        # the first pair on show, the arrows on top
-        if self.layers_made and self.viewer.dims.ndim >= 4:
-            ax = self.viewer.dims.ndim - 4  # the world axis of the layers' first (pair) axis
-            self.viewer.dims.set_point(ax, 0)
+        show_flow_layers(self.viewer, self.layers_made)
