@@ -247,3 +247,15 @@ def test_piv_without_openpiv_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "openpiv", None)  # import openpiv -> ImportError
     with pytest.raises(InputError, match=r"method='piv' needs OpenPIV \(pip install openpiv\)"):
         ntc.surface_velocity(frames[0], frames[1], method="piv")
+
+
+def test_velocity_to_pixels_gives_back_the_image_motion(rotating_texture):
+    """On a still surface v = (P(r + f) − P(r)) / dt ≈ J f / dt: g⁻¹ Jᵀ v is the image motion / dt."""
+    _, frames = rotating_texture
+    maps = flow.flow_maps(frames[0], frames[1], 2.0, method="ilk")
+    a = flow.velocity_to_pixels(frames[0], maps["velocity"])
+    sel = interior() & np.isfinite(a[0])
+    assert sel.sum() > 0.9 * interior().sum()
+    err = np.linalg.norm(a - maps["motion"] / 2.0, axis=0)[sel] / np.linalg.norm(maps["motion"] / 2.0, axis=0)[sel]
+    # the chord of a finite step on a curved surface vs its tangent: measured median 0.9 %
+    assert np.median(err) < 0.03
