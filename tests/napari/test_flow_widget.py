@@ -257,3 +257,53 @@ def test_flow_widget_is_registered():
     assert cmd and cmd[0]["python_name"].endswith("_flow_widget:FlowWidget")
     assert any(w["display_name"] == "10 Tissue flow" for w in man["contributions"]["widgets"])
     assert FlowWidget.what == "tissue flow"
+
+
+def test_flow_on_a_rotating_sphere_3d(make_napari_viewer, qtbot, tmp_path):
+    """The texture of a sphere (R = 20 µm) turning rigidly by ω per frame (tests/test_flow.py):
+    the 3D arrows are ω × x on the surface (the issue's check: within 15 %, median)."""
+    from scipy.linalg import expm
+    from test_flow import C, OMEGA, SIZE, interior, skew, sphere, volume
+
+    import napari_tissue_cartography as ntc
+    from napari_tissue_cartography import viewer as ntv
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
+
+    m = sphere()
+    frames = [ntc.project(volume(expm(t * skew(OMEGA))), m, SIZE) for t in range(2)]
+    viewer = make_napari_viewer(show=True)
+    viewer.window._qt_window.resize(1200, 900)
+    layer = _movie_layer(viewer, frames)
+    data, kw, _ = mesh_to_surface_tuple(m, "sphere")
+    surf = viewer.add_surface(data, **{k: v for k, v in kw.items() if k != "metadata"})
+    layers = ntv.compute_flow(viewer, layer, dt=1.0, time_unit="frame", method="ilk", stride=6)
+    v3 = next(lay for lay in layers if lay.name == "flow velocity 3D")
+    start, vel = v3.data[:, 0, 1:], v3.data[:, 1, 1:]
+    exact = np.cross(OMEGA, start - C)
+    # the pixels of the arrows (every 6th row and column) inside the interior (seam and poles out)
+    rr, cc = np.mgrid[0 : SIZE[0] : 6, 0 : SIZE[1] : 6]
+    inside = interior()[rr, cc]
+    pos = frames[0].positions[:, rr, cc][:, inside].T
+    keep = np.array([np.min(np.linalg.norm(pos - p, axis=1)) < 1e-4 for p in start])
+    assert keep.sum() > 0.8 * inside.sum()
+    err = np.linalg.norm(vel - exact, axis=1)[keep] / np.linalg.norm(exact, axis=1)[keep]
+    assert np.median(err) < 0.15  # measured 3.7 % (ILK, 408 arrows)
+    curl = next(lay for lay in layers if lay.name.startswith("flow curl"))
+    n = (frames[0].positions.astype(float) - C[:, None, None]) / 20.0
+    ratio = np.asarray(curl.data[0, 0]) / (2 * np.einsum("k,khw->hw", OMEGA, n))
+    big = interior() & (np.abs(np.einsum("k,khw->hw", OMEGA, n)) > 0.5 * np.linalg.norm(OMEGA))
+    assert abs(np.nanmedian(ratio[big]) - 1) < 0.1  # measured -0.3 %
+
+    for lay in viewer.layers:
+        lay.visible = lay in (surf, v3)
+    viewer.dims.ndisplay = 3
+    camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera
+    camera.center = tuple(C)
+    camera.angles = (0, 20, 80)
+    camera.zoom = 0.8 * viewer.window._qt_viewer.canvas.size[1] / 50.0
+    qtbot.wait(300)
+    shot = viewer.screenshot(canvas_only=True, flash=False)
+    from skimage.io import imsave
+
+    imsave(_out(tmp_path) / "flow_sphere_3d.png", shot, check_contrast=False)
+    assert shot[..., :3].std() > 5
