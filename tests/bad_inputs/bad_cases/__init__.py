@@ -2,6 +2,7 @@
 
 from . import (  # noqa: F401
     c_io,
+    c_io_formats,
     c_segmentation,
     c_meshing,
     c_cleanup,

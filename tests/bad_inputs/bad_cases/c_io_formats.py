@@ -1,0 +1,188 @@
+"""IO, the formats users bring: read_mesh (PLY / STL / OFF), export_for_ilastik, PNG textures."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from _harness import case
+
+from ._common import InputError, InputFileNotFoundError, OutputExistsError, ntc
+
+_PLY_HEAD = ("ply\nformat {fmt} 1.0\nelement vertex {nv}\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face {nf}\nproperty list uchar int vertex_indices\nend_header\n")
+_TRI_ASCII = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+
+
+def _ply(tmp, name, body, fmt="ascii", nv=3, nf=1):
+    p = tmp / name
+    data = _PLY_HEAD.format(fmt=fmt, nv=nv, nf=nf).encode() + (body.encode() if isinstance(body, str) else body)
+    p.write_bytes(data)
+    return p
+
+
+@case("io", raises=(InputFileNotFoundError, r"missing\.ply"))
+def read_mesh_missing(tmp):
+    ntc.read_mesh(tmp / "missing.ply")
+
+
+@case("io", raises=(InputError, r"m\.xyz: unknown mesh format '\.xyz'; expected one of \.obj, \.ply, \.stl, \.off"))
+def read_mesh_wrong_extension(tmp):
+    (tmp / "m.xyz").write_text("0 0 0\n")
+    ntc.read_mesh(tmp / "m.xyz")
+
+
+@case("io", raises=(InputError, r"m\.ply: empty file, expected a PLY mesh"))
+def read_mesh_empty_ply(tmp):
+    (tmp / "m.ply").write_bytes(b"")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: not a PLY file"))
+def read_mesh_ply_is_an_obj(tmp):
+    (tmp / "m.ply").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY header line 3 .*expected 'element NAME COUNT'"))
+def read_mesh_ply_garbled_header(tmp):
+    (tmp / "m.ply").write_text("ply\nformat ascii 1.0\nelement vertex three\nend_header\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: the header declares 1 face records"))
+def read_mesh_ply_ascii_truncated(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: the header declares 3 vertex records"))
+def read_mesh_ply_binary_truncated(tmp):
+    _ply(tmp, "m.ply", np.zeros(5, "<f4").tobytes(), fmt="binary_little_endian")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: the header declares 1000000000000 face records"))
+def read_mesh_ply_header_claims_1e12_faces(tmp):
+    # refused by the file's size before anything of that size is allocated (RLIMIT_AS guards)
+    body = np.zeros(9, "<f4").tobytes() + b"\x03" + np.zeros(3, "<i4").tobytes()
+    _ply(tmp, "m.ply", body, fmt="binary_little_endian", nf=10**12)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: vertex 1 has a non-finite coordinate \(NaN or inf\)"))
+def read_mesh_ply_nan_vertex(tmp):
+    _ply(tmp, "m.ply", "0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: face 0 uses vertex index 7, out of range \(the file has 3 vertices\)"))
+def read_mesh_ply_face_out_of_range(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: face 0 uses vertex index -1"))
+def read_mesh_ply_face_negative(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: no faces \(3 vertices\); expected a surface mesh, not a point cloud"))
+def read_mesh_ply_point_cloud(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n", nf=0)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY data line 2 after the header: 'abc' is not a number"))
+def read_mesh_ply_ascii_garbage_number(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 abc 0\n0 1 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: face 0 has 2 corner\(s\), expected at least 3"))
+def read_mesh_ply_face_two_corners(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n2 0 1\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.stl: truncated binary STL: the header declares 2 triangles \(184 bytes\), the file has 134"))
+def read_mesh_stl_binary_truncated(tmp):
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 2) + b"\0" * 50)
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: truncated binary STL: the header declares 4294967295 triangles"))
+def read_mesh_stl_header_claims_4e9_triangles(tmp):
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 2**32 - 1) + b"\0" * 50)
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: no faces \(binary STL with 0 triangles\)"))
+def read_mesh_stl_zero_triangles(tmp):
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 0))
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: truncated ascii STL: no 'endsolid'"))
+def read_mesh_stl_ascii_truncated(tmp):
+    (tmp / "m.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n")
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: garbled ascii STL: 1 'facet', 1 'endfacet' and 2 'vertex'"))
+def read_mesh_stl_ascii_two_vertices(tmp):
+    (tmp / "m.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                               "endloop\nendfacet\nendsolid x\n")
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: corner 1 has a non-finite coordinate"))
+def read_mesh_stl_nan_corner(tmp):
+    tri = np.array([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0]], "<f4")
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 1) + np.zeros(3, "<f4").tobytes() + tri.tobytes() + b"\0\0")
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.off: not an OFF file: first word 'PLY', expected 'OFF'"))
+def read_mesh_off_wrong_keyword(tmp):
+    (tmp / "m.off").write_text("PLY\n3 1 0\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: truncated OFF: the header declares 3 vertices and 1 faces, the file has 3 data lines"))
+def read_mesh_off_truncated(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: truncated OFF: the header declares 1000000000000 vertices"))
+def read_mesh_off_header_claims_1e12_vertices(tmp):
+    (tmp / "m.off").write_text("OFF\n1000000000000 1 0\n0 0 0\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: face 0 uses vertex index 3, out of range"))
+def read_mesh_off_face_out_of_range(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: OFF face 0 declares 4 corners and lists 3"))
+def read_mesh_off_face_short(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: vertex 2 has a non-finite coordinate"))
+def read_mesh_off_inf_vertex(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 inf 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", ok=True)
+def read_mesh_off_tri(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    m = ntc.read_mesh(tmp / "m.off")
+    assert m.n_vertices == 3 and m.faces.tolist() == [[0, 1, 2]] and m.name == "m"
