@@ -6,7 +6,7 @@ contributions:
   commands:
     # readers
     - id: napari-tissue-cartography.get_reader
-      title: Open OBJ meshes, tif volumes, projections, ilastik maps and movie stores
+      title: Open meshes (OBJ, PLY, STL, OFF), tif volumes, projections, ilastik maps and movie stores
       python_name: napari_tissue_cartography.viewer._reader:get_reader
     # writers
     - id: napari-tissue-cartography.write_surface_obj
@@ -55,7 +55,7 @@ contributions:
       python_name: napari_tissue_cartography.viewer._measure_widget:DistortionWidget
   readers:
     - command: napari-tissue-cartography.get_reader
-      filename_patterns: ["*.obj", "*.OBJ", "*.h5", "*.hdf5", "*.tif", "*.tiff", "*.TIF", "*.TIFF", "*.zarr"]
+      filename_patterns: ["*.obj", "*.OBJ", "*.ply", "*.PLY", "*.stl", "*.STL", "*.off", "*.OFF", "*.h5", "*.hdf5", "*.tif", "*.tiff", "*.TIF", "*.TIFF", "*.zarr"]
       accepts_directories: true
   writers:
     - command: napari-tissue-cartography.write_surface_obj

@@ -9,8 +9,10 @@ and ilastik h5 maps.
   names, ``scale`` = the calibration in µm; a file without calibration opens at 1 µm per
   voxel with a visible warning notification.
 
-* ``*.obj``: one Surface layer (vertices µm, scale 1) with the Mesh, UV map included, in
-  ``metadata["ntc_mesh"]``. When a projection of this mesh lies beside the file (written by
+* ``*.obj``, ``*.ply``, ``*.stl``, ``*.off``: one Surface layer (vertices µm, scale 1) with the
+  Mesh read by :func:`napari_tissue_cartography.read_mesh` (the file's UV map included:
+  OBJ ``vt``, PLY ``u v`` / ``s t`` / ``texture_u texture_v`` / ``texcoord``, OFF ``ST``) in
+  ``metadata["ntc_mesh"]``; an STL's corners are welded exactly. When a projection of this mesh lies beside the file (written by
   the save widget or :func:`napari_tissue_cartography.write_projection` as
   ``<stem>_projection.tif`` or ``<stem>.tif`` with its sidecar), it is shown as the
   surface's texture (vertices split at the UV seams).
@@ -38,15 +40,17 @@ from .. import io as ntc_io
 from ..types import Projection
 from ._layers import PROJECTION_KEY, mesh_to_surface_tuple, projection_texture, volume_to_layer_tuples
 
-__all__ = ["get_reader", "read_obj_layers", "read_h5_layers", "read_tif_layers", "read_movie_layers",
+__all__ = ["get_reader", "read_mesh_layers", "read_obj_layers", "read_h5_layers", "read_tif_layers", "read_movie_layers",
            "is_movie_store", "find_projection", "projection_sidecar"]
 
 _H5 = (".h5", ".hdf5", ".hdf")
 _TIF = (".tif", ".tiff")
+_MESH = (".obj", ".ply", ".stl", ".off")
 
 
 def get_reader(path):
-    """npe2 reader contribution: a reader function for an OBJ or h5 path, else None."""
+    """npe2 reader contribution: a reader function for a mesh (OBJ, PLY, STL, OFF), tif, h5 or
+    movie store path, else None."""
     if isinstance(path, (list, tuple)):
         if len(path) != 1:
             return None
@@ -54,8 +58,8 @@ def get_reader(path):
     p = str(path).lower().rstrip("/\\")
     if p.endswith(".zarr"):
         return read_movie_layers if is_movie_store(str(path).rstrip("/\\")) else None
-    if p.endswith(".obj"):
-        return read_obj_layers
+    if p.endswith(_MESH):
+        return read_mesh_layers
     if p.endswith(_H5):
         return read_h5_layers
     if p.endswith(_TIF):
@@ -169,10 +173,13 @@ def find_projection(obj_path, mesh=None) -> Projection | None:
     return None
 
 
-def read_obj_layers(path):
-    """Read an OBJ as a Surface layer data tuple (with its texture when a projection is known)."""
+def read_mesh_layers(path):
+    """Read a mesh file (OBJ, PLY, STL, OFF) as a Surface layer data tuple, with its texture
+    when a projection of this mesh lies beside it."""
+    from ..io.mesh import read_mesh
+
     path = _one(path)
-    mesh = ntc_io.read_obj(path)
+    mesh = read_mesh(path)
     if not mesh.name:
         mesh.name = path.stem
     proj = find_projection(path, mesh) if mesh.has_uv else None
@@ -194,3 +201,7 @@ def read_h5_layers(path):
     if len(tuples) == 1:
         tuples[0][1]["name"] = path.stem
     return tuples
+
+
+#: the OBJ reader is the mesh reader (kept under its first name for scripts)
+read_obj_layers = read_mesh_layers
