@@ -15,6 +15,7 @@ CONTRACT_NAMES = [
     # second wave
     "segment", "transfer_with_report", "n_frames", "read_projection", "batch_project",
     "ComputationError", "Cancelled", "InputError", "TissueCartographyError",
+    "read_mesh", "export_for_ilastik",
 ]
 
 
@@ -53,6 +54,8 @@ def test_every_contract_name_is_public():
         ("project_vertices", ["volume", "mesh", "offsets"]),
         ("transfer_uv", ["reference", "target", "method"]),
         ("write_projection", ["projection", "path", "overwrite"]),
+        ("read_mesh", ["path"]),
+        ("export_for_ilastik", ["volume", "path", "downsample", "normalize", "overwrite"]),
     ],
 )
 def test_signatures(func, params):

@@ -30,6 +30,7 @@ from .mesh import (
     vertex_normals,
 )
 from .io import (
+    export_for_ilastik,
     n_frames,
     read_frames,
     read_ilastik,
@@ -123,6 +124,7 @@ __all__ = [
     "n_frames",
     "read_obj",
     "read_mesh",
+    "export_for_ilastik",
     "write_obj",
     "write_projection",
     "write_projection_btc",

@@ -186,3 +186,96 @@ def read_mesh_off_tri(tmp):
     (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
     m = ntc.read_mesh(tmp / "m.off")
     assert m.n_vertices == 3 and m.faces.tolist() == [[0, 1, 2]] and m.name == "m"
+
+
+# -- export_for_ilastik ---------------------------------------------------------------------------
+
+def _vol():
+    return ntc.Volume(np.arange(4 * 5 * 6, dtype=np.float32).reshape(4, 5, 6), (2.0, 1.0, 1.0))
+
+
+@case("io", raises=(InputError, r"path: v\.tif: expected an \.h5 or \.hdf5 file name"))
+def export_for_ilastik_wrong_suffix(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.tif")
+
+
+@case("io", raises=(InputError, r"nowhere.*does not exist"))
+def export_for_ilastik_missing_folder(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "nowhere" / "v.h5")
+
+
+@case("io", raises=(OutputExistsError, r"v\.h5: file exists; pass overwrite=True"))
+def export_for_ilastik_exists(tmp):
+    (tmp / "v.h5").write_bytes(b"keep me")
+    try:
+        ntc.export_for_ilastik(_vol(), tmp / "v.h5")
+    finally:
+        assert (tmp / "v.h5").read_bytes() == b"keep me"
+
+
+@case("io", raises=(InputError, r"downsample: expected an integer >= 1, three integers or 'isotropic', got 'iso'"))
+def export_for_ilastik_downsample_text(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample="iso")
+
+
+@case("io", raises=(InputError, r"downsample"))
+def export_for_ilastik_downsample_zero(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample=0)
+
+
+@case("io", raises=(InputError, r"downsample"))
+def export_for_ilastik_downsample_fraction(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample=(1, 1.5, 2))
+
+
+@case("io", raises=(InputError, r"voxel_size: only with downsample='isotropic'"))
+def export_for_ilastik_voxel_size_without_isotropic(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", voxel_size=2.0)
+
+
+@case("io", raises=(InputError, r"voxel_size"))
+def export_for_ilastik_voxel_size_negative(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample="isotropic", voxel_size=-1)
+
+
+@case("io", raises=(InputError, r"normalize: percentiles must satisfy 0 <= lo < hi <= 100, got \(90.0, 10.0\)"))
+def export_for_ilastik_normalize_reversed(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", normalize=(90, 10))
+
+
+@case("io", raises=(InputError, r"dtype: 'uint8' needs normalize="))
+def export_for_ilastik_dtype_without_normalize(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", dtype="uint8")
+
+
+@case("io", raises=(InputError, r"dtype: expected one of float32, uint8, uint16, got 'int64'"))
+def export_for_ilastik_dtype_unknown(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", normalize=True, dtype="int64")
+
+
+@case("io", raises=(InputError, r"volume: channel 0 has NaN or inf values"))
+def export_for_ilastik_nan(tmp):
+    a = np.zeros((4, 5, 6), np.float32)
+    a[1, 2, 3] = np.nan
+    try:
+        ntc.export_for_ilastik(a, tmp / "v.h5")
+    finally:
+        assert not list(tmp.iterdir())  # nothing written
+
+
+@case("io", raises=(InputError, r"volume: frame 1 has shape"))
+def export_for_ilastik_frames_differ(tmp):
+    ntc.export_for_ilastik([np.zeros((4, 5, 6)), np.zeros((4, 5, 7))], tmp / "v.h5")
+
+
+@case("io", raises=(InputError, r"volume: the exported volume would need about"))
+def export_for_ilastik_too_large(tmp):
+    # a lazy (dask) volume of 10^15 voxels: refused before anything is computed
+    import dask.array as da
+
+    ntc.export_for_ilastik(da.zeros((100000, 100000, 100000), chunks=20000, dtype=np.uint8), tmp / "v.h5")
+
+
+@case("io", raises=(InputError, r"method: expected 'mean'"))
+def export_for_ilastik_method_unknown(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", method="cubic")
