@@ -48,6 +48,7 @@ __all__ = [
     "project_step",
     "shade_step",
     "save_step",
+    "export_ilastik_step",
     "mesh_quality_text",
     "uv_quality_text",
     "projection_coverage",
@@ -551,5 +552,14 @@ def _jsonable(obj):
     return repr(obj)
 
 
+def export_ilastik_step(volume, path, *, downsample=1, normalize=None, dtype=None, voxel_size=None,
+                        method: str = "mean", overwrite: bool = False):
+    """Step: :func:`napari_tissue_cartography.export_for_ilastik` (progress per frame and
+    channel, cancellable between them). ``volume``: a Volume, or a list of frames for a movie.
+    Returns the written path (no layers)."""
+    from ..io.ilastik import iter_export_for_ilastik
 
-
+    path = Path(os.fspath(path)).expanduser()
+    out = yield from iter_export_for_ilastik(volume, path, downsample=downsample, normalize=normalize, dtype=dtype,
+                                             voxel_size=voxel_size, method=method, overwrite=overwrite)
+    return out
