@@ -61,13 +61,13 @@ def _cmd_project(args) -> int:
     from ._project import project
 
     vol = io.read_volume(args.volume, spacing=args.spacing)
-    mesh = io.read_obj(args.mesh)
+    mesh = io.read_mesh(args.mesh)
     proj = project(vol, mesh, args.size, offsets=tuple(args.offsets), grid=args.grid)
     out = Path(args.out)
     if args.btc:
         paths = io.write_projection_btc(proj, out, overwrite=args.overwrite)
     else:
-        paths = io.write_projection(proj, out, overwrite=args.overwrite)
+        paths = io.write_projection(proj, out, overwrite=args.overwrite, png=args.png, png_bits=args.png_bits)
     print(f"projection {proj.data.shape} (C, L, H, W) written: {paths}")
     return 0
 
@@ -318,13 +318,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     pr = sub.add_parser("project", help="project a volume onto a mesh's UV map")
     pr.add_argument("volume", help="tif or h5 volume")
-    pr.add_argument("mesh", help="OBJ mesh with a UV map, µm, (Z, Y, X) order")
+    pr.add_argument("mesh", help="mesh with a UV map (OBJ, PLY, OFF), µm, (Z, Y, X) order")
     pr.add_argument("--out", required=True, help="output tif path")
     pr.add_argument("--size", type=_size, default=1024)
     pr.add_argument("--offsets", type=float, nargs="+", default=[0.0], help="µm along the normals")
     pr.add_argument("--spacing", type=float, nargs=3, default=None, help="µm per voxel Z Y X (overrides the file)")
     pr.add_argument("--grid", choices=["center", "btc"], default="center")
     pr.add_argument("--btc", action="store_true", help="write btc's file layout")
+    pr.add_argument("--png", action="store_true",
+                    help="also write PNG textures for Blender (one per channel and layer, row 0 at v = 1)")
+    pr.add_argument("--png-bits", type=int, choices=[8, 16], default=8, help="bits per PNG pixel")
     pr.add_argument("--overwrite", action="store_true")
     pr.set_defaults(func=_cmd_project)
 

@@ -206,8 +206,10 @@ def _imagej_write(path, data, axes, px, z_step, labels=None, info=None) -> None:
     tifffile.imwrite(path, np.ascontiguousarray(data, dtype=np.float32), imagej=True, metadata=meta, **kw)
 
 
-def write_projection(projection: Projection, path, overwrite: bool = False) -> dict[str, Path]:
-    """Write a projection as ImageJ tifs (data, positions, normals) plus a JSON sidecar.
+def write_projection(projection: Projection, path, overwrite: bool = False, *, png: bool = False,
+                     png_bits: int = 8, png_percentiles=(0.5, 99.5), png_limits=None) -> dict[str, Path | list[Path]]:
+    """Write a projection as ImageJ tifs (data, positions, normals) plus a JSON sidecar, and
+    optionally PNG textures for Blender.
 
     Parameters
     ----------
@@ -217,15 +219,31 @@ def write_projection(projection: Projection, path, overwrite: bool = False) -> d
         named after it (see the module docstring). The folder must exist.
     overwrite : bool, default False
         Replace existing files; otherwise an existing target raises ``OutputExistsError``.
+    png : bool, default False
+        Also write one grey PNG per channel and layer, ``<stem>_<channel>.png`` (one layer) or
+        ``<stem>_<channel>_l<k>.png``, oriented as Blender reads a UV texture (row 0 at
+        v = 1; :mod:`napari_tissue_cartography.io._texture`). The sidecar's ``png_textures``
+        lists each file with its channel, offset and intensity scaling.
+    png_bits : {8, 16}
+    png_percentiles : (lo, hi), default (0.5, 99.5)
+        Per channel (all layers together), the percentiles mapped to 0 and ``2**bits - 1``.
+    png_limits : (vmin, vmax), optional
+        Fixed intensities mapped to 0 and ``2**bits - 1`` instead (every channel).
 
     Returns
     -------
     dict
-        ``{"data", "positions", "normals", "sidecar"}`` → Path written.
+        ``{"data", "positions", "normals", "sidecar"}`` → Path written, and ``"png"`` → list
+        of the PNG paths when ``png=True``.
     """
     proj = _check_projection(projection)
     paths = projection_paths(path)
-    _check_targets(paths, overwrite)
+    textures = []
+    if png:
+        from ._texture import SCALING, texture_images
+
+        textures = texture_images(proj, _stem(path), bits=png_bits, percentiles=png_percentiles, limits=png_limits)
+    _check_targets({**paths, **{str(t["path"]): t["path"] for t in textures}}, overwrite)
     c, nl, h, w = proj.data.shape
     px = nominal_pixel_size(proj.positions)
     step = _layer_step(proj.offsets)
@@ -266,6 +284,13 @@ def write_projection(projection: Projection, path, overwrite: bool = False) -> d
         },
         "metadata": _json_safe(meta),
     }
+    if textures:
+        sidecar["png_textures"] = {
+            "scaling": SCALING,
+            "files": [{"file": t["path"].name, "channel": t["channel"], "layer": t["layer"],
+                       "offset_um": t["offset_um"], "bits": t["bits"], "vmin": t["vmin"], "vmax": t["vmax"]}
+                      for t in textures],
+        }
     text = json.dumps(_json_safe(sidecar), indent=2)
     labels = [f"{name} @ {o:+g} µm" for o in proj.offsets for name in proj.channel_names]
     data = np.moveaxis(proj.data, 1, 0)  # (L, C, H, W)
@@ -273,15 +298,20 @@ def write_projection(projection: Projection, path, overwrite: bool = False) -> d
     def write_sidecar(tmp):
         Path(tmp).write_text(text + "\n", encoding="utf-8")
 
-    _atomic_set(
-        {
-            paths["data"]: lambda tmp: _imagej_write(tmp, data, "ZCYX", px, step, labels, text),
-            paths["positions"]: lambda tmp: _imagej_write(tmp, proj.positions, "CYX", px, None),
-            paths["normals"]: lambda tmp: _imagej_write(tmp, proj.normals, "CYX", px, None),
-            paths["sidecar"]: write_sidecar,
-        },
-        overwrite,
-    )
+    writers = {
+        paths["data"]: lambda tmp: _imagej_write(tmp, data, "ZCYX", px, step, labels, text),
+        paths["positions"]: lambda tmp: _imagej_write(tmp, proj.positions, "CYX", px, None),
+        paths["normals"]: lambda tmp: _imagej_write(tmp, proj.normals, "CYX", px, None),
+        paths["sidecar"]: write_sidecar,
+    }
+    if textures:
+        from ._texture import write_png
+
+        for t in textures:
+            writers[t["path"]] = lambda tmp, img=t["image"]: write_png(tmp, img)
+    _atomic_set(writers, overwrite)
+    if textures:
+        return {**paths, "png": [t["path"] for t in textures]}
     return paths
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from magicgui.widgets import (
     CheckBox,
+    ComboBox,
     FileEdit,
     LineEdit,
     PushButton,
@@ -28,7 +29,8 @@ from ._layers import (
 
 
 class SaveWidget(_StepWidget):
-    """Save the mesh (OBJ with UV), the projection (ImageJ tif + sidecar) and a session JSON."""
+    """Save the mesh (OBJ with UV), the projection (ImageJ tif + sidecar; optionally PNG textures
+    for Blender) and a session JSON."""
 
     what = "Save"
 
@@ -41,11 +43,14 @@ class SaveWidget(_StepWidget):
         self.folder = FileEdit(label="folder", mode="d")
         self.basename = LineEdit(label="base name", value="tissue")
         self.overwrite = CheckBox(text="overwrite", value=False)
+        self.png = CheckBox(text="PNG textures for Blender", value=False)
+        self.png_bits = ComboBox(label="PNG bits", choices=[8, 16], value=8)
         self.save_button = PushButton(text="Save")
         self.save_button.changed.connect(self.save)
         self._busy_buttons = [self.save_button]
         self.written: list[str] = []
-        self.extend([self.surface, self.projection, self.folder, self.basename, self.overwrite, self.save_button,
+        self.extend([self.surface, self.projection, self.folder, self.basename, self.overwrite, self.png,
+                     self.png_bits, self.save_button,
                      self._cancel, self._status])
 
     def save(self, _=None):
@@ -72,4 +77,5 @@ class SaveWidget(_StepWidget):
 
         history = api._history([lay for lay in (surf, pl) if lay is not None])
         return self._run(s.save_step, Path(self.folder.value), basename=self.basename.value, mesh=mesh, projection=proj,
-                         overwrite=self.overwrite.value, metadata=meta, history=history, on_done=done, total=3)
+                         overwrite=self.overwrite.value, metadata=meta, history=history, png=self.png.value,
+                         png_bits=int(self.png_bits.value), on_done=done, total=3)

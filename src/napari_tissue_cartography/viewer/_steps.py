@@ -478,8 +478,12 @@ def shade_step(volume: Volume, mesh: Mesh, *, offset: float = 0.0, channel: int 
 
 
 def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Projection | None = None,
-              overwrite: bool = False, metadata: dict | None = None, history: list | None = None):
+              overwrite: bool = False, metadata: dict | None = None, history: list | None = None,
+              png: bool = False, png_bits: int = 8):
     """Step: write ``<basename>.obj``, ``<basename>_projection.tif`` (+ sidecars), ``<basename>_session.json``.
+
+    ``png=True`` also writes the projection's PNG textures for Blender
+    (``<basename>_projection_<channel>[_l<k>].png``, see ``write_projection(..., png=True)``).
 
     The session file (:mod:`napari_tissue_cartography.io.session`) records ``history``, the
     steps that made the saved layers, so that ``ntc replay`` can redo them headless; it is
@@ -501,6 +505,10 @@ def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Pr
         from ..io.projection import projection_paths
 
         everything += list(projection_paths(targets[-1]).values())
+        if png:
+            from ..io._texture import texture_paths
+
+            everything += [t[0] for t in texture_paths(projection, folder / f"{basename}_projection")]
     if not overwrite:
         # check every file first, so that a refused save writes nothing
         for t in everything:
@@ -514,8 +522,10 @@ def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Pr
         written.append(str(targets[0]))
     if projection is not None:
         yield "writing projection"
-        res = ntc_io.write_projection(projection, targets[-1], overwrite=overwrite)
+        res = ntc_io.write_projection(projection, targets[-1], overwrite=overwrite, png=png, png_bits=png_bits)
+        pngs = res.pop("png", [])
         written.extend(str(p) for p in res.values())
+        written.extend(str(p) for p in pngs)
     yield "writing session metadata"
     from ..io.session import write_session
 
