@@ -279,3 +279,37 @@ def export_for_ilastik_too_large(tmp):
 @case("io", raises=(InputError, r"method: expected 'mean'"))
 def export_for_ilastik_method_unknown(tmp):
     ntc.export_for_ilastik(_vol(), tmp / "v.h5", method="cubic")
+
+
+# -- PNG textures (write_projection(..., png=True)) ------------------------------------------------
+
+@case("writers", raises=(InputError, r"png_bits: expected 8 or 16, got 32"))
+def write_projection_png_bits(tmp):
+    from ._common import projection
+
+    ntc.write_projection(projection(8), tmp / "p.tif", png=True, png_bits=32)
+
+
+@case("writers", raises=(InputError, r"png_limits: expected vmin < vmax, got \(1.0, 1.0\)"))
+def write_projection_png_limits_equal(tmp):
+    from ._common import projection
+
+    ntc.write_projection(projection(8), tmp / "p.tif", png=True, png_limits=(1, 1))
+
+
+@case("writers", raises=(InputError, r"png_limits"))
+def write_projection_png_limits_nan(tmp):
+    from ._common import projection
+
+    ntc.write_projection(projection(8), tmp / "p.tif", png=True, png_limits=(np.nan, 1))
+
+
+@case("writers", raises=(OutputExistsError, r"p_channel_0\.png: file exists"))
+def write_projection_png_exists(tmp):
+    from ._common import projection
+
+    (tmp / "p_channel_0.png").write_bytes(b"mine")
+    try:
+        ntc.write_projection(projection(8), tmp / "p.tif", png=True)
+    finally:
+        assert sorted(q.name for q in tmp.iterdir()) == ["p_channel_0.png"]

@@ -81,3 +81,34 @@ def test_export_time_lapse_layer_writes_every_frame(make_napari_viewer, wait_wid
         d = f["data"]
         assert "".join(a["key"] for a in json.loads(d.attrs["axistags"])["axes"]) == "tzyx"
         assert np.array_equal(d[()], movie) and d.attrs["element_size_um"].tolist() == [2.0, 1.0, 1.0]
+
+
+def test_save_widget_writes_png_textures(make_napari_viewer, wait_widget, errors, tmp_path):
+    from PIL import Image
+
+    from napari_tissue_cartography import Projection
+    from napari_tissue_cartography.viewer._layers import projection_to_layer_tuples, add_layer_tuples
+    from napari_tissue_cartography.viewer._save_widget import SaveWidget
+
+    viewer = make_napari_viewer(show=True)
+    i = np.arange(16)[:, None] * np.ones(24)
+    data = (1 - i / 15).astype(np.float32)[None, None]  # v: 1 on the top row, 0 on the bottom one
+    pos = np.stack([np.zeros((16, 24)), *np.mgrid[0:16, 0:24]]).astype(np.float32)  # a flat sheet, 1 µm pixels
+    nrm = np.stack([np.ones((16, 24)), np.zeros((16, 24)), np.zeros((16, 24))]).astype(np.float32)
+    proj = Projection(data=data, positions=pos, normals=nrm, offsets=[0.0], grid="btc", channel_names=["m"])
+    add_layer_tuples(viewer, projection_to_layer_tuples(proj, name="proj"))
+    save = SaveWidget(viewer)
+    viewer.window.add_dock_widget(save, name="6 Save", area="right")
+    save.projection.value = [lay for lay in save.projection.choices if lay is not None][0]
+    save.folder.value = tmp_path
+    save.basename.value = "tex"
+    save.png.value = True
+    save.save()
+    wait_widget(save)
+    assert errors() == []
+    png = tmp_path / "tex_projection_m.png"
+    assert str(png) in save.written
+    a = np.asarray(Image.open(png))
+    assert a.dtype == np.uint8 and a[0].min() == 255 and a[-1].max() == 0  # v = 1 on top, as Blender reads it
+    save.native.resize(420, save.native.sizeHint().height())
+    save.native.grab().save(str(DOCS_IMAGES / "save_widget_png.png"))
