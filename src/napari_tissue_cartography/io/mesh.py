@@ -200,13 +200,17 @@ def _weld(p: Path, corners: np.ndarray) -> Mesh:
     """Weld (3F, 3) corner positions that are exactly equal; vertices in order of first use."""
     corners = check_vertices(p, corners, "corner")
     corners = corners + 0.0  # -0.0 -> +0.0: equal positions weld whatever the sign of zero
-    uniq, first, inverse = np.unique(corners, axis=0, return_index=True, return_inverse=True)
-    order = np.argsort(first, kind="stable")  # unique rows in order of first appearance
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    vertices = uniq[order]
-    faces = rank[inverse.reshape(-1)].reshape(-1, 3)
-    return Mesh(vertices, faces)
+    # lexsort is stable: within a run of equal rows the first is the earliest corner
+    order = np.lexsort((corners[:, 2], corners[:, 1], corners[:, 0]))
+    srt = corners[order]
+    new = np.r_[True, np.any(srt[1:] != srt[:-1], axis=1)]
+    group = np.empty(len(corners), dtype=np.int64)
+    group[order] = np.cumsum(new) - 1
+    first = order[new]  # earliest corner of each group
+    by_first = np.argsort(first, kind="stable")  # groups in order of first appearance
+    rank = np.empty_like(by_first)
+    rank[by_first] = np.arange(len(by_first))
+    return Mesh(corners[first[by_first]], rank[group].reshape(-1, 3))
 
 
 def _read_stl(p: Path) -> Mesh:
@@ -331,8 +335,26 @@ def _read_off(p: Path) -> Mesh:
     return polygons_to_mesh(p, vertices, counts, flat, uv=uv, normals=normals)
 
 
+def _fast_table(lines: list[bytes]) -> np.ndarray | None:
+    """(N, k) float64 of lines that all hold k numbers, or None (then the per-line path)."""
+    counts = set(map(len, map(bytes.split, lines)))
+    if len(counts) != 1:
+        return None
+    k = counts.pop()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            vals = np.fromstring(b" ".join(lines), dtype=np.float64, sep=" ")
+    except (ValueError, DeprecationWarning):
+        return None
+    return vals.reshape(len(lines), k) if vals.size == k * len(lines) else None
+
+
 def _off_table(p: Path, lines: list[bytes], what: str) -> np.ndarray:
     """The numbers of ``lines`` as a (N, k) table; lines of unequal length keep the shortest k."""
+    t = _fast_table(lines)
+    if t is not None:
+        return t
     toks = [ln.split() for ln in lines]
     k = min(len(t) for t in toks)
     try:
@@ -346,6 +368,13 @@ def _off_table(p: Path, lines: list[bytes], what: str) -> np.ndarray:
 
 
 def _off_faces(p: Path, lines: list[bytes], nv: int):
+    t = _fast_table(lines) if lines else None
+    if t is not None and t.shape[1] >= 4:  # every face the same: "k i1 .. ik [colour]"
+        k = t[0, 0]
+        if np.all(t[:, 0] == k) and k == int(k) and 3 <= k <= t.shape[1] - 1:
+            idx = t[:, 1 : 1 + int(k)]
+            if np.all(idx == np.round(idx)):
+                return np.full(len(lines), int(k), np.int64), idx.astype(np.int64).reshape(-1)
     counts = np.empty(len(lines), dtype=np.int64)
     flat: list[int] = []
     for i, ln in enumerate(lines):

@@ -38,7 +38,7 @@ from pathlib import Path
 
 from .. import io as ntc_io
 from ..types import Projection
-from ._layers import PROJECTION_KEY, mesh_to_surface_tuple, projection_texture, volume_to_layer_tuples
+from ._layers import PROJECTION_KEY, mesh_to_surface_tuple, projection_texture
 
 __all__ = ["get_reader", "read_mesh_layers", "read_obj_layers", "read_h5_layers", "read_tif_layers", "read_movie_layers",
            "is_movie_store", "find_projection", "projection_sidecar"]
