@@ -22,6 +22,10 @@ is area-preserving; per-pixel areas come from ``area_factor``. The slice spacing
 offset step in µm when the offsets are evenly spaced (else 1, and the sidecar lists the true
 offsets). The sidecar records both, plus the UV step per pixel.
 
+With ``png=True`` :func:`write_projection` also writes one grey PNG per channel and layer,
+``out/embryo_<channel>[_l<k>].png``, oriented as Blender reads a UV texture (row 0 at v = 1)
+with the intensity scaling recorded in the sidecar (:mod:`._texture`, docs/formats.md).
+
 :func:`write_projection_btc` writes btc's layout for users who migrate:
 ``<stem>_projected.tif`` (layers, channels, H, W) float32, ImageJ ``ZCYX``, and
 ``<stem>_3d_coordinates.tif`` / ``<stem>_normals.tif`` (3, H, W) float32, ImageJ ``CYX``,
