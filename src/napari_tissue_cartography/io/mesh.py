@@ -22,6 +22,11 @@ by another tool in (x, y, z) order of the volume's array axes reversed needs
   vertices, polygon faces (fan-triangulated), ``ST`` texture coordinates per vertex (the last
   two numbers of each vertex line) as the UV map.
 
+Why not trimesh's loaders: trimesh (5.2) keeps vertex order and PLY UVs, but it returns an
+empty mesh for a truncated binary STL, accepts PLY faces that point past the vertices and NaN
+coordinates, and its errors name neither file nor element; these readers are small, and
+trimesh and libigl write the files the tests read back.
+
 Errors
 ------
 Each problem with a file raises :class:`~napari_tissue_cartography.errors.InputError` naming
@@ -225,6 +230,9 @@ def _read_stl(p: Path) -> Mesh:
         return _read_stl_ascii(p, p.read_bytes())
     if n_bin < 0:
         raise InputError(f"{p}: {size} bytes, too short for a binary STL (84-byte header) and not ascii STL")
+    if b"\0" not in head and head.isascii() and size < binary_size:
+        first = head.split(b"\n", 1)[0].strip()[:40].decode("ascii", "replace")
+        raise InputError(f"{p}: not an STL file: text starting {first!r}, expected 'solid' (ascii STL) or a binary STL")
     if size < binary_size:
         raise InputError(
             f"{p}: truncated binary STL: the header declares {n_bin} triangles ({binary_size} bytes), "

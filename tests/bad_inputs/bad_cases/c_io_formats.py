@@ -313,3 +313,9 @@ def write_projection_png_exists(tmp):
         ntc.write_projection(projection(8), tmp / "p.tif", png=True)
     finally:
         assert sorted(q.name for q in tmp.iterdir()) == ["p_channel_0.png"]
+
+
+@case("io", raises=(InputError, r"m\.stl: not an STL file: text starting 'ply', expected 'solid'"))
+def read_mesh_stl_is_a_ply(tmp):
+    _ply(tmp, "m.stl", _TRI_ASCII)
+    ntc.read_mesh(tmp / "m.stl")
