@@ -85,6 +85,11 @@ def test_channels_and_movies_axis_orders(tmp_path):
     assert "".join(a["key"] for a in tags["axes"]) == "czyx" and tags["axes"][0]["typeFlags"] == 1
     assert np.array_equal(data, two.data) and chunks == (1, 6, 8, 10)
     assert json.loads(fattrs["channel_names"]) == ["a", "b"]
+    back = ntc.read_volume(p)
+    assert np.array_equal(back.data, two.data) and np.allclose(back.spacing, 1.0)
+    p = export_for_ilastik(vol.data[0] > 20, tmp_path / "mask.h5")  # a boolean mask: 0 / 1 uint8
+    m = _read(p)[0]
+    assert m.dtype == np.uint8 and np.array_equal(m, (vol.data[0] > 20).astype(np.uint8))
     frames = [ntc.Volume(vol.data + 100 * t, vol.spacing) for t in range(3)]
     p = export_for_ilastik(frames, tmp_path / "t.h5")
     data, tags, *_ = _read(p)

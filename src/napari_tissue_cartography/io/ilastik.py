@@ -166,6 +166,8 @@ def iter_export_for_ilastik(volume, path, *, downsample=1, normalize=None, overw
     check_alloc(4.0 * max(n_t, 1) * c * float(np.prod(n_out)) + 8.0 * nz * ny * nx, "volume", "the exported volume",
                 "downsample more (downsample=2, 'isotropic' with a larger voxel_size)")
     src_dtype = np.dtype(frames[0].data.dtype)
+    if src_dtype.kind == "b":  # a mask: ilastik reads it as 0 / 1 integers
+        src_dtype = np.dtype(np.uint8)
     if src_dtype.kind not in "uif":
         raise InputError(f"volume: dtype {src_dtype} is not a real number type")
     resampled = bool(np.any(steps != 1) or np.any(n_out != (nz, ny, nx)))
