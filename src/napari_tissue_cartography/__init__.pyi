@@ -30,9 +30,11 @@ from .mesh import (
     vertex_normals,
 )
 from .io import (
+    export_for_ilastik,
     n_frames,
     read_frames,
     read_ilastik,
+    read_mesh,
     read_obj,
     read_projection,
     read_volume,
@@ -121,6 +123,8 @@ __all__ = [
     "read_ilastik",
     "n_frames",
     "read_obj",
+    "read_mesh",
+    "export_for_ilastik",
     "write_obj",
     "write_projection",
     "write_projection_btc",

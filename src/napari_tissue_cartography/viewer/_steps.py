@@ -48,6 +48,7 @@ __all__ = [
     "project_step",
     "shade_step",
     "save_step",
+    "export_ilastik_step",
     "mesh_quality_text",
     "uv_quality_text",
     "projection_coverage",
@@ -477,8 +478,12 @@ def shade_step(volume: Volume, mesh: Mesh, *, offset: float = 0.0, channel: int 
 
 
 def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Projection | None = None,
-              overwrite: bool = False, metadata: dict | None = None, history: list | None = None):
+              overwrite: bool = False, metadata: dict | None = None, history: list | None = None,
+              png: bool = False, png_bits: int = 8):
     """Step: write ``<basename>.obj``, ``<basename>_projection.tif`` (+ sidecars), ``<basename>_session.json``.
+
+    ``png=True`` also writes the projection's PNG textures for Blender
+    (``<basename>_projection_<channel>[_l<k>].png``, see ``write_projection(..., png=True)``).
 
     The session file (:mod:`napari_tissue_cartography.io.session`) records ``history``, the
     steps that made the saved layers, so that ``ntc replay`` can redo them headless; it is
@@ -500,6 +505,10 @@ def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Pr
         from ..io.projection import projection_paths
 
         everything += list(projection_paths(targets[-1]).values())
+        if png:
+            from ..io._texture import texture_paths
+
+            everything += [t[0] for t in texture_paths(projection, folder / f"{basename}_projection")]
     if not overwrite:
         # check every file first, so that a refused save writes nothing
         for t in everything:
@@ -513,8 +522,10 @@ def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Pr
         written.append(str(targets[0]))
     if projection is not None:
         yield "writing projection"
-        res = ntc_io.write_projection(projection, targets[-1], overwrite=overwrite)
+        res = ntc_io.write_projection(projection, targets[-1], overwrite=overwrite, png=png, png_bits=png_bits)
+        pngs = res.pop("png", [])
         written.extend(str(p) for p in res.values())
+        written.extend(str(p) for p in pngs)
     yield "writing session metadata"
     from ..io.session import write_session
 
@@ -551,5 +562,14 @@ def _jsonable(obj):
     return repr(obj)
 
 
+def export_ilastik_step(volume, path, *, downsample=1, normalize=None, dtype=None, voxel_size=None,
+                        method: str = "mean", overwrite: bool = False):
+    """Step: :func:`napari_tissue_cartography.export_for_ilastik` (progress per frame and
+    channel, cancellable between them). ``volume``: a Volume, or a list of frames for a movie.
+    Returns the written path (no layers)."""
+    from ..io.ilastik import iter_export_for_ilastik
 
-
+    path = Path(os.fspath(path)).expanduser()
+    out = yield from iter_export_for_ilastik(volume, path, downsample=downsample, normalize=normalize, dtype=dtype,
+                                             voxel_size=voxel_size, method=method, overwrite=overwrite)
+    return out

@@ -1,0 +1,321 @@
+"""IO, the formats users bring: read_mesh (PLY / STL / OFF), export_for_ilastik, PNG textures."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from _harness import case
+
+from ._common import InputError, InputFileNotFoundError, OutputExistsError, ntc
+
+_PLY_HEAD = ("ply\nformat {fmt} 1.0\nelement vertex {nv}\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face {nf}\nproperty list uchar int vertex_indices\nend_header\n")
+_TRI_ASCII = "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+
+
+def _ply(tmp, name, body, fmt="ascii", nv=3, nf=1):
+    p = tmp / name
+    data = _PLY_HEAD.format(fmt=fmt, nv=nv, nf=nf).encode() + (body.encode() if isinstance(body, str) else body)
+    p.write_bytes(data)
+    return p
+
+
+@case("io", raises=(InputFileNotFoundError, r"missing\.ply"))
+def read_mesh_missing(tmp):
+    ntc.read_mesh(tmp / "missing.ply")
+
+
+@case("io", raises=(InputError, r"m\.xyz: unknown mesh format '\.xyz'; expected one of \.obj, \.ply, \.stl, \.off"))
+def read_mesh_wrong_extension(tmp):
+    (tmp / "m.xyz").write_text("0 0 0\n")
+    ntc.read_mesh(tmp / "m.xyz")
+
+
+@case("io", raises=(InputError, r"m\.ply: empty file, expected a PLY mesh"))
+def read_mesh_empty_ply(tmp):
+    (tmp / "m.ply").write_bytes(b"")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: not a PLY file"))
+def read_mesh_ply_is_an_obj(tmp):
+    (tmp / "m.ply").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY header line 3 .*expected 'element NAME COUNT'"))
+def read_mesh_ply_garbled_header(tmp):
+    (tmp / "m.ply").write_text("ply\nformat ascii 1.0\nelement vertex three\nend_header\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: the header declares 1 face records"))
+def read_mesh_ply_ascii_truncated(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: the header declares 3 vertex records"))
+def read_mesh_ply_binary_truncated(tmp):
+    _ply(tmp, "m.ply", np.zeros(5, "<f4").tobytes(), fmt="binary_little_endian")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: the header declares 1000000000000 face records"))
+def read_mesh_ply_header_claims_1e12_faces(tmp):
+    # refused by the file's size before anything of that size is allocated (RLIMIT_AS guards)
+    body = np.zeros(9, "<f4").tobytes() + b"\x03" + np.zeros(3, "<i4").tobytes()
+    _ply(tmp, "m.ply", body, fmt="binary_little_endian", nf=10**12)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: vertex 1 has a non-finite coordinate \(NaN or inf\)"))
+def read_mesh_ply_nan_vertex(tmp):
+    _ply(tmp, "m.ply", "0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: face 0 uses vertex index 7, out of range \(the file has 3 vertices\)"))
+def read_mesh_ply_face_out_of_range(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: face 0 uses vertex index -1"))
+def read_mesh_ply_face_negative(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: no faces \(3 vertices\); expected a surface mesh, not a point cloud"))
+def read_mesh_ply_point_cloud(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n", nf=0)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY data line 2 after the header: 'abc' is not a number"))
+def read_mesh_ply_ascii_garbage_number(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 abc 0\n0 1 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: face 0 has 2 corner\(s\), expected at least 3"))
+def read_mesh_ply_face_two_corners(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\n2 0 1\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.stl: truncated binary STL: the header declares 2 triangles \(184 bytes\), the file has 134"))
+def read_mesh_stl_binary_truncated(tmp):
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 2) + b"\0" * 50)
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: truncated binary STL: the header declares 4294967295 triangles"))
+def read_mesh_stl_header_claims_4e9_triangles(tmp):
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 2**32 - 1) + b"\0" * 50)
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: no faces \(binary STL with 0 triangles\)"))
+def read_mesh_stl_zero_triangles(tmp):
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 0))
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: truncated ascii STL: no 'endsolid'"))
+def read_mesh_stl_ascii_truncated(tmp):
+    (tmp / "m.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n")
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: garbled ascii STL: 1 'facet', 1 'endfacet' and 2 'vertex'"))
+def read_mesh_stl_ascii_two_vertices(tmp):
+    (tmp / "m.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
+                               "endloop\nendfacet\nendsolid x\n")
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.stl: corner 1 has a non-finite coordinate"))
+def read_mesh_stl_nan_corner(tmp):
+    tri = np.array([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0]], "<f4")
+    (tmp / "m.stl").write_bytes(b"\0" * 80 + struct.pack("<I", 1) + np.zeros(3, "<f4").tobytes() + tri.tobytes() + b"\0\0")
+    ntc.read_mesh(tmp / "m.stl")
+
+
+@case("io", raises=(InputError, r"m\.off: not an OFF file: first word 'PLY', expected 'OFF'"))
+def read_mesh_off_wrong_keyword(tmp):
+    (tmp / "m.off").write_text("PLY\n3 1 0\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: truncated OFF: the header declares 3 vertices and 1 faces, the file has 3 data lines"))
+def read_mesh_off_truncated(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: truncated OFF: the header declares 1000000000000 vertices"))
+def read_mesh_off_header_claims_1e12_vertices(tmp):
+    (tmp / "m.off").write_text("OFF\n1000000000000 1 0\n0 0 0\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: face 0 uses vertex index 3, out of range"))
+def read_mesh_off_face_out_of_range(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: OFF face 0 declares 4 corners and lists 3"))
+def read_mesh_off_face_short(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: vertex 2 has a non-finite coordinate"))
+def read_mesh_off_inf_vertex(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 inf 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", ok=True)
+def read_mesh_off_tri(tmp):
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    m = ntc.read_mesh(tmp / "m.off")
+    assert m.n_vertices == 3 and m.faces.tolist() == [[0, 1, 2]] and m.name == "m"
+
+
+# -- export_for_ilastik ---------------------------------------------------------------------------
+
+def _vol():
+    return ntc.Volume(np.arange(4 * 5 * 6, dtype=np.float32).reshape(4, 5, 6), (2.0, 1.0, 1.0))
+
+
+@case("io", raises=(InputError, r"path: v\.tif: expected an \.h5 or \.hdf5 file name"))
+def export_for_ilastik_wrong_suffix(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.tif")
+
+
+@case("io", raises=(InputError, r"nowhere.*does not exist"))
+def export_for_ilastik_missing_folder(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "nowhere" / "v.h5")
+
+
+@case("io", raises=(OutputExistsError, r"v\.h5: file exists; pass overwrite=True"))
+def export_for_ilastik_exists(tmp):
+    (tmp / "v.h5").write_bytes(b"keep me")
+    try:
+        ntc.export_for_ilastik(_vol(), tmp / "v.h5")
+    finally:
+        assert (tmp / "v.h5").read_bytes() == b"keep me"
+
+
+@case("io", raises=(InputError, r"downsample: expected an integer >= 1, three integers or 'isotropic', got 'iso'"))
+def export_for_ilastik_downsample_text(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample="iso")
+
+
+@case("io", raises=(InputError, r"downsample"))
+def export_for_ilastik_downsample_zero(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample=0)
+
+
+@case("io", raises=(InputError, r"downsample"))
+def export_for_ilastik_downsample_fraction(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample=(1, 1.5, 2))
+
+
+@case("io", raises=(InputError, r"voxel_size: only with downsample='isotropic'"))
+def export_for_ilastik_voxel_size_without_isotropic(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", voxel_size=2.0)
+
+
+@case("io", raises=(InputError, r"voxel_size"))
+def export_for_ilastik_voxel_size_negative(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample="isotropic", voxel_size=-1)
+
+
+@case("io", raises=(InputError, r"normalize: percentiles must satisfy 0 <= lo < hi <= 100, got \(90.0, 10.0\)"))
+def export_for_ilastik_normalize_reversed(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", normalize=(90, 10))
+
+
+@case("io", raises=(InputError, r"dtype: 'uint8' needs normalize="))
+def export_for_ilastik_dtype_without_normalize(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", dtype="uint8")
+
+
+@case("io", raises=(InputError, r"dtype: expected one of float32, uint8, uint16, got 'int64'"))
+def export_for_ilastik_dtype_unknown(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", normalize=True, dtype="int64")
+
+
+@case("io", raises=(InputError, r"volume: channel 0 has NaN or inf values"))
+def export_for_ilastik_nan(tmp):
+    a = np.zeros((4, 5, 6), np.float32)
+    a[1, 2, 3] = np.nan
+    try:
+        ntc.export_for_ilastik(a, tmp / "v.h5")
+    finally:
+        assert not list(tmp.iterdir())  # nothing written
+
+
+@case("io", raises=(InputError, r"volume: frame 1 has shape"))
+def export_for_ilastik_frames_differ(tmp):
+    ntc.export_for_ilastik([np.zeros((4, 5, 6)), np.zeros((4, 5, 7))], tmp / "v.h5")
+
+
+@case("io", raises=(InputError, r"volume: the exported volume would need about"))
+def export_for_ilastik_too_large(tmp):
+    # a lazy (dask) volume of 10^15 voxels: refused before anything is computed
+    import dask.array as da
+
+    ntc.export_for_ilastik(da.zeros((100000, 100000, 100000), chunks=20000, dtype=np.uint8), tmp / "v.h5")
+
+
+@case("io", raises=(InputError, r"method: expected 'mean'"))
+def export_for_ilastik_method_unknown(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", method="cubic")
+
+
+# -- PNG textures (write_projection(..., png=True)) ------------------------------------------------
+
+@case("writers", raises=(InputError, r"png_bits: expected 8 or 16, got 32"))
+def write_projection_png_bits(tmp):
+    from ._common import projection
+
+    ntc.write_projection(projection(8), tmp / "p.tif", png=True, png_bits=32)
+
+
+@case("writers", raises=(InputError, r"png_limits: expected vmin < vmax, got \(1.0, 1.0\)"))
+def write_projection_png_limits_equal(tmp):
+    from ._common import projection
+
+    ntc.write_projection(projection(8), tmp / "p.tif", png=True, png_limits=(1, 1))
+
+
+@case("writers", raises=(InputError, r"png_limits"))
+def write_projection_png_limits_nan(tmp):
+    from ._common import projection
+
+    ntc.write_projection(projection(8), tmp / "p.tif", png=True, png_limits=(np.nan, 1))
+
+
+@case("writers", raises=(OutputExistsError, r"p_channel_0\.png: file exists"))
+def write_projection_png_exists(tmp):
+    from ._common import projection
+
+    (tmp / "p_channel_0.png").write_bytes(b"mine")
+    try:
+        ntc.write_projection(projection(8), tmp / "p.tif", png=True)
+    finally:
+        assert sorted(q.name for q in tmp.iterdir()) == ["p_channel_0.png"]
+
+
+@case("io", raises=(InputError, r"m\.stl: not an STL file: text starting 'ply', expected 'solid'"))
+def read_mesh_stl_is_a_ply(tmp):
+    _ply(tmp, "m.stl", _TRI_ASCII)
+    ntc.read_mesh(tmp / "m.stl")
