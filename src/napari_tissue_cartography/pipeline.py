@@ -26,7 +26,7 @@ from .errors import Cancelled, InputError
 from .types import Mesh, Volume
 
 __all__ = ["MeshRecipe", "MeshResult", "mesh_from_volume", "mesh_from_volume_with_quality", "segment_volume",
-           "uv_map", "UV_METHODS", "replay_session",
+           "uv_map", "UV_METHODS", "UV_SOLVERS", "UV_BOUNDARIES", "replay_session",
            "iter_mesh_from_volume", "SEGMENT_METHODS", "SURFACE_KINDS"]
 
 SEGMENT_METHODS = ("threshold", "chan_vese", "geodesic", "mask")
@@ -319,19 +319,41 @@ def mesh_from_volume(volume, recipe: MeshRecipe = MeshRecipe(), *, progress=None
 UV_METHODS = ("import OBJ", "automatic", "disk", "tube", "cylinder", "sphere", "axis", "seam from points")
 
 
-def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None) -> tuple[Mesh, np.ndarray | None]:
-    """The mesh with a UV map by one of :data:`UV_METHODS`, and the seam (µm points along the
-    cut) for ``"seam from points"`` (else None).
+#: solvers of the disk maps ("disk", "seam from points"): :data:`uv.DISK_METHODS`
+UV_SOLVERS = ("harmonic", "lscm", "arap", "slim")
+#: boundaries of the disk maps: "free" (not for harmonic), "circle", "square"
+UV_BOUNDARIES = ("free", "circle", "square")
+
+
+def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None, seams=None,
+           solver: str | None = None, boundary: str | None = None, join: bool = True):
+    """The mesh with a UV map by one of :data:`UV_METHODS`, and the seam(s) for
+    ``"seam from points"`` (else None).
 
     ``"import OBJ"`` takes the UV map of ``obj_path``: onto this mesh when the file has the same
     vertices and faces, else the file's mesh (same vertices, other faces) or, with a warning,
     the file's own mesh. ``axis`` (0 = Z, 1 = Y, 2 = X) is the axis of the cylinder, sphere and
-    axis maps; ``points`` (K, 3) µm are the seam's points picked on the surface.
+    axis maps.
+
+    ``"seam from points"``: ``points`` (K, 3) µm are one seam's points picked on the surface
+    (the second value returned is then the (N, 3) µm vertices along the cut), or ``seams`` a
+    list of such arrays, one per seam (:func:`uv.seam_paths`, joined into one tree with
+    ``join``; :func:`uv.uv_from_seams`; the second value is then the list of (N_i, 3) µm cut
+    paths). ``solver`` (:data:`UV_SOLVERS`) and ``boundary`` (:data:`UV_BOUNDARIES`) choose the
+    disk map of "disk" and "seam from points" (defaults: LSCM free for "disk", harmonic on a
+    circle for seams); for the other methods they must stay None.
     """
     import warnings
     from pathlib import Path
 
     from . import uv as uvm
+
+    if (solver is not None or boundary is not None) and method not in ("disk", "seam from points"):
+        raise InputError(f"solver/boundary: choose a solver and boundary for 'disk' or 'seam from points' only, "
+                         f"not for method {method!r}")
+    if seams is not None and method != "seam from points":
+        raise InputError(f"seams: seams apply to method 'seam from points', not {method!r}")
+    disk_kw = dict(method=solver or "harmonic", boundary=boundary)
 
     if method == "import OBJ":
         from .io import read_obj
@@ -355,7 +377,7 @@ def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None
     if method == "automatic":
         return uvm.uv_atlas(mesh), None
     if method == "disk":
-        return uvm.uv_disk(mesh), None
+        return uvm.uv_disk(mesh, method=solver or "lscm", boundary=boundary), None
     if method == "tube":
         return uvm.uv_tube(mesh), None
     if method == "cylinder":
@@ -364,6 +386,11 @@ def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None
         return uvm.uv_spherical(mesh, axis=axis), None
     if method == "axis":
         return uvm.uv_axis(mesh, axis=axis), None
+    if method == "seam from points" and seams is not None:
+        if points is not None:
+            raise InputError("points/seams: give one seam as points= or several as seams=, not both")
+        paths = uvm.seam_paths(mesh, seams, join=join)
+        return uvm.uv_from_seams(mesh, paths, **disk_kw), [mesh.vertices[p] for p in paths]
     if method == "seam from points":
         pts = np.asarray(points, dtype=float) if points is not None else np.zeros((0, 3))
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
@@ -373,7 +400,7 @@ def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None
             )
         idx = uvm.closest_vertices(mesh, pts)
         path = uvm.geodesic_path(mesh, idx)
-        return uvm.uv_from_seam(mesh, path), mesh.vertices[path]
+        return uvm.uv_from_seam(mesh, path, **disk_kw), mesh.vertices[path]
     raise InputError(f"method: expected one of {UV_METHODS}, got {method!r}")
 
 
@@ -476,7 +503,9 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
                 obj = st.get("obj_path")
                 if obj and not Path(obj).is_absolute():
                     obj = str(base / obj)
-                out, _ = uv_map(mesh, st["method"], obj_path=obj, axis=int(st.get("axis", 1)), points=st.get("points"))
+                out, _ = uv_map(mesh, st["method"], obj_path=obj, axis=int(st.get("axis", 1)), points=st.get("points"),
+                                seams=st.get("seams"), solver=st.get("solver"), boundary=st.get("boundary"),
+                                join=bool(st.get("join", True)))
                 out.name = st.get("name", st["input"])
                 objects[out.name] = out
             elif kind == "project":

@@ -25,6 +25,8 @@ from ..mesh import check_mesh
 from ..types import Mesh
 
 DISK_METHODS = ("harmonic", "lscm", "arap", "slim")
+#: boundary choices of a disk map (``"free"`` for LSCM, ARAP and SLIM only)
+DISK_BOUNDARIES = ("free", "circle", "square")
 
 
 # ------------------------------------------------------------------------------------------

@@ -1,5 +1,5 @@
 """Disk maps: a surface with one boundary loop parametrised with libigl (harmonic, LSCM,
-ARAP, SLIM)."""
+ARAP, SLIM), its boundary free, on a circle or on a square."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from .._geometry import boundary_loops, compact_faces, face_areas, signed_uv_are
 from ..errors import ComputationError, InputError
 from ..types import Mesh
 from ._common import (
+    DISK_BOUNDARIES,
     DISK_METHODS,
     check_int,
     check_margin,
@@ -28,12 +29,45 @@ def check_disk_args(method, boundary, n_iter, margin, what: str):
         raise InputError(f"{what}: method must be one of {DISK_METHODS}, got {method!r}")
     if boundary is None:
         boundary = "circle" if method == "harmonic" else "free"
-    if not isinstance(boundary, str) or boundary not in ("free", "circle"):
-        raise InputError(f"{what}: boundary must be 'free' or 'circle', got {boundary!r}")
-    if method == "harmonic" and boundary != "circle":
-        raise InputError(f"{what}: method='harmonic' needs boundary='circle' (a free boundary is 'lscm', 'arap' or 'slim')")
+    if not isinstance(boundary, str) or boundary not in DISK_BOUNDARIES:
+        raise InputError(f"{what}: boundary must be one of {DISK_BOUNDARIES}, got {boundary!r}")
+    if method == "harmonic" and boundary == "free":
+        raise InputError(
+            f"{what}: method='harmonic' needs a fixed boundary ('circle' or 'square'): a harmonic map with a "
+            "free boundary is undefined (it collapses to a point); a free boundary is 'lscm', 'arap' or 'slim'"
+        )
     n_iter = check_int(n_iter, "n_iter", what, minimum=1)
     return method, boundary, n_iter, check_margin(margin, what)
+
+
+def square_boundary(V: np.ndarray, bnd: np.ndarray) -> np.ndarray:
+    """(len(bnd), 2) positions of the boundary loop ``bnd`` on a square, counter-clockwise.
+
+    The square has the loop's 3D perimeter (side = perimeter / 4, µm); its four corners are
+    the boundary vertices nearest to the quarter points of the arc length (so that each corner
+    is a vertex and no boundary edge is bent), the vertices in between are spaced by arc
+    length along each side.
+    """
+    seg = np.linalg.norm(V[bnd] - V[np.roll(bnd, -1)], axis=1)
+    perim = float(seg.sum())
+    s = np.concatenate([[0.0], np.cumsum(seg)[:-1]])  # arc length at each boundary vertex
+    n = len(bnd)
+    if n < 4:
+        raise InputError(f"boundary='square': the boundary loop has {n} vertices; a square needs at least 4")
+    corners = [0]
+    for k in (1, 2, 3):
+        c = int(np.argmin(np.abs(s - k * perim / 4)))
+        corners.append(min(max(c, corners[-1] + 1), n - (4 - k)))  # distinct, in order
+    corners.append(n)
+    side = perim / 4
+    square = np.array([[0.0, 0.0], [side, 0.0], [side, side], [0.0, side], [0.0, 0.0]])
+    out = np.empty((n, 2))
+    s_end = np.append(s, perim)
+    for k in range(4):
+        a, b = corners[k], corners[k + 1]
+        t = (s_end[a:b] - s_end[a]) / max(s_end[b] - s_end[a], 1e-300)
+        out[a:b] = square[k] + t[:, None] * (square[k + 1] - square[k])
+    return out
 
 
 def disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter: int, what: str) -> np.ndarray:
@@ -48,12 +82,15 @@ def disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter:
     perim = np.linalg.norm(V[bnd] - V[np.roll(bnd, -1)], axis=1).sum()
     radius = perim / (2 * np.pi)
     try:
-        circle = igl.map_vertices_to_circle(np.asfortranarray(V), bnd.astype(np.int32)) * radius
-        circle = np.ascontiguousarray(circle)
+        if boundary == "square":
+            circle = square_boundary(V, bnd)  # the fixed boundary ("circle" below) is the square
+        else:
+            circle = igl.map_vertices_to_circle(np.asfortranarray(V), bnd.astype(np.int32)) * radius
+            circle = np.ascontiguousarray(circle)
         if method == "harmonic":
             uv = igl.harmonic(V, F, bnd, circle, 1)
         elif method == "lscm":
-            if boundary == "circle":
+            if boundary != "free":
                 b, bc = bnd, circle
             else:
                 # two pinned boundary vertices far apart fix translation, rotation and scale
@@ -73,7 +110,7 @@ def disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter:
                 # the dynamic variant (libigl's tutorial setting) diverges on closed-surface cuts
                 data.with_dynamics = False
                 data.max_iter = int(n_iter)
-                if boundary == "circle":
+                if boundary != "free":
                     b, bc = bnd.astype(np.int32), circle
                 else:
                     # one pinned vertex removes the translation null space of the global solve
@@ -81,7 +118,7 @@ def disk_param(V: np.ndarray, F: np.ndarray, method: str, boundary: str, n_iter:
                 igl.arap_precomputation(V, F, 2, b, data)
                 uv = igl.arap_solve(bc, data, init)
             else:  # slim
-                if boundary == "circle":
+                if boundary != "free":
                     b, bc, soft = bnd.astype(np.int32), np.asfortranarray(circle), 1e5
                 else:
                     b, bc, soft = np.zeros(0, np.int32), np.zeros((0, 2), order="F"), 0.0
@@ -132,8 +169,12 @@ def uv_disk(mesh: Mesh, method: str = "lscm", boundary: str | None = None, n_ite
         iterations, static) from the harmonic map scaled to the 3D area. ``"slim"``: symmetric-Dirichlet energy with SLIM
         (``igl.slim_solve``, ``n_iter`` iterations) from the harmonic map; it keeps the map free
         of flips.
-    boundary : {"free", "circle"}, optional
-        Default: ``"circle"`` for harmonic, ``"free"`` otherwise.
+    boundary : {"free", "circle", "square"}, optional
+        ``"free"``: the solver places the boundary (LSCM, ARAP, SLIM only; undefined for a
+        harmonic map); ``"circle"``: the boundary on a circle of the loop's 3D perimeter, spaced
+        by arc length; ``"square"``: on a square of that perimeter, four boundary vertices at
+        its corners (:func:`square_boundary`). With a fixed boundary ARAP keeps it exactly and
+        SLIM softly (weight 1e5). Default: ``"circle"`` for harmonic, ``"free"`` otherwise.
     n_iter : int
         Iterations of ARAP / SLIM (>= 1).
     margin : float

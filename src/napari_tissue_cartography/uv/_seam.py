@@ -181,7 +181,25 @@ def corner_copies(faces: np.ndarray, n_vertices: int, cut_keys: np.ndarray):
     return inv.reshape(nf, 3).astype(np.int64), new_to_old.astype(np.int64)
 
 
-def _path_keys(mesh: Mesh, path: np.ndarray, what: str) -> np.ndarray:
+def _require_one_piece(mesh: Mesh, what: str) -> dict:
+    top = require_topology(mesh.faces, mesh.n_vertices, f"{what}: mesh")
+    if top["n_components"] != 1:
+        raise InputError(f"{what}: the mesh has {top['n_components']} connected components; cut one (ntc.largest_component)")
+    return top
+
+
+def _cut_keys(mesh: Mesh, keys: np.ndarray):
+    """The mesh cut along the edges ``keys`` (:func:`edge_keys`): ``(cut, new_to_old, topology)``."""
+    new_faces, new_to_old = corner_copies(mesh.faces, mesh.n_vertices, keys)
+    cut = Mesh(mesh.vertices[new_to_old], new_faces, name=mesh.name)
+    return cut, new_to_old, cut_topology(new_faces, len(new_to_old))
+
+
+def _is_disk(ct: dict) -> bool:
+    return ct["n_components"] == 1 and ct["n_boundary_loops"] == 1 and ct["euler"] == 1
+
+
+def _path_keys(mesh: Mesh, path: np.ndarray, what: str, name: str = "path_vertices") -> np.ndarray:
     n = mesh.n_vertices
     f = mesh.faces
     e = unique_edges(f, n)
@@ -191,7 +209,7 @@ def _path_keys(mesh: Mesh, path: np.ndarray, what: str) -> np.ndarray:
     if missing.any():
         k = int(np.argmax(missing))
         raise InputError(
-            f"{what}: path_vertices {int(path[k])} -> {int(path[k + 1])} (entries {k}, {k + 1}) "
+            f"{what}: {name} {int(path[k])} -> {int(path[k + 1])} (entries {k}, {k + 1}) "
             "is not an edge of the mesh; a seam must follow edges (use geodesic_path)"
         )
     return pk
@@ -241,14 +259,10 @@ def cut_along_path(mesh: Mesh, path_vertices) -> tuple[Mesh, np.ndarray]:
             "be a simple path (with geodesic_path: pick the points in order along the seam, so that the "
             "segments between them do not cross or retrace each other)"
         )
-    top = require_topology(mesh.faces, mesh.n_vertices, f"{what}: mesh")
-    if top["n_components"] != 1:
-        raise InputError(f"{what}: the mesh has {top['n_components']} connected components; cut one (ntc.largest_component)")
+    top = _require_one_piece(mesh, what)
     pk = _path_keys(mesh, path, what)
-    new_faces, new_to_old = corner_copies(mesh.faces, mesh.n_vertices, pk)
-    cut = Mesh(mesh.vertices[new_to_old], new_faces, name=mesh.name)
-    ct = cut_topology(new_faces, len(new_to_old))
-    if ct["n_components"] != 1 or ct["n_boundary_loops"] != 1 or ct["euler"] != 1:
+    cut, new_to_old, ct = _cut_keys(mesh, pk)
+    if not _is_disk(ct):
         raise InputError(
             f"{what}: cutting along the path does not give a disk (Euler characteristic "
             f"{ct['euler']}, {ct['n_boundary_loops']} boundary loops, {ct['n_components']} pieces; a disk has 1, 1, 1). "
@@ -287,6 +301,3 @@ def uv_from_seam(mesh: Mesh, path_vertices, method: str = "harmonic", boundary: 
     uv = disk_param(cut.vertices, cut.faces, method, boundary, n_iter, what)
     uv = fix_mirror(uv, cut.faces)
     return with_uv(mesh, normalize(uv, margin), cut.faces)
-
-
-# ------------------------------------------------------------------------------------------
