@@ -223,3 +223,80 @@ def principal_poles_sphere():
 @case("uv", raises=(InputError, r"(mesh|vertices|faces)"))
 def principal_poles_single_triangle_degenerate():
     ntc.principal_poles(ntc.Mesh(np.zeros((3, 3)), np.array([[0, 1, 2]])))
+
+
+# -- several seams, solver x boundary (uv._seams, uv._disk) -----------------------------------
+def _pole_points(m):
+    """Two points on the sphere's surface far apart (its first and last vertices)."""
+    return m.vertices[[0, m.n_vertices - 1]]
+
+
+@case("uv", raises=(InputError, r"seam_paths: seams must be a list"))
+def seam_paths_not_a_list():
+    ntc.seam_paths(sphere_plain(), 3.0)
+
+
+@case("uv", raises=(InputError, r"seams\[1\] needs at least 2 points"))
+def seam_paths_one_point_seam():
+    m = sphere_plain()
+    ntc.seam_paths(m, [_pole_points(m), _pole_points(m)[:1]])
+
+
+@case("uv", raises=(InputError, r"seams\[0\]: .*from the surface"))
+def seam_paths_point_off_surface():
+    m = sphere_plain()
+    ntc.seam_paths(m, [[m.vertices[0], [1e3, 1e3, 1e3]]])
+
+
+@case("uv", raises=(InputError, r"seams\[0\] must be"))
+def seam_paths_text_points():
+    ntc.seam_paths(sphere_plain(), [["a", "b"]])
+
+
+@case("uv", raises=(InputError, r"cut_along_paths: paths is empty"))
+def cut_along_paths_empty():
+    ntc.cut_along_paths(sphere_plain(), [])
+
+
+@case("uv", raises=(InputError, r"paths\[0\] index out of range"))
+def cut_along_paths_out_of_range():
+    ntc.cut_along_paths(sphere_plain(), [[0, 10**6]])
+
+
+@case("uv", raises=(InputError, r"does not give a disk.*closed loop"))
+def cut_along_paths_closed_loop():
+    m = sphere_plain()
+    f = m.faces[0]
+    ntc.cut_along_paths(m, [[f[0], f[1], f[2], f[0]]])
+
+
+@case("uv", raises=(InputError, r"does not give a disk.*separate group"))
+def uv_from_seams_seams_apart():
+    m = sphere_plain()
+    a, b = m.faces[0], m.faces[len(m.faces) // 2]
+    ntc.uv_from_seams(m, [a[:2], b[:2]])
+
+
+@case("uv", raises=(InputError, r"fixed boundary"))
+def uv_from_seams_harmonic_free():
+    m = sphere_plain()
+    ntc.uv_from_seams(m, [m.faces[0][:2]], method="harmonic", boundary="free")
+
+
+@case("uv", raises=(InputError, r"boundary must be one of"))
+def uv_disk_boundary_hexagon():
+    ntc.uv_disk(sheet(uv=False), method="lscm", boundary="hexagon")
+
+
+@case("uv", ok=True)
+def uv_disk_square_sheet():
+    m = ntc.uv_disk(sheet(uv=False), method="arap", boundary="square")
+    assert m.has_uv and ntc.uv_quality(m)["n_flipped"] == 0
+
+
+@case("uv", ok=True)
+def uv_from_seams_two_seams_joined():
+    m = sphere_plain()
+    paths = ntc.seam_paths(m, [_pole_points(m), [m.vertices[m.n_vertices // 2], m.vertices[m.n_vertices // 2 + 3]]])
+    out = ntc.uv_from_seams(m, paths, method="lscm")
+    assert ntc.uv_quality(out)["n_uv_boundary_loops"] == 1
