@@ -92,3 +92,17 @@ def load_obj(path):
     if len(tc):
         return Mesh(v, f, uv=tc, uv_faces=ftc)
     return Mesh(v, f)
+
+
+def three_fingers(subdivisions=4, radius=20.0, amp=0.9, width=0.35):
+    """A genus-0 surface with three protrusions: an icosphere of ``radius`` µm whose radius grows
+    by ``amp`` x a Gaussian (angular width ``width`` rad) around three directions in the
+    equatorial (Z=0) plane, 120° apart. Returns the mesh and the three tips (µm)."""
+    import trimesh  # its icosphere: near-uniform triangles
+
+    s = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v, f = np.asarray(s.vertices), np.asarray(s.faces)
+    dirs = np.array([[0.0, 1.0, 0.0], [0.0, -0.5, np.sqrt(3) / 2], [0.0, -0.5, -np.sqrt(3) / 2]])
+    ang = np.arccos(np.clip(v @ dirs.T, -1, 1))
+    r = 1 + amp * np.exp(-0.5 * (ang / width) ** 2).sum(axis=1)
+    return Mesh(v * (radius * r)[:, None], f), dirs * radius * (1 + amp)

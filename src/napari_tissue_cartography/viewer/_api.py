@@ -210,7 +210,8 @@ def mesh_volume(viewer, layer, *, method: str = "threshold", threshold=None, sig
 
 
 def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=None, axis: int = 1,
-               points_layer=None):
+               points_layer=None, seam_layers=None, solver: str | None = None, boundary: str | None = None,
+               join: bool = True, checker: bool = False, beside: bool = False):
     """Give a Surface layer a UV map, computed or imported; show its area distortion as colours.
 
     Parameters
@@ -224,12 +225,24 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
         points of ``points_layer`` (picked on the surface in 3D), then unwrapped.
     points_layer : napari Points layer, optional
         World coordinates (µm, Z, Y, X).
+    seam_layers : list of napari Points layers, optional
+        Several seams for "seam from points", one Points layer each (points in order along the
+        seam, picked on the surface: :func:`add_seam_points_layer` with ``seam_id``); a seam
+        that meets no earlier one is joined to them (``join``). Instead of ``points_layer``.
+    solver, boundary : str, optional
+        The disk map of "disk" and "seam from points": ``"harmonic"``, ``"lscm"``,
+        ``"arap"``, ``"slim"``; ``"free"`` (not harmonic), ``"circle"``, ``"square"``.
+    checker : bool
+        Show a checker texture through the UV map on the surface instead of the distortion.
+    beside : bool
+        Also show the map beside the surface (layer ``"<surface> UV map"``, the seams on it as
+        ``"<surface> UV seams"``) and the cut as coloured paths (``"<surface> seam paths"``).
 
     The layer is updated in place (same name); its ``metadata["ntc_mesh"]`` carries the UV.
     """
     mesh = surface_to_mesh(surface_layer)
     pts = None
-    if method == "seam from points":
+    if method == "seam from points" and seam_layers is None:
         if points_layer is None:
             raise InputError("points: choose a Points layer with the seam's points picked on the surface")
         if layer_kind(points_layer) != "points":
@@ -237,8 +250,27 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
                              "expected a Points layer")
         pts = _points_world(points_layer)
     meta = {k: v for k, v in (surface_layer.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
-    tuples = _drain(viewer, uv_step(mesh, method=method, obj_path=obj_path, axis=axis, points=pts, name=surface_layer.name,
-                           metadata=meta))
+    if seam_layers is not None or checker or beside:
+        from ._uv_steps import uv_design_step
+
+        seams, ids = None, None
+        if seam_layers is not None:
+            if points_layer is not None:
+                raise InputError("points_layer/seam_layers: give one seam as points_layer or several as seam_layers")
+            for lay in seam_layers:
+                if layer_kind(lay) != "points":
+                    raise InputError(f"seam_layers: layer {lay.name!r} is {kind_phrase(lay)}; expected a Points layer")
+            seams = [_points_world(lay) for lay in seam_layers]
+            ids = [(lay.metadata or {}).get("ntc_seam_id", k) for k, lay in enumerate(seam_layers)]
+        elif pts is not None:
+            seams, ids = [pts], None
+        tuples = _drain(viewer, uv_design_step(mesh, method=method, obj_path=obj_path, axis=axis, seams=seams,
+                                               solver=solver, boundary=boundary, join=join, checker=checker,
+                                               beside=beside, name=surface_layer.name, metadata=meta,
+                                               seam_ids=ids))
+    else:
+        tuples = _drain(viewer, uv_step(mesh, method=method, obj_path=obj_path, axis=axis, points=pts,
+                                        name=surface_layer.name, metadata=meta, solver=solver, boundary=boundary))
     if viewer is not None:
         return add_uv_layers(viewer, tuples)
     return tuples
@@ -247,6 +279,10 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
 def add_uv_layers(viewer, tuples) -> list:
     """Update the surface with its new UV map; hide a seam layer left from an earlier cut.
     Returns the layers added or updated."""
+    for _, kw, ltype in tuples:
+        # Vectors (the seam paths) are replaced, not updated: their count and colours change
+        if ltype == "vectors" and kw["name"] in viewer.layers:
+            viewer.layers.remove(kw["name"])
     layers = add_layer_tuples(viewer, tuples)
     seam = f"{tuples[0][1]['name']} seam"
     if len(tuples) == 1 and seam in viewer.layers:
@@ -300,15 +336,32 @@ def _surface_world(surface_layer) -> np.ndarray:
     return verts * np.asarray(surface_layer.scale)[-3:] + np.asarray(surface_layer.translate)[-3:]
 
 
-def add_seam_points_layer(viewer, surface_layer=None, *, name: str = "seam points"):
+def add_seam_points_layer(viewer, surface_layer=None, *, name: str = "seam points", seam_id: int | None = None):
     """Add a 3D Points layer for the seam; clicking on ``surface_layer`` in 3D adds a point on it.
+
+    With ``seam_id`` (0, 1, ...: one layer per seam of a several-seam cut) the points take
+    that seam's colour and ``metadata`` records the seam (``ntc_seam_points``: the surface's
+    name, ``ntc_seam_id``), so that the UV widget lists the layer among the surface's seams.
 
     The viewer switches to 3D. A click (press and release without dragging; dragging still
     rotates the view) casts the viewing ray onto the surface (:func:`pick_on_surface`) and adds
     the first point it meets to the layer; clicks beside the surface add nothing. Points can
     also be typed in (``layer.data``), in world µm (Z, Y, X).
     """
-    layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=4, face_color="yellow")
+    if seam_id is None:
+        layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=4, face_color="yellow")
+    else:
+        from ._uv_steps import SEAM_ID_KEY, SEAM_POINTS_KEY, seam_color
+
+        size = 4
+        if surface_layer is not None:  # a point a little wider than the seam's path, whatever the surface's size
+            ext = np.ptp(_surface_world(surface_layer), axis=0)
+            size = float(max(0.02 * np.linalg.norm(ext), 1e-3))
+        meta = {SEAM_POINTS_KEY: None if surface_layer is None else surface_layer.name, SEAM_ID_KEY: int(seam_id)}
+        layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=size,
+                                  face_color=seam_color(seam_id), border_color="white", metadata=meta)
+        layer.current_face_color = tuple(seam_color(seam_id))
+        layer.current_size = size
     viewer.dims.ndisplay = 3
     layer.mode = "pan_zoom"
     if surface_layer is not None:

@@ -34,6 +34,8 @@ from ._layers import (
 
 __all__ = [
     "UV_METHODS",
+    "UV_SOLVERS",
+    "UV_BOUNDARIES",
     "SEGMENT_METHODS",
     "SURFACE_KINDS",
     "HISTORY_KEY",
@@ -144,6 +146,7 @@ def merge_histories(*histories) -> list:
 
 #: UV methods of :func:`compute_uv` (widget labels are the same words)
 from ..pipeline import UV_METHODS  # noqa: E402 -- one list, the dispatch is pipeline.uv_map
+from ..pipeline import UV_BOUNDARIES, UV_SOLVERS  # noqa: E402 -- the disk maps' choices
 #: segmentation methods of :func:`segment_preview` / :func:`mesh_volume`
 SEGMENT_METHODS = ("threshold", "chan_vese", "geodesic")
 #: what the segmentation is: the solid object, or a sheet (thin shell) meshed in its middle / outer face
@@ -360,18 +363,22 @@ def uv_distortion(mesh: Mesh, quality: dict | None = None) -> np.ndarray:
 
 
 def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=None, name: str = "surface",
-            metadata: dict | None = None):
+            metadata: dict | None = None, seams=None, solver: str | None = None, boundary: str | None = None,
+            join: bool = True):
     """Step: compute (or import) a UV map → the Surface layer tuple, distortion as vertex colours.
 
     ``vertex_values`` are :func:`uv_distortion` (log area ratio, colormap "PiYG",
     contrast -1..1); ``metadata["ntc_uv_quality"]`` holds :func:`napari_tissue_cartography.uv_quality`.
+    ``seams`` (a list of (K_i, 3) µm point arrays), ``solver``, ``boundary`` and ``join`` go to
+    :func:`napari_tissue_cartography.pipeline.uv_map`.
     """
     from .. import uv as uvm
 
     yield f"UV map: {method}"
     from ..pipeline import uv_map
 
-    out, seam = uv_map(mesh, method, obj_path=obj_path, axis=axis, points=points)
+    out, seam = uv_map(mesh, method, obj_path=obj_path, axis=axis, points=points, seams=seams, solver=solver,
+                       boundary=boundary, join=join)
     if method == "import OBJ" and (out.n_vertices != mesh.n_vertices
                                    or not np.allclose(out.vertices, mesh.vertices, atol=1e-3)):
         _warn(f"{name}: the OBJ's mesh ({out.n_vertices} vertices) replaces the surface's own geometry "
@@ -386,7 +393,12 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
     meta[HISTORY_KEY] = extend_history(meta.get(HISTORY_KEY), dict(
         step="compute_uv", input=name, name=name, method=method, axis=int(axis),
         obj_path=None if obj_path is None else str(obj_path),
-        points=None if points is None else np.asarray(points, float).tolist()))
+        points=None if points is None else np.asarray(points, float).tolist(),
+        **({} if seams is None else dict(seams=[np.asarray(p, float).tolist() for p in seams], join=bool(join))),
+        **({} if solver is None else dict(solver=solver)), **({} if boundary is None else dict(boundary=boundary))))
+    for key, value in (("ntc_uv_solver", solver), ("ntc_uv_boundary", boundary)):
+        if value is not None:
+            meta[key] = value
     q = uvm.uv_quality(out)
     # keep the scalar summary (the per-face arrays are recomputed when needed)
     meta["ntc_uv_quality"] = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
@@ -398,9 +410,13 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
     tuples = [mesh_to_surface_tuple(out, name, vertex_values=dist, colormap="PiYG", contrast_limits=(-1.0, 1.0),
                                     metadata=meta)]
     if seam is not None:
-        # the cut, vertex by vertex along the geodesic path (µm)
-        tuples.append((seam, dict(name=f"{name} seam", size=1.5, face_color="red", border_width=0,
-                                  metadata={"ntc_seam": True}), "points"))
+        # the cut, vertex by vertex along the geodesic path(s) (µm)
+        n_paths = len(seam) if isinstance(seam, list) else 1
+        pts = np.concatenate(seam) if isinstance(seam, list) else seam
+        tuples.append((pts, dict(name=f"{name} seam", size=1.5, face_color="red", border_width=0,
+                                 metadata={"ntc_seam": True, "ntc_seam_paths": n_paths,
+                                           "ntc_seam_sizes": [len(p) for p in seam] if n_paths > 1 or isinstance(seam, list)
+                                           else [len(seam)]}), "points"))
     return tuples
 
 
