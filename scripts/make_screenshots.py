@@ -128,7 +128,7 @@ def main() -> None:
     pts_layer.mode = "pan_zoom"
     uv_w.compute()
     wait(uv_w)
-    show_only("membrane surface", "seam points", "membrane surface seam")
+    show_only("membrane surface", pts_layer.name, "membrane surface seam paths")
     view3d(on=(surf,))
     shot("uv_widget")
     # the tutorial continues with the cylinder map about the long axis (few distortions)

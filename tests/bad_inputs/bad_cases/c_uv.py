@@ -300,3 +300,11 @@ def uv_from_seams_two_seams_joined():
     paths = ntc.seam_paths(m, [_pole_points(m), [m.vertices[m.n_vertices // 2], m.vertices[m.n_vertices // 2 + 3]]])
     out = ntc.uv_from_seams(m, paths, method="lscm")
     assert ntc.uv_quality(out)["n_uv_boundary_loops"] == 1
+
+
+@case("uv", raises=(InputError, r"seam_uv_edges: mesh has no UV map"))
+def seam_uv_edges_without_uv():
+    from napari_tissue_cartography import uv as U
+
+    m = sphere_plain()
+    U.seam_uv_edges(m, [m.faces[0][:2]])

@@ -174,3 +174,37 @@ def parse_offsets_inverted_range():
     from napari_tissue_cartography import viewer as ntv
 
     ntv.parse_offsets("2:-2:1")
+
+
+@case("viewer", raises=(InputError, r"seam_layers: layer 'membrane' is .*expected a Points layer"), timeout=SLOW)
+def compute_uv_seam_layers_not_points():
+    from napari_tissue_cartography import viewer as ntv
+
+    _, img, surf = _layers()
+    ntv.compute_uv(None, surf, method="seam from points", seam_layers=[img])
+
+
+@case("viewer", raises=(InputError, r"fixed boundary"), timeout=SLOW)
+def compute_uv_disk_harmonic_free():
+    from napari_tissue_cartography import viewer as ntv
+
+    L, _, surf = _layers()
+    v = surf.data[0]
+    seam = L.Points(v[[0, len(v) - 1]], name="seam")
+    ntv.compute_uv(None, surf, method="seam from points", seam_layers=[seam], solver="harmonic", boundary="free")
+
+
+@case("viewer", ok=True, timeout=SLOW)
+def compute_uv_two_seams_beside():
+    from napari_tissue_cartography import viewer as ntv
+
+    L, _, surf = _layers()
+    v = surf.data[0]
+    s1 = L.Points(v[[0, len(v) - 1]], name="s1")
+    s2 = L.Points(v[[len(v) // 2, len(v) // 2 + 5]], name="s2")
+    tuples = ntv.compute_uv(None, surf, method="seam from points", seam_layers=[s1, s2], solver="slim",
+                            boundary="free", beside=True, checker=True)
+    names = [t[1]["name"] for t in tuples]
+    assert names[0] == "surface" and "surface UV map" in names and "surface seam paths" in names
+    assert tuples[0][1]["metadata"]["ntc_uv_quality"]["n_flipped"] == 0
+    assert tuples[0][1]["metadata"]["ntc_uv_seams"] == 2
