@@ -162,3 +162,36 @@ def test_uv_map_seams_solver_boundary(fingers):
         uv_map(m, "seam from points", points=tips[:2], seams=seams)
     with pytest.raises(InputError, match="fixed boundary"):
         uv_map(m, "seam from points", seams=seams, solver="harmonic", boundary="free")
+
+
+def test_uv_step_records_the_seams_for_replay(fingers):
+    """The history record of a several-seam UV step holds what replay needs: replaying it
+    (pipeline.replay_session's compute_uv branch: uv_map with the record's keys) gives the
+    same map."""
+    from napari_tissue_cartography.viewer._steps import HISTORY_KEY
+    from napari_tissue_cartography.viewer._uv_steps import uv_design_step
+
+    m, tips = fingers
+    seams = [tips[:2], [tips[2], [20.0, 0.0, 0.0]]]
+    gen = uv_design_step(m, method="seam from points", seams=seams, solver="slim", boundary="square", name="f")
+    try:
+        while True:
+            next(gen)
+    except StopIteration as stop:
+        tuples = stop.value
+    meta = tuples[0][1]["metadata"]
+    rec = meta[HISTORY_KEY][-1]
+    assert rec["solver"] == "slim" and rec["boundary"] == "square" and len(rec["seams"]) == 2 and rec["join"]
+    again, _ = uv_map(m, rec["method"], seams=rec["seams"], solver=rec["solver"], boundary=rec["boundary"],
+                      join=rec["join"], points=rec["points"])
+    out = meta["ntc_mesh"]
+    assert np.array_equal(again.uv_faces, out.uv_faces) and np.allclose(again.uv, out.uv)
+    # the layers: surface, the cut's vertices (hidden: the coloured paths show it), paths, map, seams on the map
+    names = [t[1]["name"] for t in tuples]
+    assert names == ["f", "f seam", "f seam paths", "f UV map", "f UV seams"]
+    assert tuples[1][1]["visible"] is False and tuples[2][1]["metadata"]["ntc_seam_paths"] == 2
+    # the map beside: unit square side = the surface's (Y, X) extent, to its right
+    verts = tuples[3][0][0]
+    ext = np.ptp(m.vertices, axis=0)
+    assert np.ptp(verts[:, 1:], axis=0).max() == pytest.approx(max(ext[1], ext[2]), rel=1e-5)
+    assert verts[:, 2].min() > m.vertices[:, 2].max()
