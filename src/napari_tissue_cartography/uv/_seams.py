@@ -183,7 +183,8 @@ def cut_along_paths(mesh, paths) -> tuple:
                    "(one around and one along each handle)")
         elif groups > 1 or (nb and ct["n_boundary_loops"] > 1):
             why = (f"the seams form {groups} separate group(s) (not joined to each other{' or to the boundary' if nb else ''}); "
-                   "start each seam on an earlier one (seam_paths(..., join=True) does it)")
+                   "start each seam on an earlier one, or let them be joined (seam_paths with join on; in the UV "
+                   "widget: 'join seams into one cut')")
         else:
             why = "the seams and the surface's boundary do not leave a single disk"
         raise InputError(
