@@ -195,3 +195,12 @@ def test_uv_step_records_the_seams_for_replay(fingers):
     ext = np.ptp(m.vertices, axis=0)
     assert np.ptp(verts[:, 1:], axis=0).max() == pytest.approx(max(ext[1], ext[2]), rel=1e-5)
     assert verts[:, 2].min() > m.vertices[:, 2].max()
+
+
+@pytest.mark.parametrize("boundary", ["circle", "square"])
+def test_lscm_with_a_fixed_boundary_is_the_harmonic_map(boundary):
+    # the conformal energy is the Dirichlet energy minus the map's area, which the boundary fixes
+    h = hemisphere()
+    a = U.uv_disk(h, method="lscm", boundary=boundary)
+    b = U.uv_disk(h, method="harmonic", boundary=boundary)
+    np.testing.assert_allclose(a.uv, b.uv, atol=1e-8)

@@ -139,6 +139,13 @@ def test_uv_widget_several_seams_checker_and_map(fingers_viewer, wait_widget, er
     w.checker.value = False
     assert surf.texture is None and uvmap.texture is None
 
+    # editing a seam's points updates its path: seam 2 cut back to one point drops out of the preview
+    kept = np.array(s2.data)
+    s2.data = kept[:1]
+    assert viewer.layers["fingers seam paths"].metadata["ntc_seam_paths"] == 1
+    s2.data = kept
+    assert viewer.layers["fingers seam paths"].metadata["ntc_seam_paths"] == 2
+
     # remove seam 2: one seam left in the preview
     w.points.value = s2
     w.remove_seam()
