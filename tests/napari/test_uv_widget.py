@@ -184,6 +184,20 @@ def test_uv_widget_bad_choices_are_notifications(fingers_viewer, wait_widget, er
     q = surf.metadata["ntc_uv_quality"]
     assert q["n_flipped"] == 0 and surf.metadata["ntc_uv_boundary"] == "square"
     assert "SLIM, square boundary" in w.quality.value
-    # a method without a disk solver hides the choices and ignores them
+    assert viewer.layers["fingers UV seams"].visible and viewer.layers["fingers seam paths"].visible
+    # a method without a disk solver hides the choices and ignores them; the earlier cut's layers are hidden
     w.method.value = "sphere"
     assert not w.solver.visible and not w.seams.visible
+    w.compute()
+    wait_widget(w)
+    assert surf.metadata["ntc_uv_method"] == "sphere" and surf.metadata["ntc_uv_seams"] == 0
+    assert "ntc_uv_solver" not in surf.metadata and "ntc_uv_boundary" not in surf.metadata
+    assert not viewer.layers["fingers UV seams"].visible and not viewer.layers["fingers seam paths"].visible
+    assert viewer.layers["fingers UV map"].visible  # the sphere map, beside
+    assert viewer.layers["fingers UV map"].metadata["ntc_uv_quality"]["n_faces"] == 5120
+    # back to the seams: their layers show again
+    w.method.value = "seam from points"
+    w.compute()
+    wait_widget(w)
+    assert viewer.layers["fingers UV seams"].visible and viewer.layers["fingers seam paths"].visible
+    assert surf.metadata["ntc_uv_seams"] == 2

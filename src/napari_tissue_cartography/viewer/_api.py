@@ -277,16 +277,20 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
 
 
 def add_uv_layers(viewer, tuples) -> list:
-    """Update the surface with its new UV map; hide a seam layer left from an earlier cut.
-    Returns the layers added or updated."""
+    """Update the surface with its new UV map (and the design layers of :mod:`._uv_steps`); hide
+    the seam, seam paths and map layers left from an earlier map. Returns the layers added or
+    updated."""
     for _, kw, ltype in tuples:
         # Vectors (the seam paths) are replaced, not updated: their count and colours change
         if ltype == "vectors" and kw["name"] in viewer.layers:
             viewer.layers.remove(kw["name"])
     layers = add_layer_tuples(viewer, tuples)
-    seam = f"{tuples[0][1]['name']} seam"
-    if len(tuples) == 1 and seam in viewer.layers:
-        viewer.layers[seam].visible = False
+    base = tuples[0][1]["name"]
+    made = {kw["name"] for _, kw, _ in tuples}
+    for left in (f"{base} seam", f"{base} seam paths", f"{base} UV map", f"{base} UV seams"):
+        # an earlier map's cut or map would be taken for this one's
+        if left not in made and left in viewer.layers:
+            viewer.layers[left].visible = False
     return layers
 
 

@@ -397,6 +397,7 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
         **({} if seams is None else dict(seams=[np.asarray(p, float).tolist() for p in seams], join=bool(join))),
         **({} if solver is None else dict(solver=solver)), **({} if boundary is None else dict(boundary=boundary))))
     for key, value in (("ntc_uv_solver", solver), ("ntc_uv_boundary", boundary)):
+        meta.pop(key, None)  # not an earlier map's
         if value is not None:
             meta[key] = value
     q = uvm.uv_quality(out)
@@ -413,9 +414,9 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
         # the cut, vertex by vertex along the geodesic path(s) (µm)
         n_paths = len(seam) if isinstance(seam, list) else 1
         pts = np.concatenate(seam) if isinstance(seam, list) else seam
-        tuples.append((pts, dict(name=f"{name} seam", size=1.5, face_color="red", border_width=0,
+        tuples.append((pts, dict(name=f"{name} seam", size=1.5, face_color="red", border_width=0, visible=True,
                                  metadata={"ntc_seam": True, "ntc_seam_paths": n_paths,
-                                           "ntc_seam_sizes": [len(p) for p in seam] if n_paths > 1 or isinstance(seam, list)
+                                           "ntc_seam_sizes": [len(p) for p in seam] if isinstance(seam, list)
                                            else [len(seam)]}), "points"))
     return tuples
 

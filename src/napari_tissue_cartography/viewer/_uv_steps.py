@@ -121,7 +121,7 @@ def uv_map_tuples(mesh: Mesh, name: str, paths=None, texture: np.ndarray | None 
     q = quality if quality is not None else uvm.uv_quality(mesh)
     scalars = {k: v for k, v in q.items() if not isinstance(v, np.ndarray)}
     meta = {UV_MAP_KEY: name, "ntc_uv_quality": scalars, "ntc_uv_frame": (origin.tolist(), side)}
-    kw: dict = dict(name=f"{name} UV map", shading="none", metadata=meta)
+    kw: dict = dict(name=f"{name} UV map", shading="none", metadata=meta, visible=True)
     if texture is not None:
         kw.update(texture=np.ascontiguousarray(texture, np.float32),
                   texcoords=np.ascontiguousarray(mesh.uv, np.float32), colormap="gray", contrast_limits=(0.0, 1.0))
@@ -214,6 +214,7 @@ def uv_design_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, sea
         sizes = seam_tuple[1]["metadata"].get("ntc_seam_sizes")
         paths = np.split(idx, np.cumsum(sizes)[:-1]) if sizes else [idx]
     meta["ntc_uv_seams"] = 0 if paths is None else len(paths)
+    meta["ntc_uv_checker"] = bool(checker)
     if paths is not None:
         # the cut's vertices (red dots) would cover the seams' own colours: the paths show the cut
         seam_tuple[1]["visible"] = False
