@@ -404,7 +404,7 @@ def test_outline_simplification_kernel_matches_its_reference():
     M = importlib.import_module("napari_tissue_cartography.measure._labels")
     img = ndi.gaussian_filter(np.random.default_rng(0).random((256, 256)), 4) > 0.5
 
-    from napari_tissue_cartography._kernels import douglas_peucker_kernel, douglas_peucker_reference
+    from napari_tissue_cartography._polyline import douglas_peucker_kernel, douglas_peucker_reference
 
     raw = find_contours(np.pad(img.astype(float), 1), 0.5)
     assert len(raw) > 20

@@ -1,7 +1,10 @@
-"""Compiled hot loops of the projection stage, each with a plain numpy reference.
+"""The projection stage's hot loops (compiled C, ``_ckernels.c``), each with a numpy reference.
 
-The numba kernels (``*_kernel``) do the work; the ``*_reference`` functions compute the same
-thing with vectorised numpy, slowly but obviously, and the tests compare the two.
+The ``*_kernel`` functions check and convert their arguments at this boundary (dtypes,
+C-contiguity) and run the C loops of ``_ckernels.c``, compiled when the package is installed
+(no JIT: a fresh process projects at full speed; docs/architecture.md). The ``*_reference``
+functions compute the same thing with vectorised numpy, slowly but obviously, and the tests
+compare the two.
 
 UV grids are described by an affine map from pixel index to UV coordinate::
 
@@ -12,13 +15,15 @@ so that the kernels do not need to know the grid convention (see :func:`grid_aff
 
 Conventions: ``corner_uv`` is (F, 3, 2) float64 (the UV of each face corner), ``corner_values``
 is (F, 3, K) float64 (a K-vector per face corner, e.g. positions and normals), outputs are
-(K, H, W) arrays initialised to NaN by the caller.
+(K, H, W) float32 or float64 arrays, overwritten.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+
+from . import _clib
+from ._grid import INSIDE_TOL, OVERLAP_TOL, grid_affine  # noqa: F401 -- grid_affine re-exported
 
 __all__ = [
     "grid_affine",
@@ -28,68 +33,48 @@ __all__ = [
     "rasterize_reference",
     "boundary_band_reference",
     "sample_reference",
-    "douglas_peucker_kernel",
-    "douglas_peucker_reference",
 ]
-
-from ._grid import INSIDE_TOL, OVERLAP_TOL, grid_affine  # noqa: F401 -- used by the kernels; grid_affine re-exported
-
-
-@njit(cache=True, inline="always")
-def _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d):
-    l1 = ((u - u0) * (v2 - v0) - (u2 - u0) * (v - v0)) * inv_d
-    l2 = ((u1 - u0) * (v - v0) - (u - u0) * (v1 - v0)) * inv_d
-    return 1.0 - l1 - l2, l1, l2
-
-
-@njit(cache=True)
-def _index_range(lo, hi, a, b, n, margin):
-    """Pixel indices k with a*k + b in [lo, hi] (a may be negative), widened by margin, clipped."""
-    if a == 0.0:
-        if b >= lo - 1e-12 and b <= hi + 1e-12:
-            return 0, n - 1
-        return 0, -1
-    k0 = (lo - b) / a
-    k1 = (hi - b) / a
-    if k0 > k1:
-        k0, k1 = k1, k0
-    s = max(int(np.floor(k0)) - margin, 0)
-    e = min(int(np.ceil(k1)) + margin, n - 1)
-    return s, e
-
-
-@njit(cache=True, inline="always")
-def _scan_range(c, s, ja, jb):
-    """Columns j in [ja, jb] where c + s*j >= -INSIDE_TOL, widened by one for rounding."""
-    t = -INSIDE_TOL - c
-    if s > 0:
-        lo = t / s
-        if lo > jb + 1:
-            return 1, 0
-        ja = max(ja, int(np.floor(lo)) - 1)
-    elif s < 0:
-        hi = t / s
-        if hi < ja - 1:
-            return 1, 0
-        jb = min(jb, int(np.ceil(hi)) + 1)
-    elif c < -INSIDE_TOL:
-        return 1, 0
-    return ja, jb
-
 
 # Work (pixels, or samples) from which the kernels run on all threads. Below it one thread is
 # faster: waking a thread pool costs milliseconds on a loaded machine, and live vertex shading
 # calls these kernels many times a second.
 PARALLEL_MIN_PIXELS = 1 << 20
 PARALLEL_MIN_SAMPLES = 1 << 22
+# Bands of rows the work is cut into (threads take them in turn, so uneven layouts balance).
+N_BANDS = 64
+
+# volume dtype -> code of ntc_sample_rows (VOL_TYPES in _ckernels.c)
+_VOL_CODES = {np.dtype(t): k for k, t in enumerate(
+    ("uint8", "uint16", "float32", "float64", "int8", "int16", "int32", "uint32", "int64", "uint64"))}
 
 
 def _use_threads(work: int, threshold: int, parallel) -> bool:
     if parallel is None:
-        from numba import get_num_threads
-
-        return work >= threshold and get_num_threads() > 1
+        return work >= threshold and _clib.n_threads() > 1
     return bool(parallel)
+
+
+def _c(a, dtype) -> np.ndarray:
+    """``a`` as a C-contiguous array of ``dtype`` (a view when it already is one)."""
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
+class _Out:
+    """A float32/float64 output array as the C code writes it: itself when C-contiguous and
+    native, else a scratch copy written back by :meth:`done`."""
+
+    def __init__(self, out: np.ndarray, name: str):
+        if out.dtype not in (np.float32, np.float64):
+            raise TypeError(f"{name}: expected a float32 or float64 array, got {out.dtype}")
+        self.target = out
+        direct = out.flags.c_contiguous and out.dtype.isnative and out.flags.writeable
+        self.arr = out if direct else np.ascontiguousarray(out, dtype=out.dtype.newbyteorder("="))
+        self.f32 = int(self.arr.dtype == np.float32)
+        self.ptr = self.arr.ctypes.data
+
+    def done(self) -> None:
+        if self.arr is not self.target:
+            self.target[...] = self.arr
 
 
 def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, face_id, renorm_from, parallel=None):
@@ -109,7 +94,7 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
         Faces to draw (False: no UV).
     au, bu, av, bv : float
         Grid affine map, see :func:`grid_affine`.
-    out : (K, H, W) float array
+    out : (K, H, W) float32 or float64 array
         Overwritten: NaN where no face covers the pixel.
     face_id : (H, W) int32
         Overwritten: index of the covering face, -1 where none.
@@ -124,153 +109,42 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
     n_overlap : int
         Pixels that lie strictly inside two or more triangles.
     """
-    h, w = out.shape[1], out.shape[2]
-    n_bands = min(h, 64)
-    box, band_start, band_faces = _raster_prepare(corner_uv, face_ok, au, bu, av, bv, h, w, n_bands)
-    args = (corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out, face_id, renorm_from)
-    if _use_threads(h * w, PARALLEL_MIN_PIXELS, parallel):
-        return int(_raster_parallel(n_bands, *args))
-    return int(_raster_serial(n_bands, *args))
-
-
-@njit(cache=True)
-def _raster_prepare(corner_uv, face_ok, au, bu, av, bv, h, w, n_bands):
-    """Pixel box of each face and, per band of rows, the faces reaching into it (in order)."""
-    nf = corner_uv.shape[0]
+    lib = _clib.lib()
+    cuv = _c(corner_uv, np.float64)
+    cval = _c(corner_values, np.float64)
+    ok = _c(face_ok, np.bool_)
+    nf, k_dim = cuv.shape[0], cval.shape[2]
+    if cuv.shape != (nf, 3, 2) or cval.shape[:2] != (nf, 3) or ok.shape != (nf,):
+        raise ValueError(f"rasterize_kernel: shapes {cuv.shape}, {cval.shape}, {ok.shape} do not match")
+    o = _Out(out, "out")
+    h, w = o.arr.shape[1], o.arr.shape[2]
+    if o.arr.shape[0] != k_dim or face_id.shape != (h, w) or (renorm_from >= 0 and renorm_from + 3 > k_dim):
+        raise ValueError(f"rasterize_kernel: out {o.arr.shape}, face_id {face_id.shape}, renorm_from {renorm_from}")
+    fid = face_id if (face_id.dtype == np.int32 and face_id.flags.c_contiguous) else np.empty((h, w), np.int32)
+    n_bands = min(h, N_BANDS)
+    au, bu, av, bv = float(au), float(bu), float(av), float(bv)
     box = np.empty((nf, 4), np.int64)
-    row_band = np.empty(h, np.int64)
-    for band in range(n_bands):
-        for i in range(band * h // n_bands, (band + 1) * h // n_bands):
-            row_band[i] = band
     count = np.zeros(n_bands + 1, np.int64)
-    for f in range(nf):
-        u0 = corner_uv[f, 0, 0]
-        v0 = corner_uv[f, 0, 1]
-        u1 = corner_uv[f, 1, 0]
-        v1 = corner_uv[f, 1, 1]
-        u2 = corner_uv[f, 2, 0]
-        v2 = corner_uv[f, 2, 1]
-        d = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
-        i0, i1 = _index_range(min(v0, v1, v2), max(v0, v1, v2), av, bv, h, 1)
-        j0, j1 = _index_range(min(u0, u1, u2), max(u0, u1, u2), au, bu, w, 1)
-        if not face_ok[f] or d == 0.0 or i0 > i1 or j0 > j1:
-            box[f, 0] = 0
-            box[f, 1] = -1
-            continue
-        box[f, 0] = i0
-        box[f, 1] = i1
-        box[f, 2] = j0
-        box[f, 3] = j1
-        for band in range(row_band[i0], row_band[i1] + 1):
-            count[band + 1] += 1
+    lib.ntc_raster_boxes(nf, cuv.ctypes.data, ok.ctypes.data, au, bu, av, bv, h, w, n_bands, box.ctypes.data,
+                         count.ctypes.data)
     band_start = np.cumsum(count)
-    band_faces = np.empty(band_start[-1], np.int64)
+    band_faces = np.empty(int(band_start[-1]), np.int64)
     fill = band_start[:-1].copy()
-    for f in range(nf):
-        if box[f, 1] < box[f, 0]:
-            continue
-        for band in range(row_band[box[f, 0]], row_band[box[f, 1]] + 1):
-            band_faces[fill[band]] = f
-            fill[band] += 1
-    return box, band_start, band_faces
+    lib.ntc_raster_fill(nf, box.ctypes.data, h, n_bands, fill.ctypes.data, band_faces.ctypes.data)
+    args = (cuv.ctypes.data, cval.ctypes.data, k_dim, box.ctypes.data, band_start.ctypes.data,
+            band_faces.ctypes.data, au, bu, av, bv, o.ptr, o.f32, fid.ctypes.data, h, w, int(renorm_from),
+            INSIDE_TOL, OVERLAP_TOL)
+
+    def band(b):
+        return lib.ntc_raster_band(b, n_bands, *args)
+
+    n = sum(_clib.run_bands(band, n_bands, _use_threads(h * w, PARALLEL_MIN_PIXELS, parallel)))
+    o.done()
+    if fid is not face_id:
+        face_id[...] = fid
+    return int(n)
 
 
-@njit(cache=True)
-def _raster_band(band, n_bands, corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out,
-                 face_id, renorm_from):
-    """Draw one band of rows; returns its count of overlapping pixels."""
-    k_dim = corner_values.shape[2]
-    h = out.shape[1]
-    w = out.shape[2]
-    r0 = band * h // n_bands
-    r1 = (band + 1) * h // n_bands  # exclusive
-    for i in range(r0, r1):
-        for j in range(w):
-            face_id[i, j] = -1
-    n_overlap = 0
-    for q in range(band_start[band], band_start[band + 1]):
-        f = band_faces[q]
-        ia = max(box[f, 0], r0)
-        ib = min(box[f, 1], r1 - 1)
-        u0 = corner_uv[f, 0, 0]
-        v0 = corner_uv[f, 0, 1]
-        u1 = corner_uv[f, 1, 0]
-        v1 = corner_uv[f, 1, 1]
-        u2 = corner_uv[f, 2, 0]
-        v2 = corner_uv[f, 2, 1]
-        inv_d = 1.0 / ((u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0))
-        for i in range(ia, ib + 1):
-            v = av * i + bv
-            # scanline: the barycentrics are affine in j, l_k = c_k + s_k * j; keep the
-            # columns where all three are >= -INSIDE_TOL (then test each pixel anyway)
-            c0_, c1_, c2_ = _bary(bu, v, u0, v0, u1, v1, u2, v2, inv_d)
-            e0_, e1_, e2_ = _bary(bu + au, v, u0, v0, u1, v1, u2, v2, inv_d)
-            ja, jb = _scan_range(c0_, e0_ - c0_, box[f, 2], box[f, 3])
-            ja2, jb2 = _scan_range(c1_, e1_ - c1_, ja, jb)
-            ja, jb = _scan_range(c2_, e2_ - c2_, ja2, jb2)
-            for j in range(ja, jb + 1):
-                u = au * j + bu
-                l0, l1, l2 = _bary(u, v, u0, v0, u1, v1, u2, v2, inv_d)
-                if l0 < -INSIDE_TOL or l1 < -INSIDE_TOL or l2 < -INSIDE_TOL:
-                    continue
-                g = face_id[i, j]
-                if g >= 0:
-                    if min(l0, l1, l2) > OVERLAP_TOL:
-                        gu0 = corner_uv[g, 0, 0]
-                        gv0 = corner_uv[g, 0, 1]
-                        gu1 = corner_uv[g, 1, 0]
-                        gv1 = corner_uv[g, 1, 1]
-                        gu2 = corner_uv[g, 2, 0]
-                        gv2 = corner_uv[g, 2, 1]
-                        gd = (gu1 - gu0) * (gv2 - gv0) - (gu2 - gu0) * (gv1 - gv0)
-                        m0, m1, m2 = _bary(u, v, gu0, gv0, gu1, gv1, gu2, gv2, 1.0 / gd)
-                        if min(m0, m1, m2) > OVERLAP_TOL:
-                            n_overlap += 1
-                    continue
-                face_id[i, j] = f
-                for k in range(k_dim):
-                    out[k, i, j] = (
-                        l0 * corner_values[f, 0, k] + l1 * corner_values[f, 1, k] + l2 * corner_values[f, 2, k]
-                    )
-                if renorm_from >= 0:
-                    r = renorm_from
-                    a = np.float64(out[r, i, j])
-                    b = np.float64(out[r + 1, i, j])
-                    c = np.float64(out[r + 2, i, j])
-                    nrm = np.sqrt(a * a + b * b + c * c)
-                    if nrm > 0:
-                        out[r, i, j] = a / nrm
-                        out[r + 1, i, j] = b / nrm
-                        out[r + 2, i, j] = c / nrm
-    for i in range(r0, r1):  # NaN where nothing was drawn
-        for j in range(w):
-            if face_id[i, j] < 0:
-                for k in range(k_dim):
-                    out[k, i, j] = np.nan
-    return n_overlap
-
-
-@njit(cache=True, parallel=True)
-def _raster_parallel(n_bands, corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out,
-                     face_id, renorm_from):
-    counts = np.zeros(n_bands, np.int64)
-    for band in prange(n_bands):
-        counts[band] = _raster_band(band, n_bands, corner_uv, corner_values, box, band_start, band_faces,
-                                    au, bu, av, bv, out, face_id, renorm_from)
-    return counts.sum()
-
-
-@njit(cache=True)
-def _raster_serial(n_bands, corner_uv, corner_values, box, band_start, band_faces, au, bu, av, bv, out,
-                   face_id, renorm_from):
-    n = 0
-    for band in range(n_bands):
-        n += _raster_band(band, n_bands, corner_uv, corner_values, box, band_start, band_faces,
-                          au, bu, av, bv, out, face_id, renorm_from)
-    return n
-
-
-@njit(cache=True)
 def boundary_band_kernel(edge_uv, edge_values, au, bu, av, bv, max_d2, out, face_id, best_d2):
     """btc's boundary band: uncovered pixels within ``sqrt(max_d2)`` UV of a boundary edge.
 
@@ -285,70 +159,33 @@ def boundary_band_kernel(edge_uv, edge_values, au, bu, av, bv, max_d2, out, face
         Corner values at both ends.
     max_d2 : float
         Squared UV distance threshold (btc: 1e-4); pixels at distance² <= max_d2 are filled.
-    out : (K, H, W) float array
+    out : (K, H, W) float32 or float64 array
     face_id : (H, W) int32
         Coverage from :func:`rasterize_kernel`; pixels >= 0 are left alone.
     best_d2 : (H, W) float64, +inf on entry
-        Squared distance of the best edge so far (scratch).
+        Squared distance of the best edge so far (scratch, updated).
 
     Returns
     -------
     n_band : int
         Number of band pixels written at least once.
     """
-    ne = edge_uv.shape[0]
-    k_dim = edge_values.shape[2]
-    h = out.shape[1]
-    w = out.shape[2]
-    r = np.sqrt(max_d2)
-    n_band = 0
-    for e in range(ne):
-        ua = edge_uv[e, 0, 0]
-        va = edge_uv[e, 0, 1]
-        ub = edge_uv[e, 1, 0]
-        vb = edge_uv[e, 1, 1]
-        du = ub - ua
-        dv = vb - va
-        ll = du * du + dv * dv
-        j0, j1 = _index_range(min(ua, ub) - r, max(ua, ub) + r, au, bu, w, 1)
-        i0, i1 = _index_range(min(va, vb) - r, max(va, vb) + r, av, bv, h, 1)
-        for i in range(i0, i1 + 1):
-            v = av * i + bv
-            for j in range(j0, j1 + 1):
-                if face_id[i, j] >= 0:
-                    continue
-                u = au * j + bu
-                if ll > 0:
-                    t = ((u - ua) * du + (v - va) * dv) / ll
-                    t = min(max(t, 0.0), 1.0)
-                else:
-                    t = 0.0
-                pu = ua + t * du - u
-                pv = va + t * dv - v
-                d2 = pu * pu + pv * pv
-                if d2 <= max_d2 and d2 < best_d2[i, j]:
-                    if best_d2[i, j] == np.inf:
-                        n_band += 1
-                    best_d2[i, j] = d2
-                    for k in range(k_dim):
-                        out[k, i, j] = (1.0 - t) * edge_values[e, 0, k] + t * edge_values[e, 1, k]
-    return n_band
-
-
-@njit(cache=True, inline="always")
-def _axis(q, n, order):
-    """Lower index and weight along one axis; index -1 when outside [0, n-1]."""
-    if not (q >= 0.0 and q <= n - 1):  # also catches NaN
-        return -1, 0.0
-    if order == 0:
-        return int(np.floor(q + 0.5)), 0.0
-    i0 = int(np.floor(q))
-    if i0 >= n - 1:
-        i0 = n - 2 if n >= 2 else 0
-    f = q - i0
-    if n == 1:
-        f = 0.0
-    return i0, f
+    lib = _clib.lib()
+    euv = _c(edge_uv, np.float64)
+    ev = _c(edge_values, np.float64)
+    ne, k_dim = euv.shape[0], ev.shape[2]
+    o = _Out(out, "out")
+    h, w = o.arr.shape[1], o.arr.shape[2]
+    if euv.shape != (ne, 2, 2) or ev.shape[:2] != (ne, 2) or o.arr.shape[0] != k_dim or best_d2.shape != (h, w):
+        raise ValueError(f"boundary_band_kernel: shapes {euv.shape}, {ev.shape}, {o.arr.shape}, {best_d2.shape}")
+    fid = _c(face_id, np.int32)
+    best = best_d2 if (best_d2.dtype == np.float64 and best_d2.flags.c_contiguous) else _c(best_d2, np.float64)
+    n = lib.ntc_boundary_band(ne, euv.ctypes.data, ev.ctypes.data, k_dim, float(au), float(bu), float(av), float(bv),
+                              float(max_d2), o.ptr, o.f32, fid.ctypes.data, best.ctypes.data, h, w)
+    o.done()
+    if best is not best_d2:
+        best_d2[...] = best
+    return int(n)
 
 
 def sample_kernel(vol, positions, normals, offsets, spacing, order, out, parallel=None):
@@ -361,205 +198,48 @@ def sample_kernel(vol, positions, normals, offsets, spacing, order, out, paralle
     Parameters
     ----------
     vol : (Z, Y, X) array, any real dtype
-    positions, normals : (3, H, W) float arrays, µm
+        Integer and float32/float64 volumes are read as they are; others (bool, float16) are
+        converted.
+    positions, normals : (3, H, W) float32 or float64 arrays, µm
     offsets : (L,) float64, µm
     spacing : (3,) float64, µm per voxel
     order : int, 0 or 1
-    out : (L, H, W) float32, written in place
+    out : (L, H, W) float32 or float64, written in place
     parallel : bool, optional
         Rows on all threads; default: from ``PARALLEL_MIN_SAMPLES`` samples on.
     """
-    h = positions.shape[1]
-    inv = 1.0 / np.asarray(spacing, dtype=np.float64)
-    threads = _use_threads(h * positions.shape[2] * len(offsets), PARALLEL_MIN_SAMPLES, parallel)
-    n_bands = min(h, 64)
-    if order == 1 and min(vol.shape) >= 2:
-        if threads:
-            _trilinear_parallel(n_bands, vol, positions, normals, offsets, inv, out)
-        else:
-            _trilinear_serial(vol, positions, normals, offsets, inv, out)
-    elif threads:
-        _generic_parallel(n_bands, vol, positions, normals, offsets, spacing, order, out)
-    else:
-        _generic_serial(vol, positions, normals, offsets, spacing, order, out)
+    lib = _clib.lib()
+    v = np.asarray(vol)
+    if v.dtype == np.bool_:
+        v = v.view(np.uint8)
+    if v.dtype.newbyteorder("=") not in _VOL_CODES:
+        v = v.astype(np.float64 if v.dtype.itemsize > 4 else np.float32)
+    v = _c(v, v.dtype.newbyteorder("="))
+    if v.ndim != 3:
+        raise ValueError(f"sample_kernel: expected a (Z, Y, X) volume, got shape {v.shape}")
+    pos_t = np.float32 if (np.asarray(positions).dtype == np.float32 and np.asarray(normals).dtype == np.float32) \
+        else np.float64
+    pos = _c(positions, pos_t)
+    nrm = _c(normals, pos_t)
+    offs = _c(offsets, np.float64).reshape(-1)
+    sp = _c(spacing, np.float64).reshape(-1)
+    o = _Out(out, "out")
+    h, w = pos.shape[1], pos.shape[2]
+    if pos.shape[0] != 3 or nrm.shape != pos.shape or o.arr.shape != (len(offs), h, w) or sp.shape != (3,):
+        raise ValueError(f"sample_kernel: shapes {pos.shape}, {nrm.shape}, {o.arr.shape}, {sp.shape} do not match")
+    if order not in (0, 1):
+        raise ValueError(f"sample_kernel: order must be 0 or 1, got {order!r}")
+    threads = _use_threads(h * w * len(offs), PARALLEL_MIN_SAMPLES, parallel)
+    n_bands = min(h, N_BANDS) if threads else 1
+    args = (v.ctypes.data, _VOL_CODES[v.dtype], *v.shape, pos.ctypes.data, nrm.ctypes.data,
+            int(pos_t == np.float32), h, w, offs.ctypes.data, len(offs), sp.ctypes.data, int(order), o.ptr, o.f32)
 
+    # interleaved rows (band b: rows b, b + n_bands, ...): layouts are uneven top to bottom
+    def band(b):
+        return lib.ntc_sample_rows(b, n_bands, *args)
 
-# no "nnan"/"ninf" fast-math flags: NaN positions must stay NaN
-@njit(cache=True, fastmath={"contract", "arcp", "nsz"})
-def _trilinear_row(i, vol, positions, normals, offsets, inv, out):
-    """One row of the trilinear fast path (every axis at least 2 voxels long)."""
-    nz, ny, nx = vol.shape
-    w = positions.shape[2]
-    nl = offsets.shape[0]
-    isz, isy, isx = inv[0], inv[1], inv[2]
-    for j in range(w):
-        pz = np.float64(positions[0, i, j])
-        if pz != pz:  # outside the layout
-            for li in range(nl):
-                out[li, i, j] = np.nan
-            continue
-        py = np.float64(positions[1, i, j])
-        px = np.float64(positions[2, i, j])
-        a = np.float64(normals[0, i, j])
-        b = np.float64(normals[1, i, j])
-        c = np.float64(normals[2, i, j])
-        nn = np.sqrt(a * a + b * b + c * c)
-        if nn > 0:
-            a /= nn
-            b /= nn
-            c /= nn
-        for li in range(nl):
-            o = offsets[li]
-            qz = (pz + o * a) * isz
-            qy = (py + o * b) * isy
-            qx = (px + o * c) * isx
-            if not (qz >= 0 and qz <= nz - 1 and qy >= 0 and qy <= ny - 1 and qx >= 0 and qx <= nx - 1):
-                out[li, i, j] = np.nan
-                continue
-            iz = min(int(qz), nz - 2)  # int() is floor for q >= 0; q = n-1 uses the last cell
-            iy = min(int(qy), ny - 2)
-            ix = min(int(qx), nx - 2)
-            fz = qz - iz
-            fy = qy - iy
-            fx = qx - ix
-            v000 = np.float64(vol[iz, iy, ix])
-            v010 = np.float64(vol[iz, iy + 1, ix])
-            v100 = np.float64(vol[iz + 1, iy, ix])
-            v110 = np.float64(vol[iz + 1, iy + 1, ix])
-            c00 = v000 + fx * (vol[iz, iy, ix + 1] - v000)
-            c01 = v010 + fx * (vol[iz, iy + 1, ix + 1] - v010)
-            c10 = v100 + fx * (vol[iz + 1, iy, ix + 1] - v100)
-            c11 = v110 + fx * (vol[iz + 1, iy + 1, ix + 1] - v110)
-            c0 = c00 + fy * (c01 - c00)
-            c1 = c10 + fy * (c11 - c10)
-            out[li, i, j] = c0 + fz * (c1 - c0)
-
-
-@njit(cache=True, parallel=True)
-def _trilinear_parallel(n_bands, vol, positions, normals, offsets, inv, out):
-    h = positions.shape[1]
-    for band in prange(n_bands):
-        for i in range(band, h, n_bands):  # interleaved rows: layouts are uneven top to bottom
-            _trilinear_row(i, vol, positions, normals, offsets, inv, out)
-
-
-@njit(cache=True)
-def _trilinear_serial(vol, positions, normals, offsets, inv, out):
-    for i in range(positions.shape[1]):
-        _trilinear_row(i, vol, positions, normals, offsets, inv, out)
-
-
-@njit(cache=True)
-def _generic_row(i, vol, positions, normals, offsets, spacing, order, out):
-    """One row of :func:`sample_kernel` for any order and any axis length (also 1)."""
-    nz, ny, nx = vol.shape
-    w = positions.shape[2]
-    nl = offsets.shape[0]
-    sz, sy, sx = spacing[0], spacing[1], spacing[2]
-    for j in range(w):
-        pz = np.float64(positions[0, i, j])
-        py = np.float64(positions[1, i, j])
-        px = np.float64(positions[2, i, j])
-        nz_ = np.float64(normals[0, i, j])
-        ny_ = np.float64(normals[1, i, j])
-        nx_ = np.float64(normals[2, i, j])
-        nn = np.sqrt(nz_ * nz_ + ny_ * ny_ + nx_ * nx_)
-        if nn > 0:
-            nz_ /= nn
-            ny_ /= nn
-            nx_ /= nn
-        for li in range(nl):
-            o = offsets[li]
-            qz = (pz + o * nz_) / sz
-            qy = (py + o * ny_) / sy
-            qx = (px + o * nx_) / sx
-            iz, fz = _axis(qz, nz, order)
-            iy, fy = _axis(qy, ny, order)
-            ix, fx = _axis(qx, nx, order)
-            if iz < 0 or iy < 0 or ix < 0:
-                out[li, i, j] = np.nan
-                continue
-            if order == 0:
-                out[li, i, j] = vol[iz, iy, ix]
-                continue
-            jz = iz + 1 if nz > 1 else iz
-            jy = iy + 1 if ny > 1 else iy
-            jx = ix + 1 if nx > 1 else ix
-            c00 = (1.0 - fx) * vol[iz, iy, ix] + fx * vol[iz, iy, jx]
-            c01 = (1.0 - fx) * vol[iz, jy, ix] + fx * vol[iz, jy, jx]
-            c10 = (1.0 - fx) * vol[jz, iy, ix] + fx * vol[jz, iy, jx]
-            c11 = (1.0 - fx) * vol[jz, jy, ix] + fx * vol[jz, jy, jx]
-            c0 = (1.0 - fy) * c00 + fy * c01
-            c1 = (1.0 - fy) * c10 + fy * c11
-            out[li, i, j] = (1.0 - fz) * c0 + fz * c1
-
-
-@njit(cache=True, parallel=True)
-def _generic_parallel(n_bands, vol, positions, normals, offsets, spacing, order, out):
-    h = positions.shape[1]
-    for band in prange(n_bands):
-        for i in range(band, h, n_bands):
-            _generic_row(i, vol, positions, normals, offsets, spacing, order, out)
-
-
-@njit(cache=True)
-def _generic_serial(vol, positions, normals, offsets, spacing, order, out):
-    for i in range(positions.shape[1]):
-        _generic_row(i, vol, positions, normals, offsets, spacing, order, out)
-
-
-# -- outlines -------------------------------------------------------------------------------
-# Hand-written instead of skimage.measure.approximate_polygon: that one loops in Python per
-# polyline, ten times slower in measure_labels (2,000 cells on 1024²: 9.4 s against under a second
-# in all; benchmarks/bench_measure.py). The same rule, tested against douglas_peucker_reference.
-@njit(cache=True)
-def douglas_peucker_kernel(pts, tol):  # pragma: no cover - compiled
-    """Douglas-Peucker: which points of a polyline to keep (distance to the chord segment)."""
-    n = pts.shape[0]
-    keep = np.zeros(n, np.bool_)
-    if n == 0:
-        return keep
-    keep[0] = True
-    keep[n - 1] = True
-    stack = np.empty((n + 1, 2), np.int64)
-    stack[0, 0] = 0
-    stack[0, 1] = n - 1
-    top = 1
-    tol2 = tol * tol
-    while top > 0:
-        top -= 1
-        s = stack[top, 0]
-        e = stack[top, 1]
-        if e <= s + 1:
-            continue
-        ax = pts[s, 0]
-        ay = pts[s, 1]
-        dx = pts[e, 0] - ax
-        dy = pts[e, 1] - ay
-        l2 = dx * dx + dy * dy
-        best = -1.0
-        bi = -1
-        for k in range(s + 1, e):
-            px = pts[k, 0] - ax
-            py = pts[k, 1] - ay
-            t = 0.0
-            if l2 > 0:
-                t = min(max((px * dx + py * dy) / l2, 0.0), 1.0)
-            qx = px - t * dx
-            qy = py - t * dy
-            d = qx * qx + qy * qy
-            if d > best:
-                best = d
-                bi = k
-        if best > tol2:
-            keep[bi] = True
-            stack[top, 0] = s
-            stack[top, 1] = bi
-            stack[top + 1, 0] = bi
-            stack[top + 1, 1] = e
-            top += 2
-    return keep
-
+    _clib.run_bands(band, n_bands, threads)
+    o.done()
 
 # -- numpy references ----------------------------------------------------------------------
 
@@ -637,26 +317,3 @@ def sample_reference(vol, positions, normals, offsets, spacing):
     return np.stack(res)
 
 
-def douglas_peucker_reference(pts, tol):
-    """Plain-Python version of :func:`douglas_peucker_kernel`: the (N,) keep mask."""
-    pts = np.asarray(pts, np.float64)
-    n = len(pts)
-    keep = np.zeros(n, bool)
-    if n == 0:
-        return keep
-    keep[[0, n - 1]] = True
-    stack = [(0, n - 1)]
-    while stack:
-        s, e = stack.pop()
-        if e <= s + 1:
-            continue
-        a, d = pts[s], pts[e] - pts[s]
-        p = pts[s + 1 : e] - a
-        l2 = d @ d
-        t = np.clip(p @ d / l2, 0, 1) if l2 > 0 else np.zeros(len(p))
-        dist = ((p - t[:, None] * d) ** 2).sum(1)
-        k = int(np.argmax(dist))
-        if dist[k] > tol * tol:
-            keep[s + 1 + k] = True
-            stack += [(s, s + 1 + k), (s + 1 + k, e)]
-    return keep

@@ -56,8 +56,8 @@ _GRIDS = ("center", "btc")
 #: ``project(reduce=...)``: ways to collapse the offset layers into one (onion aggregation).
 REDUCTIONS = ("max", "mean", "sum", "best_focus")
 
-# numba's parallel kernels must not be launched from two threads at once with some threading
-# layers (workqueue aborts); napari workers and scripts may do so, hence one lock
+# the kernels share one thread pool (_clib.pool): one bake or sampling at a time keeps each on
+# all threads and bounds the peak memory when napari workers and scripts project at once
 _KERNEL_LOCK = threading.RLock()
 
 

@@ -94,7 +94,7 @@ def _rasterize_faces(mesh: Mesh, shape: tuple[int, int], grid: str, where=None) 
     out = np.empty((1, h, w))
     face_id = np.empty((h, w), dtype=np.int32)
     au, bu, av, bv = K.grid_affine(h, w, grid)
-    # the projection stage serialises its parallel kernels (numba's thread pool is shared)
+    # the projection stage serialises its parallel kernels (one shared thread pool)
     with _KERNEL_LOCK:
         K.rasterize_kernel(corner_uv, dummy, ok, au, bu, av, bv, out, face_id, -1)
     fi = face_id.astype(np.int64)

@@ -58,7 +58,7 @@ def _contours(mask: np.ndarray, tolerance: float) -> list[np.ndarray]:
 
     cs = find_contours(np.pad(mask.astype(np.float64), 1), 0.5)
     if tolerance > 0:
-        from .._kernels import douglas_peucker_kernel  # compiled: skimage's approximate_polygon is 10x slower here
+        from .._polyline import douglas_peucker_kernel  # compiled: skimage's approximate_polygon is 10x slower here
 
         cs = [c[douglas_peucker_kernel(np.ascontiguousarray(c), float(tolerance))] for c in cs]
     return [c - 1 for c in cs]
