@@ -22,7 +22,7 @@ C_FILE = SRC / "napari_tissue_cartography" / "_ckernels.c"
 
 # -ffp-contract=off: no fused multiply-add, so results are the same on every CPU (and equal to
 # the numpy references); -fno-math-errno: sqrt is one instruction (no errno to set)
-UNIX_FLAGS = ["-O3", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fvisibility=hidden"]
+UNIX_FLAGS = ["-O3", "-g0", "-std=c99", "-ffp-contract=off", "-fno-math-errno", "-fvisibility=hidden"]
 MSVC_FLAGS = ["/O2", "/fp:precise"]
 
 
@@ -45,6 +45,7 @@ def build_ckernels(build_lib: Path) -> Path:
     with tempfile.TemporaryDirectory() as tmp:
         cmd.build_lib = str(build_lib)
         cmd.build_temp = tmp
+        cmd.force = True  # flags or sources changed: always rebuild
         cmd.ensure_finalized()
         cmd.run()
         out = Path(cmd.get_ext_fullpath(EXT_NAME))

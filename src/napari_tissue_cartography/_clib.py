@@ -93,6 +93,18 @@ def pool():
     return _pool
 
 
+def _after_fork_in_child() -> None:
+    # a forked child has none of the parent's pool threads (work queued there would wait
+    # forever) and may have copied the lock held: start both afresh
+    global _pool, _lock
+    _pool = None
+    _lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
 def run_bands(fn, n_bands: int, threads: bool) -> list:
     """``[fn(band) for band in range(n_bands)]``, on the pool when ``threads``."""
     if not threads or n_bands < 2:
