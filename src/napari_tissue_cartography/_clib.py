@@ -71,10 +71,12 @@ def _load() -> ctypes.CDLL:
 
 
 def n_threads() -> int:
-    """Threads the kernels use: ``NTC_NUM_THREADS`` if set, else the CPUs this process may use."""
-    env = os.environ.get("NTC_NUM_THREADS", "").strip()
-    if env.isdigit() and int(env) > 0:
-        return int(env)
+    """Threads the kernels use: ``NTC_NUM_THREADS`` if set, else ``NUMBA_NUM_THREADS`` (which
+    set it when these kernels were numba's), else the CPUs this process may use."""
+    for var in ("NTC_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        env = os.environ.get(var, "").strip()
+        if env.isdigit() and int(env) > 0:
+            return int(env)
     try:
         return max(len(os.sched_getaffinity(0)), 1)
     except AttributeError:  # not Linux
