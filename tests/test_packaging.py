@@ -46,3 +46,16 @@ def test_wheel_has_manifest_entry_point_and_classifiers(wheel):
 def test_manifest_symlink_is_tracked():
     link = REPO / "src" / "napari_tissue_cartography" / "napari.yaml"
     assert link.is_symlink() and link.resolve() == (REPO / "napari.yaml").resolve()
+
+
+def test_wheel_carries_the_compiled_kernels(wheel):
+    """The projection's C kernels are built into the wheel, which is tagged for its platform."""
+    import importlib.machinery
+
+    with zipfile.ZipFile(wheel) as z:
+        names = z.namelist()
+        tag = z.read(next(n for n in names if n.endswith(".dist-info/WHEEL"))).decode()
+    libs = [n for n in names if n.startswith("napari_tissue_cartography/_ckernels.")
+            and any(n.endswith(s) for s in importlib.machinery.EXTENSION_SUFFIXES)]
+    assert len(libs) == 1, names
+    assert "Root-Is-Purelib: false" in tag and "-none-any" not in tag, tag
