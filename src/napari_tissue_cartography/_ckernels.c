@@ -30,7 +30,7 @@
 #endif
 
 /* version of this ABI: _clib.py refuses a library built from another revision */
-NTC_API int64_t ntc_abi_version(void) { return 1; }
+NTC_API int64_t ntc_abi_version(void) { return 2; }
 
 /* floor/ceil results as indices; clamped far outside any grid first so that a huge (or NaN)
  * quotient never overflows the conversion */
@@ -127,21 +127,21 @@ NTC_INLINE double get(const void *out, int out_f32, int64_t k)
 
 /* -- rasterisation ------------------------------------------------------------------------ */
 
-/* Band of row i: band b holds rows [b*h/n_bands, (b+1)*h/n_bands). */
-static int64_t band_of_row(int64_t i, int64_t h, int64_t n_bands)
+/* row_band[i]: the band of row i (band b holds rows [b*h/n_bands, (b+1)*h/n_bands)). */
+static void band_of_rows(int64_t h, int64_t n_bands, int64_t *row_band)
 {
-    int64_t b = (i * n_bands) / h; /* a first guess, then exact by the band bounds */
-    while (b > 0 && i < b * h / n_bands) b--;
-    while (b < n_bands - 1 && i >= (b + 1) * h / n_bands) b++;
-    return b;
+    for (int64_t b = 0; b < n_bands; b++)
+        for (int64_t i = b * h / n_bands; i < (b + 1) * h / n_bands; i++) row_band[i] = b;
 }
 
 /* Pixel box (i0, i1, j0, j1) of each face (i1 < i0: not drawn) and, in count[band + 1], how
- * many faces reach into each band. count has n_bands + 1 zeroed entries. */
+ * many faces reach into each band. count has n_bands + 1 zeroed entries; row_band (h) is
+ * filled. */
 NTC_API void ntc_raster_boxes(int64_t nf, const double *corner_uv, const uint8_t *face_ok, double au, double bu,
                               double av, double bv, int64_t h, int64_t w, int64_t n_bands, int64_t *box,
-                              int64_t *count)
+                              int64_t *count, int64_t *row_band)
 {
+    band_of_rows(h, n_bands, row_band);
     for (int64_t f = 0; f < nf; f++) {
         const double *c = corner_uv + 6 * f;
         double u0 = c[0], v0 = c[1], u1 = c[2], v1 = c[3], u2 = c[4], v2 = c[5];
@@ -161,21 +161,20 @@ NTC_API void ntc_raster_boxes(int64_t nf, const double *corner_uv, const uint8_t
         bx[1] = i1;
         bx[2] = j0;
         bx[3] = j1;
-        int64_t b1 = band_of_row(i1, h, n_bands);
-        for (int64_t b = band_of_row(i0, h, n_bands); b <= b1; b++) count[b + 1]++;
+        for (int64_t b = row_band[i0]; b <= row_band[i1]; b++) count[b + 1]++;
     }
 }
 
 /* band_faces[fill[band]++] = f for every band each drawn face reaches, in face order. fill
- * starts at the cumulative counts (the first entry of each band). */
-NTC_API void ntc_raster_fill(int64_t nf, const int64_t *box, int64_t h, int64_t n_bands, int64_t *fill,
+ * starts at the cumulative counts (the first entry of each band); row_band from
+ * ntc_raster_boxes. */
+NTC_API void ntc_raster_fill(int64_t nf, const int64_t *box, const int64_t *row_band, int64_t *fill,
                              int64_t *band_faces)
 {
     for (int64_t f = 0; f < nf; f++) {
         const int64_t *bx = box + 4 * f;
         if (bx[1] < bx[0]) continue;
-        int64_t b1 = band_of_row(bx[1], h, n_bands);
-        for (int64_t b = band_of_row(bx[0], h, n_bands); b <= b1; b++) band_faces[fill[b]++] = f;
+        for (int64_t b = row_band[bx[0]]; b <= row_band[bx[1]]; b++) band_faces[fill[b]++] = f;
     }
 }
 
@@ -183,16 +182,20 @@ NTC_API void ntc_raster_fill(int64_t nf, const int64_t *box, int64_t h, int64_t 
  * values, the lowest face index winning; components renorm_from..+2 rescaled to unit length
  * (-1: none); NaN and face_id -1 where nothing is drawn. Returns the band's count of pixels
  * strictly inside two triangles. */
-NTC_API int64_t ntc_raster_band(int64_t band, int64_t n_bands, const double *corner_uv, const double *corner_values,
-                                int64_t k_dim, const int64_t *box, const int64_t *band_start,
-                                const int64_t *band_faces, double au, double bu, double av, double bv, void *out,
-                                int out_f32, int32_t *face_id, int64_t h, int64_t w, int64_t renorm_from,
-                                double inside_tol, double overlap_tol)
+NTC_INLINE int64_t raster_band(int64_t band, int64_t n_bands, const double *restrict corner_uv,
+                               const double *restrict corner_values, int64_t k_dim, const int64_t *restrict box,
+                               const int64_t *restrict band_start, const int64_t *restrict band_faces, double au,
+                               double bu, double av, double bv, void *restrict out, const int out_f32,
+                               int32_t *restrict face_id, int64_t h, int64_t w, int64_t renorm_from,
+                               double inside_tol, double overlap_tol)
 {
     const int64_t r0 = band * h / n_bands, r1 = (band + 1) * h / n_bands; /* r1 exclusive */
     const int64_t plane = h * w;
-    for (int64_t i = r0; i < r1; i++)
-        for (int64_t j = 0; j < w; j++) face_id[i * w + j] = -1;
+    /* NaN and -1 first, where nothing will be drawn: plain sequential stores, and the band
+     * is then in cache for the drawing */
+    for (int64_t p = r0 * w; p < r1 * w; p++) face_id[p] = -1;
+    for (int64_t k = 0; k < k_dim; k++)
+        for (int64_t p = r0 * w; p < r1 * w; p++) put(out, out_f32, k * plane + p, NAN);
     int64_t n_overlap = 0;
     for (int64_t q = band_start[band]; q < band_start[band + 1]; q++) {
         const int64_t f = band_faces[q];
@@ -249,11 +252,21 @@ NTC_API int64_t ntc_raster_band(int64_t band, int64_t n_bands, const double *cor
             }
         }
     }
-    for (int64_t i = r0; i < r1; i++) /* NaN where nothing was drawn */
-        for (int64_t j = 0; j < w; j++)
-            if (face_id[i * w + j] < 0)
-                for (int64_t k = 0; k < k_dim; k++) put(out, out_f32, k * plane + i * w + j, NAN);
     return n_overlap;
+}
+
+/* raster_band for float32 (out_f32) or float64 output, each compiled with its own stores */
+NTC_API int64_t ntc_raster_band(int64_t band, int64_t n_bands, const double *corner_uv, const double *corner_values,
+                                int64_t k_dim, const int64_t *box, const int64_t *band_start,
+                                const int64_t *band_faces, double au, double bu, double av, double bv, void *out,
+                                int out_f32, int32_t *face_id, int64_t h, int64_t w, int64_t renorm_from,
+                                double inside_tol, double overlap_tol)
+{
+    if (out_f32)
+        return raster_band(band, n_bands, corner_uv, corner_values, k_dim, box, band_start, band_faces, au, bu, av,
+                           bv, out, 1, face_id, h, w, renorm_from, inside_tol, overlap_tol);
+    return raster_band(band, n_bands, corner_uv, corner_values, k_dim, box, band_start, band_faces, au, bu, av, bv,
+                       out, 0, face_id, h, w, renorm_from, inside_tol, overlap_tol);
 }
 
 /* btc's boundary band: uncovered pixels (face_id < 0) within sqrt(max_d2) UV of a boundary
@@ -414,19 +427,25 @@ NTC_API int ntc_sample_rows(int64_t row0, int64_t step, const void *vol, int vol
                             int64_t w, const double *offsets, int64_t nl, const double *spacing, int order,
                             void *out, int out_f32)
 {
+#define CALL(code, LP, F32)                                                                              \
+    sample_rows(row0, step, vol, ld_##code, nz, ny, nx, positions, normals, LP, h, w, offsets, nl, spacing,   \
+                order, out, F32)
 #define CASE(code, T)                                                                                    \
     case code:                                                                                           \
-        if (pos_f32)                                                                                     \
-            sample_rows(row0, step, vol, ld_##code, nz, ny, nx, positions, normals, ld_pos32, h, w,       \
-                        offsets, nl, spacing, order, out, out_f32);                                      \
+        if (pos_f32 && out_f32)                                                                          \
+            CALL(code, ld_pos32, 1);                                                                     \
+        else if (pos_f32)                                                                                \
+            CALL(code, ld_pos32, 0);                                                                     \
+        else if (out_f32)                                                                                \
+            CALL(code, ld_pos64, 1);                                                                     \
         else                                                                                             \
-            sample_rows(row0, step, vol, ld_##code, nz, ny, nx, positions, normals, ld_pos64, h, w,       \
-                        offsets, nl, spacing, order, out, out_f32);                                      \
+            CALL(code, ld_pos64, 0);                                                                     \
         return 0;
     switch (vol_code) {
         VOL_TYPES(CASE)
     }
 #undef CASE
+#undef CALL
     return -1;
 }
 

@@ -19,7 +19,7 @@ from .errors import TissueCartographyError
 
 __all__ = ["lib", "n_threads", "pool", "run_bands"]
 
-_ABI_VERSION = 1
+_ABI_VERSION = 2
 _lock = threading.Lock()
 _lib = None
 _pool = None
@@ -30,8 +30,8 @@ _D = ctypes.c_double
 _C = ctypes.c_int
 _SIGNATURES = {
     "ntc_abi_version": (_I, []),
-    "ntc_raster_boxes": (None, [_I, _P, _P, _D, _D, _D, _D, _I, _I, _I, _P, _P]),
-    "ntc_raster_fill": (None, [_I, _P, _I, _I, _P, _P]),
+    "ntc_raster_boxes": (None, [_I, _P, _P, _D, _D, _D, _D, _I, _I, _I, _P, _P, _P]),
+    "ntc_raster_fill": (None, [_I, _P, _P, _P, _P]),
     "ntc_raster_band": (_I, [_I, _I, _P, _P, _I, _P, _P, _P, _D, _D, _D, _D, _P, _C, _P, _I, _I, _I, _D, _D]),
     "ntc_boundary_band": (_I, [_I, _P, _P, _I, _D, _D, _D, _D, _D, _P, _C, _P, _P, _I, _I]),
     "ntc_sample_rows": (_C, [_I, _I, _P, _C, _I, _I, _I, _P, _P, _C, _I, _I, _P, _I, _P, _C, _P, _C]),

@@ -125,12 +125,13 @@ def rasterize_kernel(corner_uv, corner_values, face_ok, au, bu, av, bv, out, fac
     au, bu, av, bv = float(au), float(bu), float(av), float(bv)
     box = np.empty((nf, 4), np.int64)
     count = np.zeros(n_bands + 1, np.int64)
+    row_band = np.empty(h, np.int64)
     lib.ntc_raster_boxes(nf, cuv.ctypes.data, ok.ctypes.data, au, bu, av, bv, h, w, n_bands, box.ctypes.data,
-                         count.ctypes.data)
+                         count.ctypes.data, row_band.ctypes.data)
     band_start = np.cumsum(count)
     band_faces = np.empty(int(band_start[-1]), np.int64)
     fill = band_start[:-1].copy()
-    lib.ntc_raster_fill(nf, box.ctypes.data, h, n_bands, fill.ctypes.data, band_faces.ctypes.data)
+    lib.ntc_raster_fill(nf, box.ctypes.data, row_band.ctypes.data, fill.ctypes.data, band_faces.ctypes.data)
     args = (cuv.ctypes.data, cval.ctypes.data, k_dim, box.ctypes.data, band_start.ctypes.data,
             band_faces.ctypes.data, au, bu, av, bv, o.ptr, o.f32, fid.ctypes.data, h, w, int(renorm_from),
             INSIDE_TOL, OVERLAP_TOL)
