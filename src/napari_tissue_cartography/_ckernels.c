@@ -25,6 +25,7 @@
 
 #if defined(_MSC_VER)
 #define NTC_INLINE static __forceinline
+#define restrict __restrict
 #else
 #define NTC_INLINE static inline __attribute__((always_inline))
 #endif
