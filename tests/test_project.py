@@ -2,7 +2,7 @@
 
 Oracles: btc's own bakes in ../shared/data (btc grid); analytic surfaces (a UV sphere and a
 cylinder with exact UV maps) sampled in volumes whose intensity is a known function (default
-grid); the numpy reference implementations in ``_kernels`` (numba kernels must agree).
+grid); the numpy reference implementations in ``_kernels`` (the compiled kernels must agree).
 """
 
 from __future__ import annotations

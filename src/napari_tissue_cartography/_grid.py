@@ -3,7 +3,7 @@
 ``"center"`` (the default): pixel centres, ``u = (j + 0.5) / W``, ``v = 1 - (i + 0.5) / H``.
 ``"btc"``: blender_tissue_cartography's grid, both ends included, ``u = j / (W - 1)``,
 ``v = 1 - i / (H - 1)``. Row 0 is at the top (``v`` near 1) in both; see docs/conventions.md.
-This module imports only numpy, so that every stage (and the numba-free kernels) can use it.
+This module imports only numpy, so that every stage (and the kernels) can use it.
 """
 
 from __future__ import annotations
