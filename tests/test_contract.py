@@ -166,11 +166,12 @@ def test_import_is_lazy_and_light():
         "heavy = ('scipy', 'skimage', 'igl', 'numba', 'trimesh', 'dask', 'pandas', 'h5py', 'tifffile', 'qtpy', 'napari')\n"
         "print(sorted(k for k in heavy if k in sys.modules))\n"
         "ntc.uv_to_3d\n"
-        "print('numba' in sys.modules)\n"
+        "print('napari_tissue_cartography._kernels' in sys.modules, 'numba' in sys.modules)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[0] == "[]"
-    assert out[1] == "True"
+    # the projection stage is loaded, and with it no numba (its kernels are compiled C)
+    assert out[1] == "True False"
 
 
 def test_every_public_name_resolves_and_stays_a_function():
