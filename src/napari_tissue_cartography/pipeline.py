@@ -62,6 +62,9 @@ class MeshRecipe:
         surface : {"solid", "shell middle", "shell outer"}
         level : float (marching cubes iso-value of the mask, 0.5)
         step_size : int (marching cubes voxel step)
+        open_at_border : bool (leave the surface open where the volume ends: no lid on the
+            border planes, for a tissue cut by the field of view; see
+            :func:`~napari_tissue_cartography.surface.marching_cubes`)
     Cleanup (right after marching cubes)
         largest_mesh_component : bool (keep the largest connected piece of the mesh)
         min_component_faces : int (drop pieces with fewer faces; 0 off)
@@ -91,6 +94,7 @@ class MeshRecipe:
     surface: str = "solid"
     level: float = 0.5
     step_size: int = 1
+    open_at_border: bool = False
     largest_mesh_component: bool = False
     min_component_faces: int = 0
     smooth_iterations: int = 10
@@ -125,7 +129,7 @@ class MeshRecipe:
         for name, lo in (("level_set_iterations", 0), ("level_set_smoothing", 0), ("step_size", 1),
                          ("min_component_faces", 0), ("smooth_iterations", 0)):
             put(name, as_int(getattr(self, name), name, lo=lo))
-        for name in ("fill_holes", "largest_component", "largest_mesh_component"):
+        for name in ("fill_holes", "largest_component", "largest_mesh_component", "open_at_border"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise InputError(f"{name}: expected True or False, got {getattr(self, name)!r}")
             put(name, bool(getattr(self, name)))
@@ -230,10 +234,12 @@ def iter_mesh_from_volume(volume, recipe: MeshRecipe = MeshRecipe(), *, quality:
         raise InputError("mesh: the segmentation is empty; nothing to mesh (lower the threshold)")
     yield "marching cubes"
     if recipe.surface == "solid":
-        mesh = srf.marching_cubes(mask, level=recipe.level, spacing=vol.spacing, step_size=recipe.step_size)
+        mesh = srf.marching_cubes(mask, level=recipe.level, spacing=vol.spacing, step_size=recipe.step_size,
+                                  open_at_border=recipe.open_at_border)
     else:
         mesh = srf.mesh_thin_shell(mask, vol.spacing, closing=recipe.closing, step_size=recipe.step_size,
-                                   surface="middle" if recipe.surface == "shell middle" else "outer")
+                                   surface="middle" if recipe.surface == "shell middle" else "outer",
+                                   open_at_border=recipe.open_at_border)
     if recipe.largest_mesh_component or recipe.min_component_faces:
         yield "removing small components"
         if recipe.largest_mesh_component:

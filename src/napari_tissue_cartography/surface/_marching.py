@@ -261,7 +261,8 @@ def marching_cubes(
         # vertices on a border plane are the rim skimage leaves there; the faces that touch
         # them are the (cut) cubes of the last layer: drop them, so no vertex stays on a plane
         top = np.asarray(data.shape, dtype=np.float64) - 1.0
-        on_border = np.any((v <= 0.0) | (v >= top), axis=1)
+        # (a tolerance: skimage's float32 interpolation leaves rim vertices at ~1e-15, not 0)
+        on_border = np.any((v <= 1e-6) | (v >= top - 1e-6), axis=1)
         if on_border.any():
             faces = faces[~on_border[faces].any(axis=1)]
             if len(faces) == 0:

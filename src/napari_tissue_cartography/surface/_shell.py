@@ -1,4 +1,9 @@
-"""Thin-shell segmentations (the voxels *of* a sheet): fill and march, or Poisson."""
+"""Thin-shell segmentations (the voxels *of* a sheet): fill and march, or Poisson.
+
+A closed shell encloses a cavity (its lumen); an *open* sheet (a surface the volume border
+cuts, e.g. an epithelium seen in a cropped field of view) encloses none but splits the volume
+in two sides. Both are meshed the same way, from the two regions the sheet separates: the
+outside (the larger region for an open sheet) and the lumen (the other side)."""
 
 from __future__ import annotations
 
@@ -26,6 +31,7 @@ def mesh_thin_shell(
     method="fill",
     origin=(0.0, 0.0, 0.0),
     poisson_depth: int = 7,
+    open_at_border: bool = False,
     **marching_kwargs,
 ) -> Mesh:
     """Mesh a thin-shell segmentation: the voxels *of* a surface, not the solid inside it.
@@ -49,22 +55,27 @@ def mesh_thin_shell(
         ``"fill"``: fill and march (no extra dependency). ``"poisson"``: screened Poisson
         reconstruction (pymeshlab, optional extra) through the shell voxel centres, with
         normals from the filled solid; ``poisson_depth`` is its octree depth. ``surface`` is
-        ignored: Poisson passes through the middle of the shell.
+        ignored: Poisson passes through the middle of the shell. Closed shells only.
     origin : (3,) float
         µm position of voxel 0.
+    open_at_border : bool, default False
+        Leave the surface open where the volume ends (no vertex on the border planes), for a
+        closed shell cut by the field of view too. Open sheets (no cavity) are always meshed
+        open. For an open sheet ``"outer"`` is the face towards the larger side.
     **marching_kwargs
         Passed to :func:`marching_cubes` (e.g. ``smooth_sigma``, ``step_size``).
 
     Returns
     -------
     Mesh
-        Closed, outward oriented.
+        Closed, outward oriented; an open sheet: open, normals towards the larger side.
 
     Raises
     ------
     InputError
         An unknown ``method`` / ``surface``, a ``poisson_depth`` outside [1, 12]; a shell that
-        does not enclose a cavity (raise ``closing``) or an empty mask.
+        neither encloses a cavity nor splits the volume in two (raise ``closing``), an open
+        sheet with ``method="poisson"``, or an empty mask.
     """
     if method not in ("fill", "poisson"):
         raise InputError(f"method: expected 'fill' or 'poisson', got {method!r}")
@@ -81,20 +92,40 @@ def mesh_thin_shell(
     shell = binary_close(m, closing, sp_) if closing else m
     filled = fill_holes(shell)
     lumen = filled & ~shell
-    if not lumen.any():
+    if lumen.any() and not open_at_border:
+        if method == "poisson":
+            return _poisson_shell(shell, filled, sp_, np.asarray(origin, float), poisson_depth)
+        return _march_sides(filled, lumen, surface, sp_, origin, False, marching_kwargs)
+    # an open sheet (or a shell to leave open at the border): the two largest regions the
+    # sheet separates are its outside and its lumen
+    sides, n = ndi.label(~shell)
+    if n < 2:
         raise InputError(
-            "shell_mask: the shell encloses no cavity (it has gaps, or is cut by the volume border); "
+            "shell_mask: the shell encloses no cavity and does not split the volume in two (it has gaps); "
             "raise closing= to bridge gaps of about 2*closing µm"
         )
     if method == "poisson":
-        return _poisson_shell(shell, filled, sp_, np.asarray(origin, float), poisson_depth)
+        raise InputError("method: 'poisson' makes closed surfaces; this sheet is open (cut by the volume border): "
+                         "use method='fill'")
+    counts = np.bincount(sides.ravel())
+    counts[0] = 0
+    outside_id, lumen_id = np.argsort(counts)[::-1][:2]
+    return _march_sides(sides != outside_id, sides == lumen_id, surface, sp_, origin, True, marching_kwargs)
+
+
+def _march_sides(filled, lumen, surface, sp_, origin, open_at_border, marching_kwargs) -> Mesh:
+    """March the outer face of ``filled`` (everything but the outside) or the mid-sheet
+    between the outside and ``lumen``."""
+    kw = dict(marching_kwargs)
+    if open_at_border:
+        kw["open_at_border"] = True
     if surface == "outer":
-        return marching_cubes(filled, 0.5, sp_, origin=origin, inside="bright", **marching_kwargs)
-    # surface == "middle"
+        return marching_cubes(filled, 0.5, sp_, origin=origin, inside="bright", **kw)
+    # surface == "middle": equidistant from the outside and the lumen
     d_out = ndi.distance_transform_edt(filled, sampling=sp_)
     d_lum = ndi.distance_transform_edt(~lumen, sampling=sp_)
-    g = (d_out - d_lum).astype(np.float32)  # > 0 inside the mid-sheet
-    return marching_cubes(g, 0.0, sp_, origin=origin, inside="bright", **marching_kwargs)
+    g = (d_out - d_lum).astype(np.float32)  # > 0 on the lumen's side of the mid-sheet
+    return marching_cubes(g, 0.0, sp_, origin=origin, inside="bright", **kw)
 
 
 def _poisson_shell(shell, filled, sp_, origin, depth) -> Mesh:
