@@ -475,6 +475,27 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
                     mesh = mesh_from_volume(vol, recipe)
                     mesh.name = st["name"]
                     objects[st["name"]] = mesh
+            elif kind == "height_map":
+                from .surface import height_map
+
+                vol = _session_volume(objects, st["input"], where)
+                params = {k: st[k] for k in ("axis", "method", "channel", "sigma_um", "bin", "median", "smoothness",
+                                             "threshold", "from_end", "min_contrast", "facing") if k in st}
+                mesh = height_map(vol, **params)
+                mesh.name = st["name"]
+                objects[st["name"]] = mesh
+            elif kind == "refine_to_signal":
+                from .surface import refine_to_signal
+
+                mesh = objects.get(st["input"])
+                if not isinstance(mesh, Mesh):
+                    raise InputError(f"{where}: input {st['input']!r} is not a surface made by an earlier step")
+                vol = _session_volume(objects, st["images"], where)
+                params = {k: st[k] for k in ("search_um", "target", "smoothness", "iterations", "sigma_um",
+                                             "channel", "min_contrast") if k in st}
+                out = refine_to_signal(mesh, vol, **params)
+                out.name = st["name"]
+                objects[st["name"]] = out
             elif kind == "compute_uv":
                 mesh = objects.get(st["input"])
                 if not isinstance(mesh, Mesh):
@@ -493,7 +514,7 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
                 size = st["size"]
                 size = int(size) if np.ndim(size) == 0 else tuple(int(s) for s in size)
                 objects[st["name"]] = project(vol, mesh, size, offsets=tuple(st.get("offsets", (0.0,))),
-                                              grid=st.get("grid", "center"))
+                                              grid=st.get("grid", "center"), reduce=st.get("reduce"))
         except KeyError as e:
             raise InputError(f"{where}: missing field {e.args[0]!r}") from None
     if progress is not None:

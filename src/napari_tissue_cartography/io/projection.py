@@ -9,6 +9,12 @@
 ``out/embryo_positions.tif``, ``out/embryo_normals.tif``
     (3, H, W) float32, ImageJ axes ``CYX``: channel k is the mesh coordinate k, in µm and in
     the (Z, Y, X) order of the volume (same convention as the mesh vertices). NaN outside.
+``out/embryo_best_focus_layer.tif``, ``out/embryo_<map>.tif`` (only when the projection has them)
+    Per-pixel maps of the projection, each its own float32 (or int16) tif on the (H, W) grid:
+    the chosen layer of a ``reduce="best_focus"`` projection (``metadata["best_focus_layer"]``,
+    (C, H, W), -1 where no layer had data) and the images of ``metadata["maps"]`` (name → (H, W)
+    or (k, H, W), e.g. curvature and thickness maps). The sidecar lists them under
+    ``"arrays"``; :func:`read_projection` puts them back where they were in ``metadata``.
 ``out/embryo.json``
     The sidecar: grid size and convention, offsets (µm), volume spacing (µm, Z Y X), axis
     orders, channel names, mesh hash, software version, calibration and the projection's
@@ -48,7 +54,7 @@ from ..types import Projection
 from ..errors import OutputExistsError
 from ._files import _move_into_place
 
-__all__ = ["write_projection", "write_projection_btc", "read_projection", "projection_paths"]
+__all__ = ["write_projection", "write_projection_btc", "read_projection", "projection_paths", "projection_arrays"]
 
 FORMAT = "napari-tissue-cartography projection"
 FORMAT_VERSION = 1
@@ -75,15 +81,57 @@ def _stem(path) -> Path:
     return p
 
 
-def projection_paths(path) -> dict[str, Path]:
-    """The four files of :func:`write_projection` for ``path`` (``.tif`` optional)."""
+def projection_paths(path, projection: Projection | None = None) -> dict[str, Path]:
+    """The files of :func:`write_projection` for ``path`` (``.tif`` optional): the four
+    always written, plus (given ``projection``) one per map of :func:`projection_arrays`."""
     s = _stem(path)
-    return {
+    out = {
         "data": s.with_name(s.name + ".tif"),
         "positions": s.with_name(s.name + "_positions.tif"),
         "normals": s.with_name(s.name + "_normals.tif"),
         "sidecar": s.with_name(s.name + ".json"),
     }
+    if projection is not None:
+        for key in projection_arrays(projection):
+            out[key] = s.with_name(f"{s.name}_{key.split('/')[-1]}.tif")
+    return out
+
+
+def projection_arrays(projection: Projection) -> dict[str, np.ndarray]:
+    """The per-pixel maps a projection carries in its metadata, written as tifs of their own:
+    ``"best_focus_layer"`` and ``"maps/<name>"`` (arrays whose last two axes are the grid's)."""
+    hw = tuple(projection.data.shape[-2:])
+    meta = projection.metadata or {}
+    out = {}
+    a = meta.get("best_focus_layer")
+    if isinstance(a, np.ndarray) and a.shape[-2:] == hw:
+        out["best_focus_layer"] = a
+    maps = meta.get("maps")
+    if isinstance(maps, dict):
+        for name, arr in maps.items():
+            name = str(name)
+            if not name or any(c in name for c in "/\\:*?<>|") or name in ("positions", "normals", "best_focus_layer"):
+                raise InputError(f"projection: metadata['maps'] name {name!r} is not usable as a file name part")
+            arr = np.asarray(arr)
+            if arr.ndim not in (2, 3) or arr.shape[-2:] != hw:
+                raise InputError(f"projection: metadata['maps'][{name!r}] has shape {arr.shape}; expected (H, W) or "
+                                 f"(k, H, W) with (H, W) = {hw}")
+            out[f"maps/{name}"] = arr
+    return out
+
+
+def _meta_without_arrays(meta: dict, keys) -> dict:
+    """The projection's metadata without the maps written as tifs (the sidecar names them)."""
+    out = dict(meta)
+    if "best_focus_layer" in keys:
+        out.pop("best_focus_layer", None)
+    if any(k.startswith("maps/") for k in keys):
+        rest = {k: v for k, v in (out.get("maps") or {}).items() if f"maps/{k}" not in keys}
+        if rest:
+            out["maps"] = rest
+        else:
+            out.pop("maps", None)
+    return out
 
 
 def _btc_paths(path) -> dict[str, Path]:
@@ -224,7 +272,8 @@ def write_projection(projection: Projection, path, overwrite: bool = False) -> d
         ``{"data", "positions", "normals", "sidecar"}`` → Path written.
     """
     proj = _check_projection(projection)
-    paths = projection_paths(path)
+    arrays = projection_arrays(proj)
+    paths = projection_paths(path, proj)
     _check_targets(paths, overwrite)
     c, nl, h, w = proj.data.shape
     px = nominal_pixel_size(proj.positions)
@@ -232,13 +281,15 @@ def write_projection(projection: Projection, path, overwrite: bool = False) -> d
     grid = proj.grid
     au = 1.0 / w if grid == "center" else 1.0 / max(w - 1, 1)
     av = 1.0 / h if grid == "center" else 1.0 / max(h - 1, 1)
-    meta = dict(proj.metadata)
+    meta = _meta_without_arrays(proj.metadata, arrays)
     sidecar = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "software": "napari-tissue-cartography",
         "software_version": _version(),
-        "files": {k: p.name for k, p in paths.items() if k != "sidecar"},
+        "files": {k: p.name for k, p in paths.items() if k != "sidecar" and k not in arrays},
+        "arrays": {k: {"file": paths[k].name, "dtype": str(np.asarray(a).dtype), "shape": list(np.shape(a))}
+                   for k, a in arrays.items()},
         "axes": {
             "data": "ZCYX: Z = layer (normal offset), C = channel, Y = row (down the v axis), X = column (u)",
             "positions": "CYX: C = mesh coordinate (Z, Y, X) in µm",
@@ -273,16 +324,26 @@ def write_projection(projection: Projection, path, overwrite: bool = False) -> d
     def write_sidecar(tmp):
         Path(tmp).write_text(text + "\n", encoding="utf-8")
 
-    _atomic_set(
-        {
-            paths["data"]: lambda tmp: _imagej_write(tmp, data, "ZCYX", px, step, labels, text),
-            paths["positions"]: lambda tmp: _imagej_write(tmp, proj.positions, "CYX", px, None),
-            paths["normals"]: lambda tmp: _imagej_write(tmp, proj.normals, "CYX", px, None),
-            paths["sidecar"]: write_sidecar,
-        },
-        overwrite,
-    )
+    writers = {
+        paths["data"]: lambda tmp: _imagej_write(tmp, data, "ZCYX", px, step, labels, text),
+        paths["positions"]: lambda tmp: _imagej_write(tmp, proj.positions, "CYX", px, None),
+        paths["normals"]: lambda tmp: _imagej_write(tmp, proj.normals, "CYX", px, None),
+    }
+    for key, arr in arrays.items():
+        writers[paths[key]] = _map_writer(arr, px)
+    writers[paths["sidecar"]] = write_sidecar
+    _atomic_set(writers, overwrite)
     return paths
+
+
+def _map_writer(arr: np.ndarray, px):
+    """A writer of one map: ImageJ float32 (YX or CYX), or plain int16 for the layer choice."""
+    import tifffile
+
+    a = np.asarray(arr)
+    if a.dtype.kind in "iu":
+        return lambda tmp: tifffile.imwrite(tmp, np.ascontiguousarray(a, dtype=np.int16))
+    return lambda tmp: _imagej_write(tmp, a, "YX" if a.ndim == 2 else "CYX", px, None)
 
 
 def write_projection_btc(projection: Projection, path, overwrite: bool = False) -> dict[str, Path]:
@@ -422,6 +483,7 @@ def read_projection(path, t: int | None = None) -> Projection:
     meta = side.get("metadata") or {}
     meta = dict(meta) if isinstance(meta, dict) else {}
     meta.setdefault("software_version", side.get("software_version"))
+    _read_arrays(side, sc, paths["data"], (h, w), meta, imread)
     try:
         return Projection(
             data=np.moveaxis(data, 0, 1),
@@ -435,3 +497,32 @@ def read_projection(path, t: int | None = None) -> Projection:
         )
     except InputError as e:
         raise InputError(f"{sc}: {e}") from None
+
+
+def _read_arrays(side: dict, sc: Path, data_path: Path, hw, meta: dict, imread) -> None:
+    """Put the maps the sidecar lists under ``"arrays"`` back into ``meta``."""
+    arrays = side.get("arrays") or {}
+    if not isinstance(arrays, dict):
+        raise InputError(f"{sc}: field 'arrays' must be an object, got {type(arrays).__name__}")
+    for key, rec in arrays.items():
+        fname = rec.get("file") if isinstance(rec, dict) else None
+        if not isinstance(fname, str) or Path(fname).name != fname:
+            raise InputError(f"{sc}: field 'arrays.{key}.file' must be a file name beside the data tif, got {fname!r}")
+        p = data_path.with_name(fname)
+        if not p.is_file():
+            raise InputError(f"{p}: missing map {key!r} of the projection written to {data_path}")
+        a = imread(p)
+        if tuple(a.shape[-2:]) != tuple(hw):
+            raise InputError(f"{p}: shape {a.shape}, expected (..., {hw[0]}, {hw[1]}) (the projection's grid)")
+        shape = rec.get("shape")
+        if isinstance(shape, list) and len(shape) == a.ndim + 1 and shape[0] == 1:
+            a = a[None]  # a (1, H, W) map is stored as (H, W)
+        if key == "best_focus_layer":
+            meta[key] = np.asarray(a, dtype=np.int16)
+        elif key.startswith("maps/"):
+            meta.setdefault("maps", {})
+            if not isinstance(meta["maps"], dict):
+                meta["maps"] = {}
+            meta["maps"][key[len("maps/"):]] = np.asarray(a)
+        else:
+            raise InputError(f"{sc}: field 'arrays' names {key!r}; expected 'best_focus_layer' or 'maps/<name>'")

@@ -35,7 +35,7 @@ __all__ = ["SESSION_FORMAT", "SESSION_VERSION", "STEPS", "read_session", "write_
 SESSION_FORMAT = "napari-tissue-cartography session"
 SESSION_VERSION = 1
 #: the steps a session may hold, in pipeline order
-STEPS = ("load_volume", "segment", "mesh_volume", "compute_uv", "project")
+STEPS = ("load_volume", "segment", "mesh_volume", "height_map", "refine_to_signal", "compute_uv", "project")
 
 
 def _check_steps(steps, where: str) -> list[dict]:

@@ -15,7 +15,8 @@ from ._layers import PROJECTION_KEY, layer_kind, projection_or_none
 from ._movie import movie_frames, movie_source
 
 __all__ = ["layer_geometry", "write_csv_atomic", "layer_to_pixels",
-           "movie_labels", "measure_movie_labels", "annotations_to_3d"]
+           "movie_labels", "measure_movie_labels", "annotations_to_3d",
+           "CURVATURE_FIELDS", "curvature_step", "thickness_step", "attach_maps"]
 
 
 def _is_projection_source(layer) -> bool:
@@ -203,3 +204,119 @@ def annotations_to_3d(annotation_layer, projection_layer) -> np.ndarray:
     if kind == "tracks":
         return np.column_stack([data[:, 0], t, xyz])
     return np.column_stack([t, xyz])
+
+
+# -- curvature and thickness ---------------------------------------------------------------
+
+#: the curvature fields shown, in this order: key of :func:`~napari_tissue_cartography.curvature`
+#: → words of the layer name
+CURVATURE_FIELDS = {"mean": "mean curvature", "gaussian": "Gaussian curvature",
+                    "k1": "principal curvature k1", "k2": "principal curvature k2"}
+
+
+def _symmetric_limits(v: np.ndarray) -> tuple[float, float]:
+    fin = np.abs(v[np.isfinite(v)])
+    m = float(np.percentile(fin, 98)) if fin.size else 1.0
+    m = m if m > 0 else 1.0
+    return (-m, m)
+
+
+def _check_same_mesh(mesh, projection: Projection, what: str) -> None:
+    """Warn when the maps would not lie over the projection (another mesh was projected)."""
+    import warnings
+
+    from ..errors import InputWarning
+    from ..mesh import mesh_hash
+
+    h = (projection.metadata or {}).get("mesh_hash")
+    if h is not None and h != mesh_hash(mesh):
+        warnings.warn(f"{what}: the surface is not the mesh this projection was made from; its UV map decides "
+                      "where the map's pixels lie", InputWarning, stacklevel=3)
+
+
+def _map_tuples(mesh, values: dict, projection: Projection, base: str, units: dict) -> list[tuple]:
+    """Image layer tuples of per-vertex fields on the projection's UV grid (over its positions layer)."""
+    from .._project import vertex_field_to_uv
+    from ._layers import projection_placement
+
+    keys = list(values)
+    imgs = vertex_field_to_uv(mesh, np.column_stack([values[k] for k in keys]), projection.shape, projection.grid)
+    px, y0, x0 = projection_placement(projection)
+    out = []
+    for key, img in zip(keys, imgs):
+        img = img.astype(np.float32)
+        diverging = key.startswith("curvature")
+        if diverging:
+            lim, cmap = _symmetric_limits(img), "PiYG"
+        else:
+            fin = img[np.isfinite(img)]
+            lim = (float(np.percentile(fin, 1)), float(np.percentile(fin, 99))) if fin.size else (0.0, 1.0)
+            lim = lim if lim[1] > lim[0] else (lim[0], lim[0] + 1e-6)
+            cmap = "viridis"
+        out.append((img, dict(name=f"{base} {key.replace('_', ' ')} map", colormap=cmap, contrast_limits=lim,
+                              scale=(px, px), translate=(y0, x0), visible=False,
+                              metadata={"ntc_map": key, "units": units[key], PROJECTION_KEY: projection,
+                                        "ntc_field": key}), "image"))
+    if out:
+        out[0][1]["visible"] = True
+    return out
+
+
+def curvature_step(mesh, *, radius: int = 3, projection: Projection | None = None, name: str = "surface"):
+    """Step: per-vertex curvature (:func:`~napari_tissue_cartography.curvature`) → a Surface layer
+    coloured by the mean curvature (1/µm; all four fields in ``metadata["ntc_curvature"]``) and,
+    given a ``projection`` of a mesh with UV, one Image layer per field on its grid
+    (``metadata["ntc_map"] = "curvature_mean"`` …, see :func:`attach_maps`)."""
+    from .._curvature import curvature
+    from ._layers import mesh_to_surface_tuple
+
+    yield f"curvature of {mesh.n_vertices} vertices"
+    k = curvature(mesh, radius=radius)
+    fields = {f: np.asarray(k[f], float) for f in CURVATURE_FIELDS}
+    tuples = [mesh_to_surface_tuple(mesh, f"{name} mean curvature", vertex_values=fields["mean"], colormap="PiYG",
+                                    contrast_limits=_symmetric_limits(fields["mean"]), shading="none",
+                                    metadata={"ntc_curvature": fields, "units": "1/µm"})]
+    if projection is not None and mesh.has_uv:
+        yield "curvature maps"
+        _check_same_mesh(mesh, projection, "curvature")
+        vals = {f"curvature_{f}": v for f, v in fields.items()}
+        units = {f"curvature_{f}": ("1/µm²" if f == "gaussian" else "1/µm") for f in fields}
+        tuples += _map_tuples(mesh, vals, projection, name, units)
+    return tuples
+
+
+def thickness_step(inner, outer, *, projection: Projection | None = None, name: str = "surface",
+                   outer_name: str = "outer"):
+    """Step: distance from each vertex of ``inner`` to ``outer`` (:func:`~napari_tissue_cartography.thickness`,
+    µm) → a Surface layer of ``inner`` coloured by it and, given a ``projection`` of ``inner``
+    (with UV), the ``"thickness"`` map on its grid."""
+    from .._curvature import thickness
+    from ._layers import mesh_to_surface_tuple
+
+    yield f"thickness from {inner.n_vertices} vertices to {outer_name!r}"
+    d = np.asarray(thickness(inner, outer), float)
+    fin = d[np.isfinite(d)]
+    lim = (float(np.percentile(fin, 1)), float(np.percentile(fin, 99))) if fin.size else (0.0, 1.0)
+    lim = lim if lim[1] > lim[0] else (lim[0], lim[0] + 1e-6)
+    tuples = [mesh_to_surface_tuple(inner, f"{name} thickness", vertex_values=d, colormap="viridis",
+                                    contrast_limits=lim, shading="none",
+                                    metadata={"ntc_thickness": d, "units": "µm", "ntc_thickness_to": outer_name})]
+    if projection is not None and inner.has_uv:
+        yield "thickness map"
+        _check_same_mesh(inner, projection, "thickness")
+        tuples += _map_tuples(inner, {"thickness": d}, projection, name, {"thickness": "µm"})
+    return tuples
+
+
+def attach_maps(projection: Projection, tuples) -> list[str]:
+    """Put the map layers of :func:`curvature_step` / :func:`thickness_step` into
+    ``projection.metadata["maps"]``, so that saving the projection writes each as its own tif
+    (:func:`~napari_tissue_cartography.io.write_projection`). Returns the map names."""
+    maps = projection.metadata.setdefault("maps", {})
+    names = []
+    for data, kw, lt in tuples:
+        key = (kw.get("metadata") or {}).get("ntc_map")
+        if lt == "image" and key:
+            maps[key] = np.asarray(data, np.float32)
+            names.append(key)
+    return names

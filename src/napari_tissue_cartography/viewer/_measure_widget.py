@@ -5,7 +5,10 @@
   Labels layer's ``features`` (hover a cell to see its values in the status bar), to a table
   dock beside the viewer, and to a CSV file on request.
 * :class:`DistortionWidget`: a projection → Image layers of the true area per pixel (µm²)
-  and the angle distortion σ1/σ2, overlaid on the projection (same scale and translate).
+  and the angle distortion σ1/σ2, overlaid on the projection (same scale and translate); a
+  surface → its curvature (mean, Gaussian, principal; 1/µm) and its thickness to a second
+  surface (apical to basal, µm) as vertex colours and as maps on the projection's grid, which
+  the Save step writes beside the projection.
 
 The projection is found in an Image layer's ``metadata["ntc_projection"]`` (layers made by
 the project widget, or opened from a projection file); a plain positions Image layer
@@ -23,7 +26,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from magicgui.widgets import CheckBox, FileEdit, Label, PushButton
+from magicgui.widgets import CheckBox, FileEdit, Label, PushButton, SpinBox
 from napari.utils.notifications import show_error, show_info
 
 from ..measure import (
@@ -37,16 +40,19 @@ from ..measure import (
 )
 from ..errors import InputError
 from ..types import Projection
-from ._layers import add_layer_tuples, layer_kind, surface_to_mesh
+from ._layers import add_layer_tuples, layer_kind, projection_or_none, surface_to_mesh
 from ._movie import movie_frames, movie_source
 from ._measure import (  # noqa: F401 -- layer_geometry & co. were importable from here
     _is_projection_source,
     _labels_plane,
     annotations_to_3d,
+    attach_maps,
+    curvature_step,
     layer_geometry,
     layer_to_pixels,
     measure_movie_labels,
     movie_labels,
+    thickness_step,
     write_csv_atomic,
 )
 from ._base import _StepWidget
@@ -316,7 +322,70 @@ class DistortionWidget(_StepWidget):
         self.button.changed.connect(self.run)
         self._busy_buttons = [self.button]
         self._info = Label(value="area factor: µm² of tissue per pixel; angle distortion: σ1/σ2 (1 = conformal)")
-        self.extend([self.projection_box, self.button, self._cancel, self._info, self._status])
+        # curvature of a surface, thickness between two (apical, basal): vertex colours, and maps
+        # on the projection's grid (saved with the projection)
+        self.surface_box = self._layer_box("surface", ("surface",), optional=True)
+        self.radius = SpinBox(label="curvature fit rings", value=3, min=1, max=20)
+        self.curvature_button = PushButton(text="Show curvature")
+        self.curvature_button.changed.connect(self.show_curvature)
+        self.outer_box = self._layer_box("thickness to surface", ("surface",), optional=True)
+        self.thickness_button = PushButton(text="Show thickness")
+        self.thickness_button.changed.connect(self.show_thickness)
+        self._busy_buttons = [self.button, self.curvature_button, self.thickness_button]
+        self.extend([self.projection_box, self.button, self._info, self.surface_box, self.radius,
+                     self.curvature_button, self.outer_box, self.thickness_button, self._cancel, self._status])
+
+    def _surface_and_projection(self):
+        surf = self.surface_box.value
+        if surf is None:
+            raise InputError("surface: no Surface layer chosen")
+        mesh = surface_to_mesh(surf)
+        src = self.projection_box.value
+        proj = projection_or_none(src) if src is not None else None
+        return surf, mesh, proj if isinstance(proj, Projection) else None
+
+    def _maps_done(self, proj, text):
+        def done(tuples):
+            add_layer_tuples(self.viewer, tuples)
+            names = attach_maps(proj, tuples) if proj is not None else []
+            saved = f"; maps {', '.join(names)} are saved with the projection" if names else ""
+            self._status.value = text(tuples) + saved
+        return done
+
+    def show_curvature(self, _=None):
+        """Mean curvature as vertex colours; every field as a map on the chosen projection."""
+        try:
+            surf, mesh, proj = self._surface_and_projection()
+        except Exception as exc:
+            self._fail(exc)
+            return None
+
+        def text(tuples):
+            k = tuples[0][1]["metadata"]["ntc_curvature"]["mean"]
+            return f"mean curvature: median {np.nanmedian(k):.4g} 1/µm (5-95%: {np.nanpercentile(k, 5):.3g} to " \
+                   f"{np.nanpercentile(k, 95):.3g})"
+
+        return self._run(curvature_step, mesh, radius=int(self.radius.value), projection=proj, name=surf.name,
+                         on_done=self._maps_done(proj, text), what="curvature")
+
+    def show_thickness(self, _=None):
+        """Distance from the surface to the second one (e.g. apical to basal), µm."""
+        try:
+            surf, mesh, proj = self._surface_and_projection()
+            if self.outer_box.value is None:
+                raise InputError("thickness to surface: no second Surface layer chosen")
+            outer = surface_to_mesh(self.outer_box.value)
+        except Exception as exc:
+            self._fail(exc)
+            return None
+
+        def text(tuples):
+            d = tuples[0][1]["metadata"]["ntc_thickness"]
+            return f"thickness: median {np.nanmedian(d):.3g} µm (5-95%: {np.nanpercentile(d, 5):.3g} to " \
+                   f"{np.nanpercentile(d, 95):.3g} µm)"
+
+        return self._run(thickness_step, mesh, outer, projection=proj, name=surf.name,
+                         outer_name=self.outer_box.value.name, on_done=self._maps_done(proj, text), what="thickness")
 
     def run(self, _=None):
         try:

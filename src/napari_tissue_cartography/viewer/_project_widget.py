@@ -28,6 +28,9 @@ from ._layers import (
 
 # -- project ------------------------------------------------------------------------------
 
+#: the "combine layers" choices → ``project(reduce=...)``
+REDUCE_CHOICES = {"none (keep each)": None, "max": "max", "mean": "mean", "sum": "sum", "best focus": "best_focus"}
+
 
 class ProjectWidget(_StepWidget):
     """Project volume channels onto a surface's UV map: (L, H, W) layers per channel, positions,
@@ -48,13 +51,15 @@ class ProjectWidget(_StepWidget):
         self.size = SpinBox(label="size (px)", value=256, min=8, max=8192, step=64)
         self.offsets = LineEdit(label="offsets µm", value="0")
         self.grid = ComboBox(label="grid", choices=["center", "btc"], value="center")
+        # onion aggregation: collapse the offset layers into one (widget words → project's reduce)
+        self.reduce = ComboBox(label="combine layers", choices=list(REDUCE_CHOICES), value="none (keep each)")
         self.texture = CheckBox(text="show as texture on the surface", value=True)
         self.name = LineEdit(label="name", value="projection")
         self.in_place = CheckBox(text="replace the earlier projection (same name)", value=False)
         self.project_button = PushButton(text="Project")
         self.project_button.changed.connect(self.project)
         self._busy_buttons = [self.project_button]
-        self.extend([self.channels, self.surface, self.size, self.offsets, self.grid, self.texture, self.name,
+        self.extend([self.channels, self.surface, self.size, self.offsets, self.grid, self.reduce, self.texture, self.name,
                      self.in_place, self.project_button, self._cancel, self._status])
 
     def project(self, _=None):
@@ -71,8 +76,9 @@ class ProjectWidget(_StepWidget):
             return None
         meta = {k: v for k, v in (lay.metadata or {}).items() if k not in (MESH_KEY, NEW_TO_OLD_KEY)}
         name = self.name.value or "projection"
+        reduce = REDUCE_CHOICES[self.reduce.value]
         if not self.in_place.value:  # "projection 2 <channel>", ...: another run's layers stay
-            name = new_base_name(self.viewer, name, [*vol.channel_names, "positions", "normals"])
+            name = new_base_name(self.viewer, name, [*vol.channel_names, "positions", "normals", "best focus"])
 
         def done(tuples):
             self._add(tuples)
@@ -83,7 +89,7 @@ class ProjectWidget(_StepWidget):
         return self._run(s.project_step, vol, mesh, size=int(self.size.value), offsets=offs, grid=self.grid.value,
                          texture=self.texture.value, texture_channels=None, name=name,
                          surface_name=lay.name, surface_metadata=meta, history=api._history([*chans, lay]),
-                         images=[c.name for c in chans], on_done=done, total=2)
+                         images=[c.name for c in chans], reduce=reduce, on_done=done, total=2)
 
 
 # -- vertex shading -----------------------------------------------------------------------

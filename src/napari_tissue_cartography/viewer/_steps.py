@@ -51,6 +51,11 @@ __all__ = [
     "mesh_quality_text",
     "uv_quality_text",
     "projection_coverage",
+    "HEIGHT_METHODS",
+    "REFINE_TARGETS",
+    "height_preview_step",
+    "height_mesh_step",
+    "refine_step",
 ]
 
 
@@ -268,7 +273,8 @@ def _axes_for_channel_axis(channel_axis) -> str | None:
 
 
 def _recipe(method: str, threshold, sigma: float, channel: int, downsample: int, surface: str = "solid",
-            closing: float = 0.0, smooth_iterations: int = 10, target_edge_length=None, is_mask: bool = False):
+            closing: float = 0.0, smooth_iterations: int = 10, target_edge_length=None, is_mask: bool = False,
+            open_at_border: bool = False):
     """The widget's settings as the one meshing recipe (:class:`~napari_tissue_cartography.pipeline.MeshRecipe`)."""
     from ..pipeline import MeshRecipe
 
@@ -276,7 +282,8 @@ def _recipe(method: str, threshold, sigma: float, channel: int, downsample: int,
         raise InputError(f"method: expected one of {SEGMENT_METHODS}, got {method!r}")
     return MeshRecipe(method="mask" if is_mask else method, threshold=threshold, sigma=sigma, channel=channel,
                       downsample=max(int(downsample or 1), 1), surface=surface, closing=float(closing or 0.0),
-                      smooth_iterations=int(smooth_iterations or 0), target_edge_length=target_edge_length or None)
+                      smooth_iterations=int(smooth_iterations or 0), target_edge_length=target_edge_length or None,
+                      open_at_border=bool(open_at_border))
 
 
 def _check_surface_kind(surface: str):
@@ -316,8 +323,10 @@ def segment_step(volume: Volume, *, method: str = "threshold", threshold=None, s
 def mesh_step(volume: Volume, *, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
               downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
               is_mask: bool = False, name: str = "surface", surface: str = "solid", closing: float = 0.0,
-              history: list | None = None, inputs=()):
+              history: list | None = None, inputs=(), open_at_border: bool = False):
     """Step: segment (unless ``is_mask``), marching cubes, Taubin smoothing, isotropic remeshing.
+
+    ``open_at_border``: no lid where the volume ends (a tissue cut by the field of view).
 
     Returns one Surface layer tuple (vertices µm, scale 1) with ``metadata["ntc_mesh"]`` and
     the mesh quality report in ``metadata["ntc_quality"]``.
@@ -326,12 +335,12 @@ def mesh_step(volume: Volume, *, method: str = "threshold", threshold=None, sigm
 
     _check_surface_kind(surface)
     recipe = _recipe(method, threshold, sigma, channel, downsample, surface, closing, smooth_iterations,
-                     target_edge_length, is_mask)
+                     target_edge_length, is_mask, open_at_border)
     mesh, q = yield from iter_mesh_from_volume(volume, recipe)
     mesh.name = name
     meta = {"ntc_params": dict(method=method, threshold=threshold, sigma=sigma, channel=channel, surface=surface,
                                closing=closing, smooth_iterations=smooth_iterations,
-                               target_edge_length=target_edge_length)}
+                               target_edge_length=target_edge_length, open_at_border=bool(open_at_border))}
     meta["ntc_recipe"] = recipe.to_dict()
     meta[HISTORY_KEY] = extend_history(history, dict(step="mesh_volume", input=list(inputs), name=name,
                                                      recipe=recipe.to_dict()))
@@ -410,12 +419,16 @@ def uv_step(mesh: Mesh, *, method: str, obj_path=None, axis: int = 1, points=Non
 def project_step(volume: Volume, mesh: Mesh, *, size=256, offsets=(0.0,), grid: str = "center",
                  texture: bool = True, texture_channels=None, name: str = "projection",
                  surface_name: str | None = None, surface_metadata: dict | None = None,
-                 history: list | None = None, images=()):
+                 history: list | None = None, images=(), reduce: str | None = None, focus_window: int = 5):
     """Step: the cartographic projection → Image layer tuples (+ the textured Surface tuple).
 
     Returns the projection tuples of :func:`projection_to_layer_tuples`, then (``texture``) the
     Surface layer tuple of ``mesh`` with the projection's layer closest to offset 0 as its
     texture (channels ``texture_channels``, default all, composite colours).
+
+    ``reduce`` ("max", "mean", "sum", "best_focus"; None keeps every layer) collapses the
+    offsets into one layer (:func:`~napari_tissue_cartography.project`); ``"best_focus"`` adds
+    the chosen-layer map (:func:`._layers.best_focus_tuple`) after the positions and normals.
     """
     from .._project import project
 
@@ -429,7 +442,10 @@ def project_step(volume: Volume, mesh: Mesh, *, size=256, offsets=(0.0,), grid: 
     else:
         size_ = tuple(int(s) for s in size)
     yield f"projecting {volume.n_channels} channel(s), {len(offs)} layer(s)"
-    projection = project(volume, mesh, size_, offsets=tuple(offs.tolist()), grid=grid)
+    if reduce in ("", "none"):
+        reduce = None
+    projection = project(volume, mesh, size_, offsets=tuple(offs.tolist()), grid=grid, reduce=reduce,
+                         focus_window=focus_window)
     if projection.channel_names is None or projection.channel_names[0].startswith("channel "):
         projection.channel_names = list(volume.channel_names)
     projection.metadata.setdefault("mesh_name", mesh.name)
@@ -439,9 +455,15 @@ def project_step(volume: Volume, mesh: Mesh, *, size=256, offsets=(0.0,), grid: 
               "surface overlay the volume (same µm spacing)?")
     yield "making layers"
     record = dict(step="project", images=list(images), surface=surface_name or mesh.name or "surface", name=name,
-                  size=list(projection.data.shape[-2:]), offsets=[float(o) for o in projection.offsets], grid=grid)
+                  size=list(projection.data.shape[-2:]), offsets=[float(o) for o in offs], grid=grid)
+    if reduce is not None:
+        record["reduce"] = reduce
     projection.metadata[HISTORY_KEY] = extend_history(history, record)
     tuples = projection_to_layer_tuples(projection, name=name, z_range=volume_z_range(volume))
+    if reduce == "best_focus":
+        from ._layers import best_focus_tuple
+
+        tuples.append(best_focus_tuple(projection, name=name))
     if texture:
         l0 = int(np.argmin(np.abs(projection.offsets)))
         tex = projection_texture(projection, channels=texture_channels, layer=l0)
@@ -499,7 +521,7 @@ def save_step(folder, *, basename: str, mesh: Mesh | None = None, projection: Pr
     if projection is not None:
         from ..io.projection import projection_paths
 
-        everything += list(projection_paths(targets[-1]).values())
+        everything += list(projection_paths(targets[-1], projection).values())
     if not overwrite:
         # check every file first, so that a refused save writes nothing
         for t in everything:
@@ -551,5 +573,11 @@ def _jsonable(obj):
     return repr(obj)
 
 
-
-
+# the tissue steps (height maps, snapping to the signal) live in their own module
+from ._tissue_steps import (  # noqa: E402
+    HEIGHT_METHODS,
+    REFINE_TARGETS,
+    height_mesh_step,
+    height_preview_step,
+    refine_step,
+)
