@@ -55,7 +55,7 @@ from ._measure import (  # noqa: F401 -- layer_geometry & co. were importable fr
     thickness_step,
     write_csv_atomic,
 )
-from ._base import _StepWidget
+from ._base import _StepWidget, status_label
 from ._worker import error_message
 
 __all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic", "layer_to_pixels",
@@ -332,8 +332,10 @@ class DistortionWidget(_StepWidget):
         self.thickness_button = PushButton(text="Show thickness")
         self.thickness_button.changed.connect(self.show_thickness)
         self._busy_buttons = [self.button, self.curvature_button, self.thickness_button]
+        self.result = status_label()  # the last curvature / thickness in words
         self.extend([self.projection_box, self.button, self._info, self.surface_box, self.radius,
-                     self.curvature_button, self.outer_box, self.thickness_button, self._cancel, self._status])
+                     self.curvature_button, self.outer_box, self.thickness_button, self._cancel, self._status,
+                     self.result])
 
     def _surface_and_projection(self):
         surf = self.surface_box.value
@@ -348,8 +350,8 @@ class DistortionWidget(_StepWidget):
         def done(tuples):
             add_layer_tuples(self.viewer, tuples)
             names = attach_maps(proj, tuples) if proj is not None else []
-            saved = f"; maps {', '.join(names)} are saved with the projection" if names else ""
-            self._status.value = text(tuples) + saved
+            saved = f"; saved with the projection (Save step): {', '.join(names)}" if names else ""
+            self.result.value = text(tuples) + saved
         return done
 
     def show_curvature(self, _=None):

@@ -79,6 +79,7 @@ class MeshWidget(_StepWidget):
         self.otsu.changed.connect(self._otsu_changed)
         self.h_auto_threshold.changed.connect(self._otsu_changed)
         self.source.changed.connect(self._source_changed)
+        self.h_method.changed.connect(self._source_changed)
         self._busy_buttons = [self.preview_button, self.mesh_button, self.height_button, self.snap_button]
         self.quality = status_label()
         self._seg_widgets = [self.method, self.otsu, self.threshold, self.sigma, self.surface_kind, self.closing,
@@ -98,8 +99,9 @@ class MeshWidget(_StepWidget):
         height = self.source.value == "height map"
         for w in self._seg_widgets:
             w.visible = not height
+        crossing = self.h_method.value == "threshold crossing"
         for w in self._height_widgets:
-            w.visible = height
+            w.visible = height and (crossing or w not in (self.h_auto_threshold, self.h_threshold))
 
     def _otsu_changed(self, _=None):
         # the threshold value is not used under Otsu: greyed out, not silently ignored
