@@ -16,6 +16,7 @@ from . import (  # noqa: F401
     c_cli,
     c_types,
     c_viewer,
+    c_tissues,
 )
 
 
