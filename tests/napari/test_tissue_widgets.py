@@ -211,6 +211,13 @@ def test_project_widget_combines_layers(make_napari_viewer, wait_widget, errors,
 
     back = read_projection(tmp_path / "bf_projection.tif")
     assert back.metadata["best_focus_layer"].shape == (1, 64, 64)
+    # the plugin's reader shows it again
+    viewer.open(str(tmp_path / "bf_projection.tif"), plugin="napari-tissue-cartography")
+    np.testing.assert_array_equal(viewer.layers["bf_projection best focus"].data, focus.data)
+    viewer.layers.remove("bf_projection best focus")
+    viewer.layers.remove("bf_projection cells")
+    viewer.layers.remove("bf_projection positions")
+    viewer.layers.remove("bf_projection normals")
     assert not errors()
     # the picture: the best-focus map beside the projection, without the volumes
     viewer.dims.ndisplay = 2
@@ -277,6 +284,10 @@ def test_distortion_widget_curvature_and_thickness(make_napari_viewer, wait_widg
     wait_widget(save)
     for f in ("curvature_mean", "curvature_gaussian", "curvature_k1", "curvature_k2", "thickness"):
         assert (tmp_path / f"t_projection_{f}.tif").is_file()
+    from napari_tissue_cartography.viewer._reader import read_tif_layers
+
+    read = {t[1]["name"]: t[0] for t in read_tif_layers(str(tmp_path / "t_projection.tif"))}
+    np.testing.assert_allclose(read["t_projection thickness map"], tmap, equal_nan=True)
     assert not errors()
     viewer.window._qt_window.resize(1400, 900)
     _close_toasts(viewer)

@@ -794,26 +794,3 @@ def add_layer_tuples(viewer, tuples, replace: bool = True) -> list:
                 viewer.layers.remove(existing)
             layers.append(getattr(viewer, f"add_{ltype}")(data, **kw))
     return layers
-
-
-def best_focus_tuple(projection: Projection, name: str = "projection") -> tuple:
-    """The best-focus choice of a ``reduce="best_focus"`` projection as an Image layer tuple.
-
-    Per pixel, the normal offset (µm) of the layer chosen
-    (``metadata["layer_offsets_um"][metadata["best_focus_layer"]]``), NaN where no layer had
-    data; (H, W) for one channel, else (C, H, W). Placed over the projection (same scale and
-    translate as its positions layer); ``metadata["ntc_field"] = "best_focus"``.
-    """
-    idx = np.asarray(projection.metadata["best_focus_layer"])
-    offs = np.asarray(projection.metadata.get("layer_offsets_um", projection.offsets), dtype=np.float32)
-    um = np.where(idx >= 0, offs[np.clip(idx, 0, len(offs) - 1)], np.nan).astype(np.float32)
-    px, y0, x0 = projection_placement(projection)
-    if um.shape[0] == 1:
-        um, scale, translate = um[0], (px, px), (y0, x0)
-    else:
-        scale, translate = (1.0, px, px), (0.0, y0, x0)
-    lim = (float(offs.min()), float(offs.max())) if offs.max() > offs.min() else (float(offs[0]) - 1, float(offs[0]) + 1)
-    return (um, dict(name=f"{name} best focus", colormap="turbo", contrast_limits=lim, scale=scale,
-                     translate=translate, metadata={PROJECTION_KEY: projection, "ntc_field": "best_focus",
-                                                    "units": "µm (normal offset of the sharpest layer)"}),
-            "image")

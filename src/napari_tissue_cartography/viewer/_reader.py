@@ -122,10 +122,12 @@ def read_tif_layers(path):
     if side is not None:
         from ..io.projection import read_projection
         from ._layers import projection_to_layer_tuples
+        from ._map_layers import saved_map_tuples
 
         proj = read_projection(side)
         stem = side.with_suffix("").name
-        return projection_to_layer_tuples(proj, name=stem)
+        # (the best-focus choice and the curvature / thickness maps saved beside it too)
+        return projection_to_layer_tuples(proj, name=stem) + saved_map_tuples(proj, name=stem)
     from ._steps import load_volume_step
 
     tuples, _ = run_step(load_volume_step(path), notify=True)

@@ -428,7 +428,7 @@ def project_step(volume: Volume, mesh: Mesh, *, size=256, offsets=(0.0,), grid: 
 
     ``reduce`` ("max", "mean", "sum", "best_focus"; None keeps every layer) collapses the
     offsets into one layer (:func:`~napari_tissue_cartography.project`); ``"best_focus"`` adds
-    the chosen-layer map (:func:`._layers.best_focus_tuple`) after the positions and normals.
+    the chosen-layer map (:func:`._map_layers.best_focus_tuple`) after the positions and normals.
     """
     from .._project import project
 
@@ -461,7 +461,7 @@ def project_step(volume: Volume, mesh: Mesh, *, size=256, offsets=(0.0,), grid: 
     projection.metadata[HISTORY_KEY] = extend_history(history, record)
     tuples = projection_to_layer_tuples(projection, name=name, z_range=volume_z_range(volume))
     if reduce == "best_focus":
-        from ._layers import best_focus_tuple
+        from ._map_layers import best_focus_tuple
 
         tuples.append(best_focus_tuple(projection, name=name))
     if texture:
