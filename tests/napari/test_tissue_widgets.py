@@ -135,6 +135,11 @@ def test_open_at_border_leaves_no_lid(make_napari_viewer, wait_widget, errors):
     assert not q["closed"] and q["n_boundary_loops"] == 1 and q["genus"] == 0
     assert on_plane(opened) == 0 and opened.vertices[:, 0].max() < 23
     assert viewer.layers["ball surface 2"].metadata["ntc_recipe"]["open_at_border"] is True
+    # the same through the viewer API
+    from napari_tissue_cartography import viewer as api
+
+    (lay,) = api.mesh_volume(viewer, lab, smooth_iterations=0, open_at_border=True, name="ball api")
+    assert lay.metadata["ntc_mesh"].n_vertices == opened.n_vertices
     assert not errors()
 
 
@@ -188,6 +193,11 @@ def test_project_widget_combines_layers(make_napari_viewer, wait_widget, errors,
     mx = np.asarray(viewer.layers["mx cells"].data)
     assert mx.shape == (1, 1, 64, 64)
     np.testing.assert_array_equal(mx[0, 0], np.nanmax(every[:, 0], axis=0))
+    from napari_tissue_cartography import viewer as api
+
+    out = api.project_to_layers(viewer, [img], surf, size=64, offsets="-2:2:1", texture=False, name="api",
+                                reduce="mean")
+    np.testing.assert_allclose(np.asarray(out[0].data)[0, 0], np.nanmean(every[:, 0], axis=0), rtol=1e-5)
     pw.name.value = "bf"
     pw.reduce.value = "best focus"
     pw.project()

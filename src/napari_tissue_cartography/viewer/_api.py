@@ -162,7 +162,8 @@ def segment_preview(viewer, layer, *, method: str = "threshold", threshold=None,
 
 def mesh_volume(viewer, layer, *, method: str = "threshold", threshold=None, sigma: float = 2.0, channel: int = 0,
                 downsample: int = 1, smooth_iterations: int = 10, target_edge_length: float | None = None,
-                name: str | None = None, surface: str = "solid", closing: float = 0.0):
+                name: str | None = None, surface: str = "solid", closing: float = 0.0,
+                open_at_border: bool = False):
     """Segment and mesh an Image layer (or mesh a Labels layer as is) → a Surface layer.
 
     Parameters
@@ -192,6 +193,8 @@ def mesh_volume(viewer, layer, *, method: str = "threshold", threshold=None, sig
         (or outer face) with :func:`napari_tissue_cartography.surface.mesh_thin_shell`.
     closing : float
         µm; morphological closing that bridges gaps in the sheet before filling.
+    open_at_border : bool
+        Leave the surface open where the volume ends (no lid; a tissue cut by the field of view).
     """
     layers = layer if isinstance(layer, (list, tuple)) else [layer]
     if not layers or layers[0] is None:
@@ -203,7 +206,7 @@ def mesh_volume(viewer, layer, *, method: str = "threshold", threshold=None, sig
                                         downsample=downsample, smooth_iterations=smooth_iterations,
                                         target_edge_length=target_edge_length, is_mask=is_mask, name=name,
                                         surface=surface, closing=closing, history=_history(layers),
-                                        inputs=[lay.name for lay in layers])))
+                                        inputs=[lay.name for lay in layers], open_at_border=open_at_border)))
 
 
 # -- UV maps ------------------------------------------------------------------------------
@@ -362,7 +365,8 @@ def show_projection_layer(viewer, tuples) -> None:
 
 
 def project_to_layers(viewer, image_layers, surface_layer, *, size=256, offsets=(0.0,), grid: str = "center",
-                      texture: bool = True, texture_channels=None, name: str = "projection"):
+                      texture: bool = True, texture_channels=None, name: str = "projection",
+                      reduce: str | None = None):
     """Project Image layers (the channels) onto the UV map of a Surface layer.
 
     Parameters
@@ -381,6 +385,9 @@ def project_to_layers(viewer, image_layers, surface_layer, *, size=256, offsets=
         place, its vertices split at the UV seams).
     texture_channels : list of int, optional
         Channels composited into the texture (default: all).
+    reduce : {None, "max", "mean", "sum", "best_focus"}
+        Collapse the offsets into one layer (:func:`napari_tissue_cartography.project`);
+        ``"best_focus"`` also adds ``"<name> best focus"``, the offset (µm) chosen per pixel.
 
     Returns
     -------
@@ -398,7 +405,7 @@ def project_to_layers(viewer, image_layers, surface_layer, *, size=256, offsets=
     tuples = _drain(viewer, project_step(vol, mesh, size=size, offsets=offsets, grid=grid, texture=texture,
                                 texture_channels=texture_channels, name=name, surface_name=surface_layer.name,
                                 surface_metadata=meta, history=_history([*images, surface_layer]),
-                                images=[lay.name for lay in images]))
+                                images=[lay.name for lay in images], reduce=reduce))
     if viewer is None:
         return tuples
     layers = add_layer_tuples(viewer, tuples)
