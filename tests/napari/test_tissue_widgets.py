@@ -379,3 +379,22 @@ def test_organoid_apical_sheet_through_the_widget(make_napari_viewer, wait_widge
     viewer.camera.zoom *= 1.6
     qtbot.wait(300)
     _save(viewer.screenshot(canvas_only=False, flash=False), _out(tmp_path) / "organoid_apical_sheet_napari.png")
+
+
+def test_height_map_and_snap_cancel_leave_nothing(make_napari_viewer, wait_widget, errors):
+    viewer = make_napari_viewer(show=True)
+    img = viewer.add_image(wavy_image(), name="sheet", scale=SP)
+    w = _mesh_widget(viewer, img)
+    for start in (w.make_mesh, w.preview_height):
+        worker = start()
+        aborted = []
+        worker.aborted.connect(lambda: aborted.append(True))
+        w.cancel()
+        wait_widget(w)
+        assert aborted == [True] and [lay.name for lay in viewer.layers] == ["sheet"]
+        assert "cancelled" in w._status.value and w.mesh_button.enabled
+    # a surface to snap that is not there: a notification, nothing added
+    w.snap_surface.value = None
+    assert w.snap_to_signal() is None
+    assert any("surface to snap" in e for e in errors())
+    assert [lay.name for lay in viewer.layers] == ["sheet"]
