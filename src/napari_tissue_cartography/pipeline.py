@@ -62,6 +62,9 @@ class MeshRecipe:
         surface : {"solid", "shell middle", "shell outer"}
         level : float (marching cubes iso-value of the mask, 0.5)
         step_size : int (marching cubes voxel step)
+        open_at_border : bool (leave the surface open where the volume ends: no lid on the
+            border planes, for a tissue cut by the field of view; see
+            :func:`~napari_tissue_cartography.surface.marching_cubes`)
     Cleanup (right after marching cubes)
         largest_mesh_component : bool (keep the largest connected piece of the mesh)
         min_component_faces : int (drop pieces with fewer faces; 0 off)
@@ -91,6 +94,7 @@ class MeshRecipe:
     surface: str = "solid"
     level: float = 0.5
     step_size: int = 1
+    open_at_border: bool = False
     largest_mesh_component: bool = False
     min_component_faces: int = 0
     smooth_iterations: int = 10
@@ -125,7 +129,7 @@ class MeshRecipe:
         for name, lo in (("level_set_iterations", 0), ("level_set_smoothing", 0), ("step_size", 1),
                          ("min_component_faces", 0), ("smooth_iterations", 0)):
             put(name, as_int(getattr(self, name), name, lo=lo))
-        for name in ("fill_holes", "largest_component", "largest_mesh_component"):
+        for name in ("fill_holes", "largest_component", "largest_mesh_component", "open_at_border"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise InputError(f"{name}: expected True or False, got {getattr(self, name)!r}")
             put(name, bool(getattr(self, name)))
@@ -230,10 +234,12 @@ def iter_mesh_from_volume(volume, recipe: MeshRecipe = MeshRecipe(), *, quality:
         raise InputError("mesh: the segmentation is empty; nothing to mesh (lower the threshold)")
     yield "marching cubes"
     if recipe.surface == "solid":
-        mesh = srf.marching_cubes(mask, level=recipe.level, spacing=vol.spacing, step_size=recipe.step_size)
+        mesh = srf.marching_cubes(mask, level=recipe.level, spacing=vol.spacing, step_size=recipe.step_size,
+                                  open_at_border=recipe.open_at_border)
     else:
         mesh = srf.mesh_thin_shell(mask, vol.spacing, closing=recipe.closing, step_size=recipe.step_size,
-                                   surface="middle" if recipe.surface == "shell middle" else "outer")
+                                   surface="middle" if recipe.surface == "shell middle" else "outer",
+                                   open_at_border=recipe.open_at_border)
     if recipe.largest_mesh_component or recipe.min_component_faces:
         yield "removing small components"
         if recipe.largest_mesh_component:
@@ -496,6 +502,27 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
                     mesh = mesh_from_volume(vol, recipe)
                     mesh.name = st["name"]
                     objects[st["name"]] = mesh
+            elif kind == "height_map":
+                from .surface import height_map
+
+                vol = _session_volume(objects, st["input"], where)
+                params = {k: st[k] for k in ("axis", "method", "channel", "sigma_um", "bin", "median", "smoothness",
+                                             "threshold", "from_end", "min_contrast", "facing") if k in st}
+                mesh = height_map(vol, **params)
+                mesh.name = st["name"]
+                objects[st["name"]] = mesh
+            elif kind == "refine_to_signal":
+                from .surface import refine_to_signal
+
+                mesh = objects.get(st["input"])
+                if not isinstance(mesh, Mesh):
+                    raise InputError(f"{where}: input {st['input']!r} is not a surface made by an earlier step")
+                vol = _session_volume(objects, st["images"], where)
+                params = {k: st[k] for k in ("search_um", "target", "smoothness", "iterations", "sigma_um",
+                                             "channel", "min_contrast") if k in st}
+                out = refine_to_signal(mesh, vol, **params)
+                out.name = st["name"]
+                objects[st["name"]] = out
             elif kind == "compute_uv":
                 mesh = objects.get(st["input"])
                 if not isinstance(mesh, Mesh):
@@ -516,7 +543,7 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
                 size = st["size"]
                 size = int(size) if np.ndim(size) == 0 else tuple(int(s) for s in size)
                 objects[st["name"]] = project(vol, mesh, size, offsets=tuple(st.get("offsets", (0.0,))),
-                                              grid=st.get("grid", "center"))
+                                              grid=st.get("grid", "center"), reduce=st.get("reduce"))
         except KeyError as e:
             raise InputError(f"{where}: missing field {e.args[0]!r}") from None
     if progress is not None:

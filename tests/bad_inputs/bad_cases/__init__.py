@@ -18,6 +18,7 @@ from . import (  # noqa: F401
     c_types,
     c_viewer,
     c_flow,
+    c_tissues,
 )
 
 
