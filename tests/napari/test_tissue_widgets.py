@@ -386,12 +386,12 @@ def test_height_map_and_snap_cancel_leave_nothing(make_napari_viewer, wait_widge
     img = viewer.add_image(wavy_image(), name="sheet", scale=SP)
     w = _mesh_widget(viewer, img)
     for start in (w.make_mesh, w.preview_height):
-        worker = start()
-        aborted = []
-        worker.aborted.connect(lambda: aborted.append(True))
+        start()
+        # the step may be past its last stage when Cancel arrives (superqt then emits no
+        # "aborted"): either way the result is dropped and the status says so
         w.cancel()
         wait_widget(w)
-        assert aborted == [True] and [lay.name for lay in viewer.layers] == ["sheet"]
+        assert [lay.name for lay in viewer.layers] == ["sheet"]
         assert "cancelled" in w._status.value and w.mesh_button.enabled
     # a surface to snap that is not there: a notification, nothing added
     w.snap_surface.value = None
