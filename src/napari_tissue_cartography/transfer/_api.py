@@ -10,20 +10,22 @@ import numpy as np
 from .._geometry import face_areas, uniform_laplacian
 from ..errors import ComputationError, InputError
 from ..types import Mesh
+from ._affine import _affine_align, check_landmark_weight, check_landmarks, landmark_affine
 from ._conformal import _conformal
 from ._rigid import _check_overlap, _rigid_align
 from ._shrinkwrap import _inverted_faces, _repair_inversions, _shrinkwrap
 from ._target import _check_count, _check_mesh, _check_real, _Surface
 
-METHODS = ("rigid", "shrinkwrap", "conformal")
+METHODS = ("rigid", "shrinkwrap", "conformal", "affine")
 
 _PARAMETERS_DOC = """
     reference : Mesh
         The mesh that carries the UV map (µm, Z, Y, X). Its faces, UVs and UV faces are kept.
     target : Mesh
         The surface to move onto (any triangulation, any vertex count; winding irrelevant).
-    method : {"shrinkwrap", "rigid", "conformal"}
-        See the package docstring.
+    method : {"shrinkwrap", "rigid", "conformal", "affine"}
+        See the package docstring. ``"rigid"`` with ``scale=True`` is the similarity;
+        ``"affine"`` adds anisotropic scale and shear (affine ICP) before the shrink-wrap.
     scale : bool
         Allow a uniform scale in the rigid step (growth between frames).
     max_rigid_distance : float, optional
@@ -40,10 +42,19 @@ _PARAMETERS_DOC = """
     seed : int
         Seed of the ICP / correspondence sampling (results are deterministic).
     icp_samples : int
-        Vertices sampled per surface in each ICP iteration (≥ 3)."""
+        Vertices sampled per surface in each ICP iteration (≥ 3).
+    landmarks : (ref_points (K, 3), target_points (K, 3)), optional
+        Pairs of corresponding points, µm (Z, Y, X), matched by order, K ≥ 3 and not
+        collinear: their Procrustes fit replaces the inertia-frame pre-alignment, and they take
+        part in every ICP step (rigid and affine) as weighted point-to-point pairs; with
+        ``method="affine"`` and ≥ 4 pairs off one plane their least-squares affine fit is a
+        second starting point. The points need not be vertices.
+    landmark_weight : float
+        Weight of all landmark pairs together relative to all surface pairs (> 0)."""
 
 
-def _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples) -> dict:
+def _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples,
+                   landmarks=None, landmark_weight=1.0) -> dict:
     """Every parameter checked, named in the InputError, before anything is allocated."""
     if method not in METHODS:
         raise InputError(f"method: expected one of {METHODS}, got {method!r}")
@@ -63,6 +74,8 @@ def _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, re
         repair=bool(repair),
         seed=_check_count(seed, "seed", 0),
         icp_samples=_check_count(icp_samples, "icp_samples", 3),
+        landmarks=check_landmarks(landmarks),
+        landmark_weight=check_landmark_weight(landmark_weight),
     )
 
 
@@ -91,12 +104,28 @@ def _check_finite(x, method):
         raise ComputationError(f"transfer_uv: the {method} transfer produced non-finite vertex positions")
 
 
+def _prealign_affine(reference: Mesh, tgt: _Surface, rig, opts: dict) -> dict:
+    """The affine ICP of ``method="affine"`` from the similarity ``rig`` and, with ≥ 4 landmarks
+    off one plane, from their affine fit too; the better fit (mean surface distance) wins."""
+    lm = opts.get("landmarks")
+    kw = dict(landmarks=lm, landmark_weight=opts.get("landmark_weight", 1.0), seed=opts["seed"],
+              n_samples=opts["icp_samples"])
+    fits = [_affine_align(reference.vertices, reference.faces, tgt, rig.scale * rig.rotation, rig.translation, **kw)]
+    start = landmark_affine(lm)
+    if start is not None:
+        fits.append(_affine_align(reference.vertices, reference.faces, tgt, start[0], start[1], **kw))
+    return min(fits, key=lambda f: f["mean_distance"])
+
+
 def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
     """The one implementation behind :func:`transfer_uv` and :func:`transfer_with_report`."""
     t0 = time.perf_counter()
     method = opts["method"]
     tgt = _Surface(target.vertices, target.faces)
-    rig = _rigid_align(reference, tgt, scale=opts["scale"], seed=opts["seed"], n_samples=opts["icp_samples"])
+    lm = opts.get("landmarks")
+    lw = opts.get("landmark_weight", 1.0)
+    rig = _rigid_align(reference, tgt, scale=opts["scale"], seed=opts["seed"], n_samples=opts["icp_samples"],
+                       landmarks=lm, landmark_weight=lw)
     _check_overlap(rig, opts["max_rigid_distance"])
     report = {
         "method": method,
@@ -109,14 +138,23 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
         "inverted_found": 0,
         "inverted_remaining": 0,
         "degenerate_remaining": 0,
+        "landmarks": len(lm[0]) if lm is not None else 0,
     }
     faces = reference.faces
+    x0 = rig.vertices
+    if method == "affine":
+        aff = _prealign_affine(reference, tgt, rig, opts)
+        x0 = aff["vertices"]
+        report.update(affine_matrix=aff["matrix"], affine_condition=aff["condition"], affine_det=aff["det"],
+                      affine_mean_distance=aff["mean_distance"], affine_iterations=aff["iterations"],
+                      affine_clipped=aff["clipped"])
+    report["prealigned_vertices"] = x0
     if method == "rigid":
         x = rig.vertices
     else:
         L = uniform_laplacian(len(rig.vertices), faces)
-        if method == "shrinkwrap":
-            x, I = _shrinkwrap(rig.vertices, faces, tgt, n_iter=opts["n_iter"], n_smooth=opts["n_smooth"],
+        if method in ("shrinkwrap", "affine"):
+            x, I = _shrinkwrap(x0, faces, tgt, n_iter=opts["n_iter"], n_smooth=opts["n_smooth"],
                                lamb=opts["lamb"], L=L)
         else:
             x = _conformal(rig.vertices, faces, tgt, seed=opts["seed"])
@@ -153,6 +191,8 @@ def transfer_with_report(
     repair: bool = True,
     seed: int = 0,
     icp_samples: int = 2000,
+    landmarks=None,
+    landmark_weight: float = 1.0,
 ) -> tuple[Mesh, dict]:
     """:func:`transfer_uv`, also returning what happened.
 
@@ -167,7 +207,11 @@ def transfer_with_report(
     report : dict
         ``method``; the rigid step: ``rigid_matrix`` ((4, 4) µm), ``rigid_scale``,
         ``rigid_mean_distance`` (µm), ``rigid_det`` (always +1), ``mirror_suspected``,
-        ``icp_iterations``; the inversion repair: ``inverted_found`` (inverted + degenerate
+        ``icp_iterations``; ``landmarks`` (pairs used); ``prealigned_vertices`` ((V, 3) µm,
+        the reference after the pre-alignment, before the shrink-wrap); with
+        ``method="affine"``: ``affine_matrix`` ((4, 4) µm), ``affine_condition``,
+        ``affine_det`` (> 0), ``affine_mean_distance`` (µm), ``affine_iterations``,
+        ``affine_clipped`` (the condition guard acted); the inversion repair: ``inverted_found`` (inverted + degenerate
         faces after the final projection), ``inverted_remaining``, ``degenerate_remaining``
         (after repair; 0 for ``method="rigid"``, which is not checked); ``seconds``.
 
@@ -180,7 +224,8 @@ def transfer_with_report(
     ComputationError
         A solver failed or the result is not finite.
     """
-    opts = _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples)
+    opts = _check_options(method, scale, max_rigid_distance, n_iter, n_smooth, lamb, repair, seed, icp_samples,
+                          landmarks, landmark_weight)
     _check_mesh(reference, "reference")
     _check_mesh(target, "target")
     if opts["method"] == "conformal":
@@ -210,6 +255,8 @@ def transfer_uv(
     repair: bool = True,
     seed: int = 0,
     icp_samples: int = 2000,
+    landmarks=None,
+    landmark_weight: float = 1.0,
 ) -> Mesh:
     """Deform the reference mesh (with its UV map) onto the target surface.
 
@@ -235,7 +282,8 @@ def transfer_uv(
     """
     return transfer_with_report(
         reference, target, method=method, scale=scale, max_rigid_distance=max_rigid_distance, n_iter=n_iter,
-        n_smooth=n_smooth, lamb=lamb, repair=repair, seed=seed, icp_samples=icp_samples,
+        n_smooth=n_smooth, lamb=lamb, repair=repair, seed=seed, icp_samples=icp_samples, landmarks=landmarks,
+        landmark_weight=landmark_weight,
     )[0]
 
 

@@ -224,8 +224,15 @@ def _rigid_align(
     n_samples: int = 2000,
     tolerance: float = 1e-4,
     seed: int = 0,
+    landmarks=None,
+    landmark_weight: float = 1.0,
 ) -> RigidResult:
-    """:func:`rigid_align` on checked input, with the target's query structure built already."""
+    """:func:`rigid_align` on checked input, with the target's query structure built already.
+
+    ``landmarks`` (checked pairs, :func:`._affine.check_landmarks`) replace the inertia-frame
+    candidates by their Procrustes fit and take part in every ICP step as point-to-point pairs
+    weighing together ``landmark_weight`` × the surface pairs.
+    """
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(seed)
@@ -280,7 +287,10 @@ def _rigid_align(
         def cost_of(R, s, t):
             da, _ = kt.query(P @ (s * R).T + t)
             db, _ = src_tree.query(((Pt - t) @ R) / s)
-            return float(0.5 * (da.mean() + s * db.mean()))
+            c = 0.5 * (da.mean() + s * db.mean())
+            if landmarks is not None:
+                c += landmark_weight * np.linalg.norm(landmarks[0] @ (s * R).T + t - landmarks[1], axis=1).mean()
+            return float(c)
 
         best = (cost_of(R, s, t), R, s, t)
         it = 0
@@ -295,6 +305,15 @@ def _rigid_align(
             n = np.concatenate([nt[ia], src_normals[ib] @ R.T])
             e = np.linalg.norm(x - q, axis=1)
             w = (e <= 3.0 * max(np.median(e), 1e-12)).astype(float)
+            if landmarks is not None:
+                # a landmark pair is point-to-point: three planes through the target point
+                K = len(landmarks[0])
+                xl = np.repeat(landmarks[0] @ (s * R).T + t, 3, axis=0)
+                ql = np.repeat(landmarks[1], 3, axis=0)
+                nl = np.tile(np.eye(3), (K, 1))
+                wl = np.full(3 * K, landmark_weight * w.sum() / K)
+                x, q, n, w = (np.concatenate([x, xl]), np.concatenate([q, ql]), np.concatenate([n, nl]),
+                              np.concatenate([w, wl]))
             dR, ds, dt = _point_to_plane_step(x, q, n, w, scale)
             R, s, t = dR @ R, ds * s, ds * dR @ t + dt
             if scale and not s_lo <= s <= s_hi:
@@ -317,10 +336,21 @@ def _rigid_align(
         if c[1] <= 1.25 * proper[0][1] and all(np.abs(c[2] - o[2]).max() > 0.2 for o in tries):
             tries.append(c)
     tries = tries[:3]
+    if landmarks is not None:
+        # the landmarks decide the orientation (Procrustes fit); the inertia frames are kept
+        # only for the mirror test below
+        Rl, sl, tl = _similarity(landmarks[0], landmarks[1], scale=scale)
+        if scale and not s_lo <= sl <= s_hi:
+            sl = min(max(sl, s_lo), s_hi)
+            tl = landmarks[1].mean(0) - sl * Rl @ landmarks[0].mean(0)
+        tries = [(True, 0.0, Rl, tl if scale else landmarks[1].mean(0) - Rl @ landmarks[0].mean(0))]
+        s0 = sl if scale else 1.0
     fits = [run_icp(c[2], s0, c[3], Vr, nr, kr) for c in tries]
     R, s, t, it, _ = min(fits, key=lambda f: f[4])
     Pr = Vr[sr]
-    mirror_suspected = improper[0][1] < proper[0][1]
+    # with landmarks the orientation is the user's (a mirrored landmark set fits badly and
+    # fails the overlap check); without, the inertia frames decide whether to test a mirror
+    mirror_suspected = landmarks is None and improper[0][1] < proper[0][1]
     mirror_distance = None
     if mirror_suspected and icp:
         # a reflection fits the inertia frames better than any rotation: fit the mirrored

@@ -12,7 +12,8 @@ from ..errors import EXPECTED_ERRORS, Cancelled, InputError
 from ..types import Mesh
 from ._api import METHODS, _check_options, _transfer, transfer_with_report
 from ._target import _check_mesh
-from .qc import _thresholds, qc_table, transfer_qc
+from ._affine import check_landmarks
+from .qc import _thresholds, predict_positions, qc_table, transfer_qc
 
 __all__ = ["propagate_uv"]
 
@@ -22,7 +23,7 @@ _log = logging.getLogger(__name__)
 _TRANSFER_DEFAULTS = {
     k: p.default
     for k, p in inspect.signature(transfer_with_report).parameters.items()
-    if p.kind is p.KEYWORD_ONLY and k != "method"
+    if p.kind is p.KEYWORD_ONLY and k not in ("method", "landmarks")
 }
 _TRANSFER_OPTIONS = tuple(_TRANSFER_DEFAULTS)
 
@@ -36,6 +37,39 @@ def _cancelled(cancel) -> bool:
     return bool(cancel())
 
 
+def _check_frame_landmarks(landmarks, n: int) -> list:
+    """Per-frame landmark arrays (or None), checked: one entry per frame, (K, 3) finite, the
+    same K in every frame that has them."""
+    import numpy as np
+
+    if landmarks is None:
+        return [None] * n
+    try:
+        lms = list(landmarks)
+    except TypeError:
+        raise InputError(f"landmarks: expected one (K, 3) array (or None) per frame, got {type(landmarks).__name__}") from None
+    if len(lms) != n:
+        raise InputError(f"landmarks: expected one entry per frame ({n}), got {len(lms)}")
+    out, ks = [], set()
+    for i, a in enumerate(lms):
+        if a is None:
+            out.append(None)
+            continue
+        try:
+            a = np.asarray(a, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"landmarks[{i}]: expected (K, 3) numbers, got {type(a).__name__}") from None
+        if a.ndim != 2 or a.shape[1] != 3:
+            raise InputError(f"landmarks[{i}]: expected (K, 3) µm (Z, Y, X), got shape {a.shape}")
+        if not np.isfinite(a).all():
+            raise InputError(f"landmarks[{i}]: the points contain NaN or infinite coordinates")
+        ks.add(len(a))
+        out.append(a)
+    if len(ks) > 1:
+        raise InputError(f"landmarks: the frames have different numbers of points {sorted(ks)}; pairs are matched by order")
+    return out
+
+
 def propagate_uv(
     reference: Mesh,
     key_frame_index: int,
@@ -46,6 +80,7 @@ def propagate_uv(
     qc_thresholds: dict | None = None,
     progress: Callable[[int, int, dict], None] | None = None,
     cancel=None,
+    landmarks=None,
     **options,
 ):
     """Carry the reference UV map through a movie, frame k → k±1 → ….
@@ -67,7 +102,7 @@ def propagate_uv(
         Frame of the reference (negative indices count from the end).
     frames : sequence of Mesh
         The surfaces of all frames, each meshed independently (any vertex count/topology).
-    method : {"shrinkwrap", "rigid", "conformal"}
+    method : {"shrinkwrap", "rigid", "conformal", "affine"}
     direction : {"both", "forward", "backward"}
         Frames after the key frame, before it, or both. Frames not visited get ``None`` and
         a row with ``ok=False``, ``reason="not computed (direction=...)"``.
@@ -77,6 +112,12 @@ def propagate_uv(
         ``progress(done, total, row)`` after each frame.
     cancel : threading.Event or callable, optional
         Checked before each frame; when set, the remaining frames get ``reason="cancelled"``.
+    landmarks : sequence of (K, 3) arrays or None, optional
+        One entry per frame: points picked on that frame's surface, µm (Z, Y, X), matched by
+        order across frames (``None`` for a frame without). A transfer from frame j to frame
+        i uses ``(landmarks[j], landmarks[i])`` when both exist (see :func:`transfer_uv`),
+        and the QC measures the key frame's landmarks carried onto frame i against
+        ``landmarks[i]``.
     **options
         Passed to :func:`transfer_uv` (``scale``, ``max_rigid_distance``, ``n_iter``, ...);
         checked before the first frame.
@@ -111,6 +152,12 @@ def propagate_uv(
     for i, fr in enumerate(frames):
         if not isinstance(fr, Mesh):
             raise InputError(f"frames[{i}]: expected a Mesh, got {type(fr).__name__}")
+    lms = _check_frame_landmarks(landmarks, n)
+
+    def pair(a, b):
+        if lms[a] is None or lms[b] is None:
+            return None
+        return check_landmarks((lms[a], lms[b]), f"landmarks[{a}], landmarks[{b}]")
 
     meshes: list[Mesh | None] = [None] * n
     rows: dict[int, dict] = {}
@@ -137,7 +184,8 @@ def propagate_uv(
             meshes[k] = reference
             try:
                 _check_mesh(frames[k], f"frames[{k}]")
-                row = transfer_qc(reference, frames[k], reference, thresholds=qc_thresholds)
+                row = transfer_qc(reference, frames[k], reference, thresholds=qc_thresholds,
+                                  prediction=reference.vertices, landmarks=pair(k, k))
                 row.update(frame=k, source_frame=k, method="reference", inverted_repaired=0)
             except Cancelled:
                 raise
@@ -154,8 +202,13 @@ def propagate_uv(
                 with warnings.catch_warnings():
                     # what the transfer warns about (remaining inversions) is in the QC row
                     warnings.simplefilter("ignore", RuntimeWarning)
-                    out, rep = _transfer(source_mesh, frames[i], opts)
-                row = transfer_qc(out, frames[i], reference, thresholds=qc_thresholds)
+                    out, rep = _transfer(source_mesh, frames[i], dict(opts, landmarks=pair(src, i)))
+                # the sliding check compares with an affine alignment of the *source* frame
+                # (frame-to-frame motion is near affine; the key frame may be far away)
+                pred = rep["prealigned_vertices"] if method == "affine" else predict_positions(
+                    source_mesh, frames[i], landmarks=pair(src, i), seed=opts["seed"])
+                row = transfer_qc(out, frames[i], reference, thresholds=qc_thresholds, prediction=pred,
+                                  landmarks=pair(k, i))
                 row.update(
                     frame=i,
                     source_frame=src,

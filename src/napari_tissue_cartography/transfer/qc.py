@@ -9,13 +9,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .._geometry import map_distortion
+from .._geometry import face_areas, map_distortion
 from ..errors import InputError
 from ..types import Mesh
 from ._shrinkwrap import _orientation_measure
 from ._target import _check_mesh, _mean_edge, _referenced, _Surface
 
-__all__ = ["QC_THRESHOLDS", "transfer_qc", "qc_table", "plot_qc"]
+__all__ = ["QC_THRESHOLDS", "transfer_qc", "predict_positions", "qc_table", "plot_qc"]
 
 #: Default pass/fail thresholds of :func:`transfer_qc`. Distances are in units of the target's
 #: mean edge length ``h`` unless given in µm by the caller (``max_mean_distance_um`` etc.).
@@ -24,8 +24,12 @@ QC_THRESHOLDS = {
     "max_hausdorff": 1.0,  # × h, max over both directions
     "max_inverted": 0,  # triangles
     "max_conformal_p99": 10.0,  # σ1/σ2 of the reference → transferred map, 99th percentile
+    "max_sliding": 1.0,  # × h, mean distance of the transferred vertices from their predicted place
+    "max_distortion_change": 0.1,  # area-weighted mean |log K - log K_predicted| (K = σ1/σ2)
+    "max_landmark_error": 2.0,  # × h, mean distance of the carried reference landmarks from the target's
 }
-_THRESHOLD_KEYS = set(QC_THRESHOLDS) | {"max_mean_distance_um", "max_hausdorff_um"}
+_THRESHOLD_KEYS = set(QC_THRESHOLDS) | {"max_mean_distance_um", "max_hausdorff_um", "max_sliding_um",
+                                        "max_landmark_error_um"}
 
 
 def _corner_angles(v, f):
@@ -60,14 +64,90 @@ def _thresholds(thresholds) -> dict:
     return thr
 
 
+def predict_positions(reference: Mesh, target: Mesh, *, landmarks=None, seed: int = 0) -> np.ndarray:
+    """Where each reference vertex should land on the target by an affine alignment alone.
+
+    The similarity pre-alignment (with ``landmarks`` if given) and the affine ICP of
+    ``transfer_uv(method="affine")``, then each moved vertex projected onto the target
+    (closest point). This is independent of how a transfer was made, so a transfer whose
+    vertices lie on the target but far from these places has slid tangentially.
+
+    Parameters
+    ----------
+    reference, target : Mesh
+        µm (Z, Y, X).
+    landmarks : (ref_points (K, 3), target_points (K, 3)), optional
+        As in :func:`transfer_uv`.
+    seed : int
+
+    Returns
+    -------
+    (V, 3) float
+        µm, on the target surface.
+    """
+    from ._affine import check_landmarks
+
+    _check_mesh(reference, "reference")
+    _check_mesh(target, "target")
+    lm = check_landmarks(landmarks)
+    tgt = _Surface(target.vertices, target.faces)
+    return _predict(reference, tgt, lm, seed)
+
+
+def _predict(reference, tgt, lm, seed=0):
+    from ._api import _prealign_affine
+    from ._rigid import _rigid_align
+
+    rig = _rigid_align(reference, tgt, scale=True, seed=seed, landmarks=lm)
+    aff = _prealign_affine(reference, tgt, rig, dict(landmarks=lm, landmark_weight=1.0, seed=seed, icp_samples=2000))
+    return tgt.closest(aff["vertices"])[2]
+
+
+def _carry_points(reference: Mesh, moved_vertices, points) -> np.ndarray:
+    """Points near the reference surface, carried with it: the closest reference face and
+    the barycentric coordinates there, applied to the moved vertices."""
+    ref = _Surface(reference.vertices, reference.faces)
+    _, I, C = ref.closest(points)
+    B = ref.barycentric(C, I)
+    return np.einsum("pk,pki->pi", B, np.asarray(moved_vertices, dtype=np.float64)[reference.faces[I]])
+
+
+def _check_prediction(prediction, n_vertices):
+    if prediction is None or (isinstance(prediction, str) and prediction == "affine"):
+        return prediction
+    if isinstance(prediction, str):
+        raise InputError(f"prediction: expected 'affine', None or a (V, 3) array of positions, got {prediction!r}")
+    try:
+        p = np.asarray(prediction, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"prediction: expected a (V, 3) array of positions, got {type(prediction).__name__}") from None
+    if p.shape != (n_vertices, 3):
+        raise InputError(f"prediction: expected ({n_vertices}, 3) positions (one per reference vertex), got {p.shape}")
+    if not np.isfinite(p).all():
+        raise InputError("prediction: the positions contain NaN or infinite values")
+    return p
+
+
 def transfer_qc(
     transferred: Mesh,
     target: Mesh,
     reference: Mesh,
     *,
     thresholds: dict | None = None,
+    prediction="affine",
+    landmarks=None,
 ) -> dict:
-    """Quality of a transfer: distances to the target, inversions, distortion, mirror flips.
+    """Quality of a transfer: distances to the target, inversions, distortion, mirror flips,
+    tangential sliding.
+
+    Closest-point checks cannot see a map that slides *along* the target (every vertex on
+    the surface, none inverted, the UV layout carried to the wrong place). Two figures do:
+    ``sliding_mean`` compares each transferred vertex with where an affine alignment of the
+    reference onto the target puts it (:func:`predict_positions`, or the caller's
+    ``prediction``), and ``distortion_change`` compares the map's conformal distortion
+    (:func:`~napari_tissue_cartography.mesh.map_distortion`) with that of the predicted map.
+    With ``landmarks`` the reference landmarks carried by the transferred mesh are compared
+    with the target's (``landmark_error_mean``).
 
     Parameters
     ----------
@@ -78,8 +158,15 @@ def transfer_qc(
     reference : Mesh
         The mesh it was transferred from (same faces), for the distortion statistics.
     thresholds : dict, optional
-        Overrides of :data:`QC_THRESHOLDS`; ``max_mean_distance_um`` / ``max_hausdorff_um``
-        give the distance limits in µm instead of target edge lengths.
+        Overrides of :data:`QC_THRESHOLDS`; ``max_mean_distance_um`` / ``max_hausdorff_um`` /
+        ``max_sliding_um`` / ``max_landmark_error_um`` give those limits in µm instead of
+        target edge lengths.
+    prediction : "affine", None or (V, 3) array
+        Where the transferred vertices are expected (µm): ``"affine"`` computes it
+        (:func:`predict_positions`, with ``landmarks``); an array is used as given (projected
+        onto the target); ``None`` skips the sliding figures (NaN, not assessed).
+    landmarks : (ref_points (K, 3), target_points (K, 3)), optional
+        Corresponding points, µm (Z, Y, X), as in :func:`transfer_uv`.
 
     Returns
     -------
@@ -94,7 +181,10 @@ def transfer_qc(
         ``area_ratio_p99``, ``area_ratio_min``, ``area_log_std`` (per-face area ratio
         normalised by the total), ``conformal_mean``, ``conformal_p99``, ``conformal_max``
         (σ1/σ2 of the per-face linear map, 1 = angle preserving), ``angle_error_deg``
-        (mean absolute change of the corner angles), ``ok`` and ``reason``.
+        (mean absolute change of the corner angles); ``sliding_mean``, ``sliding_p95`` (µm,
+        transferred vertex → predicted place), ``distortion_change`` (area-weighted mean
+        ``|log K - log K_pred|``), ``sliding_assessed``; ``landmark_error_mean``,
+        ``landmark_error_max`` (µm; NaN without landmarks); ``ok`` and ``reason``.
     """
     _check_mesh(transferred, "transferred")
     _check_mesh(transferred, "transferred")
@@ -107,6 +197,10 @@ def transfer_qc(
             f"{reference.n_vertices} / {reference.n_faces}"
         )
     thr = _thresholds(thresholds)
+    from ._affine import check_landmarks
+
+    lm = check_landmarks(landmarks)
+    prediction = _check_prediction(prediction, reference.n_vertices)
     tgt = _Surface(target.vertices, target.faces)
     x = transferred.vertices
     f = transferred.faces
@@ -149,6 +243,8 @@ def transfer_qc(
         "conformal_max": float(Kf.max()) if len(Kf) else float("inf"),
         "angle_error_deg": float(ang.mean()),
     }
+    row.update(_sliding(reference, x, f, used, tgt, prediction, lm, K))
+    row.update(_landmark_error(reference, x, lm))
     lim_mean = thr.get("max_mean_distance_um", thr["max_mean_distance"] * h)
     lim_h = thr.get("max_hausdorff_um", thr["max_hausdorff"] * h)
     reasons = []
@@ -162,9 +258,49 @@ def transfer_qc(
         reasons.append("mirror flip")
     if not row["conformal_p99"] <= thr["max_conformal_p99"]:
         reasons.append(f"conformal distortion p99 {row['conformal_p99']:.3g} > {thr['max_conformal_p99']:.3g}")
+    lim_s = thr.get("max_sliding_um", thr["max_sliding"] * h)
+    if row["sliding_mean"] > lim_s:  # NaN (not assessed) never fails
+        reasons.append(f"sliding: {row['sliding_mean']:.3g} µm from the affine prediction on average > {lim_s:.3g} µm")
+    if row["distortion_change"] > thr["max_distortion_change"]:
+        reasons.append(f"sliding: distortion change {row['distortion_change']:.3g} > {thr['max_distortion_change']:.3g}")
+    lim_l = thr.get("max_landmark_error_um", thr["max_landmark_error"] * h)
+    if row["landmark_error_mean"] > lim_l:
+        reasons.append(f"landmarks missed by {row['landmark_error_mean']:.3g} µm on average > {lim_l:.3g} µm")
     row["ok"] = not reasons
     row["reason"] = "; ".join(reasons)
     return row
+
+
+def _sliding(reference, x, f, used, tgt, prediction, lm, K) -> dict:
+    """The sliding figures of :func:`transfer_qc` (NaN and ``sliding_assessed=False`` when
+    there is no prediction or it could not be computed)."""
+    from ..errors import EXPECTED_ERRORS
+
+    nan = float("nan")
+    out = dict(sliding_mean=nan, sliding_p95=nan, distortion_change=nan, sliding_assessed=False)
+    if prediction is None:
+        return out
+    try:
+        if isinstance(prediction, str):
+            p = _predict(reference, tgt, lm)
+        else:
+            p = tgt.closest(prediction)[2]
+    except EXPECTED_ERRORS:  # an alignment that fails is no verdict on the transfer
+        return out
+    e = np.linalg.norm(x[used] - p[used], axis=1)
+    Kp = map_distortion(reference.vertices, f, p)["conformal"]
+    a = face_areas(reference.vertices, f)
+    ok = np.isfinite(K) & np.isfinite(Kp) & (a > 0)
+    dc = float((a[ok] * np.abs(np.log(K[ok]) - np.log(Kp[ok]))).sum() / a[ok].sum()) if ok.any() else nan
+    return dict(sliding_mean=float(e.mean()), sliding_p95=float(np.percentile(e, 95)), distortion_change=dc,
+                sliding_assessed=True)
+
+
+def _landmark_error(reference, x, lm) -> dict:
+    if lm is None:
+        return dict(landmark_error_mean=float("nan"), landmark_error_max=float("nan"))
+    e = np.linalg.norm(_carry_points(reference, x, lm[0]) - lm[1], axis=1)
+    return dict(landmark_error_mean=float(e.mean()), landmark_error_max=float(e.max()))
 
 
 _QC_COLUMNS = [
@@ -191,6 +327,11 @@ _QC_COLUMNS = [
     "conformal_p99",
     "conformal_max",
     "angle_error_deg",
+    "sliding_mean",
+    "sliding_p95",
+    "distortion_change",
+    "landmark_error_mean",
+    "landmark_error_max",
     "rigid_scale",
     "rigid_mean_distance",
     "seconds",
