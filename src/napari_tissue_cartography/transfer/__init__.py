@@ -17,6 +17,10 @@ Methods
     relaxation of the displacement field (tangent-plane projections in between, one exact
     closest-point query at the end, so the vertices lie on the target); inverted triangles
     are detected against the target normals, repaired by local relaxation and reported.
+``"affine"``
+    The rigid (similarity) step, then an affine ICP (least-squares affine update: anisotropic
+    scale and shear, det > 0 and condition number ≤ 6 enforced), then the shrink-wrap: for a
+    reference of other proportions than the target (an atlas, another sample).
 ``"conformal"``
     Both surfaces are mapped conformally to a common domain according to their topology
     (one boundary loop: the unit disk; closed or several loops: the sphere, the holes being
@@ -24,7 +28,12 @@ Methods
     transformation (correspondences from the rigid pre-alignment), and each reference vertex
     is carried to the target triangle that covers its image.
 
-Quality control: :func:`transfer_qc` (one frame), :func:`qc_table`, :func:`plot_qc`.
+``landmarks=(ref_points, target_points)`` (µm, matched by order, ≥ 3 off one line) work with
+every method: their Procrustes fit starts the rigid step and they are weighted pairs in every
+ICP iteration.
+
+Quality control: :func:`transfer_qc` (one frame; it sees tangential sliding by comparing with
+:func:`predict_positions`, an affine alignment of its own), :func:`qc_table`, :func:`plot_qc`.
 :func:`transfer_with_report` returns the rigid transform and the inversion counts with the mesh.
 
 All coordinates are µm in (Z, Y, X) order, as everywhere in the package (docs/conventions.md).
@@ -37,7 +46,7 @@ structure and input checks), ``_rigid``, ``_shrinkwrap`` (with the inversion rep
 from ._api import METHODS, transfer_uv, transfer_with_report
 from ._rigid import RigidResult, rigid_align
 from .propagate import propagate_uv
-from .qc import QC_THRESHOLDS, plot_qc, qc_table, transfer_qc
+from .qc import QC_THRESHOLDS, plot_qc, predict_positions, qc_table, transfer_qc
 
 __all__ = [
     "transfer_uv",
@@ -45,6 +54,7 @@ __all__ = [
     "rigid_align",
     "RigidResult",
     "transfer_qc",
+    "predict_positions",
     "qc_table",
     "plot_qc",
     "propagate_uv",
