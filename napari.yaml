@@ -47,6 +47,9 @@ contributions:
     - id: napari-tissue-cartography.timelapse_widget
       title: Time-lapse
       python_name: napari_tissue_cartography.viewer._timelapse_widget:TimelapseWidget
+    - id: napari-tissue-cartography.transfer_widget
+      title: Align & transfer (meshes)
+      python_name: napari_tissue_cartography.viewer._transfer_widget:TransferWidget
     - id: napari-tissue-cartography.measure_widget
       title: Measure
       python_name: napari_tissue_cartography.viewer._measure_widget:MeasureWidget
@@ -90,6 +93,8 @@ contributions:
       display_name: 6 Save
     - command: napari-tissue-cartography.timelapse_widget
       display_name: 7 Time-lapse
+    - command: napari-tissue-cartography.transfer_widget
+      display_name: 7b Align & transfer (meshes)
     - command: napari-tissue-cartography.measure_widget
       display_name: 8 Measure
     - command: napari-tissue-cartography.distortion_widget

@@ -94,7 +94,7 @@ def _cmd_info(args) -> int:
 # movies: ntc batch, ntc transfer
 # ---------------------------------------------------------------------------------------------
 # the transfer methods, spelled here so that building the parser imports no geometry code
-_TRANSFER_METHODS = ("rigid", "shrinkwrap", "conformal")
+_TRANSFER_METHODS = ("rigid", "shrinkwrap", "conformal", "affine")
 
 
 def _cli_qc_thresholds(args) -> dict | None:

@@ -45,8 +45,8 @@ structure and input checks), ``_rigid``, ``_shrinkwrap`` (with the inversion rep
 
 from ._api import METHODS, transfer_uv, transfer_with_report
 from ._rigid import RigidResult, rigid_align
-from .propagate import propagate_uv
-from .qc import QC_THRESHOLDS, plot_qc, predict_positions, qc_table, transfer_qc
+from .propagate import propagate_uv, transfer_to_each
+from .qc import QC_THRESHOLDS, plot_qc, predict_positions, qc_in_words, qc_table, transfer_qc
 
 __all__ = [
     "transfer_uv",
@@ -58,6 +58,8 @@ __all__ = [
     "qc_table",
     "plot_qc",
     "propagate_uv",
+    "transfer_to_each",
+    "qc_in_words",
     "QC_THRESHOLDS",
     "METHODS",
 ]

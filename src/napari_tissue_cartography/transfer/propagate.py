@@ -15,7 +15,7 @@ from ._target import _check_mesh
 from ._affine import check_landmarks
 from .qc import _thresholds, predict_positions, qc_table, transfer_qc
 
-__all__ = ["propagate_uv"]
+__all__ = ["propagate_uv", "transfer_to_each"]
 
 _log = logging.getLogger(__name__)
 
@@ -238,3 +238,93 @@ def propagate_uv(
         if i not in rows:
             rows[i] = fail_row(i, None, f"not computed (direction={direction!r})")
     return meshes, qc_table([rows[i] for i in range(n)])
+
+
+def transfer_to_each(
+    reference: Mesh,
+    targets: Sequence[Mesh],
+    method: str = "shrinkwrap",
+    *,
+    reference_landmarks=None,
+    landmarks=None,
+    qc_thresholds: dict | None = None,
+    progress: Callable[[int, int, dict], None] | None = None,
+    cancel=None,
+    **options,
+):
+    """The reference transferred onto every target independently (one-to-all), a QC row each.
+
+    For surfaces of different samples (an atlas onto embryos) or frames all close to the
+    reference; :func:`propagate_uv` chains through a movie instead. Failures are rows, as in
+    :func:`propagate_uv`.
+
+    Parameters
+    ----------
+    reference : Mesh
+        With the UV map.
+    targets : sequence of Mesh
+    method : {"shrinkwrap", "rigid", "conformal", "affine"}
+    reference_landmarks : (K, 3) array, optional
+        Points picked on the reference, µm (Z, Y, X).
+    landmarks : sequence of (K, 3) arrays or None, optional
+        One per target (``None`` for a target without): its points matched by order with
+        ``reference_landmarks``.
+    qc_thresholds, progress, cancel, **options
+        As in :func:`propagate_uv`.
+
+    Returns
+    -------
+    meshes : list of Mesh or None
+    table : pandas.DataFrame
+        One row per target (``frame`` = its index, ``source_frame`` = -1).
+    """
+    _check_mesh(reference, "reference")
+    targets = list(targets)
+    n = len(targets)
+    if n == 0:
+        raise InputError("targets: the list of target meshes is empty")
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    unknown = set(options) - set(_TRANSFER_OPTIONS)
+    if unknown:
+        raise InputError(f"options: unknown transfer option(s) {sorted(unknown)}; expected some of {_TRANSFER_OPTIONS}")
+    opts = _check_options(method, **{**_TRANSFER_DEFAULTS, **options})
+    _thresholds(qc_thresholds)
+    for i, fr in enumerate(targets):
+        if not isinstance(fr, Mesh):
+            raise InputError(f"targets[{i}]: expected a Mesh, got {type(fr).__name__}")
+    lms = _check_frame_landmarks(landmarks, n)
+    ref_lm = None if reference_landmarks is None else _check_frame_landmarks([reference_landmarks], 1)[0]
+    pairs = [None if (ref_lm is None or lm is None) else check_landmarks((ref_lm, lm), f"landmarks[{i}]")
+             for i, lm in enumerate(lms)]
+    if reference.uv is None:
+        raise InputError("reference: the mesh has no UV map to transfer")
+    meshes: list[Mesh | None] = [None] * n
+    rows = []
+    for i, tg in enumerate(targets):
+        if _cancelled(cancel):
+            rows.append({"frame": i, "source_frame": None, "method": method, "ok": False, "reason": "cancelled"})
+            continue
+        t0 = time.perf_counter()
+        try:
+            _check_mesh(tg, f"targets[{i}]")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # in the QC row
+                out, rep = _transfer(reference, tg, dict(opts, landmarks=pairs[i]))
+            pred = rep["prealigned_vertices"] if method == "affine" else "affine"
+            row = transfer_qc(out, tg, reference, thresholds=qc_thresholds, prediction=pred, landmarks=pairs[i])
+            row.update(frame=i, source_frame=-1, method=method,
+                       inverted_repaired=rep["inverted_found"] - rep["inverted_remaining"],
+                       rigid_scale=rep["rigid_scale"], rigid_mean_distance=rep["rigid_mean_distance"])
+            meshes[i] = out
+        except Cancelled:
+            raise
+        except EXPECTED_ERRORS as e:
+            row = {"frame": i, "source_frame": -1, "method": method, "ok": False, "reason": f"{type(e).__name__}: {e}"}
+        row["seconds"] = time.perf_counter() - t0
+        if not row["ok"]:
+            warnings.warn(f"transfer_to_each: target {i} failed QC: {row['reason']}", RuntimeWarning, stacklevel=2)
+        rows.append(row)
+        if progress is not None:
+            progress(i + 1, n, row)
+    return meshes, qc_table(rows)

@@ -15,7 +15,7 @@ from ..types import Mesh
 from ._shrinkwrap import _orientation_measure
 from ._target import _check_mesh, _mean_edge, _referenced, _Surface
 
-__all__ = ["QC_THRESHOLDS", "transfer_qc", "predict_positions", "qc_table", "plot_qc"]
+__all__ = ["QC_THRESHOLDS", "transfer_qc", "predict_positions", "qc_in_words", "qc_table", "plot_qc"]
 
 #: Default pass/fail thresholds of :func:`transfer_qc`. Distances are in units of the target's
 #: mean edge length ``h`` unless given in µm by the caller (``max_mean_distance_um`` etc.).
@@ -301,6 +301,39 @@ def _landmark_error(reference, x, lm) -> dict:
         return dict(landmark_error_mean=float("nan"), landmark_error_max=float("nan"))
     e = np.linalg.norm(_carry_points(reference, x, lm[0]) - lm[1], axis=1)
     return dict(landmark_error_mean=float(e.mean()), landmark_error_max=float(e.max()))
+
+
+def qc_in_words(row: dict, name: str | None = None) -> str:
+    """One line on a QC row for people: the verdict, the distance to the target, flipped
+    triangles, sliding (and the landmarks when there are some), in µm.
+
+    >>> qc_in_words({"ok": True, "mean_distance": 0.01, "hausdorff": 0.5, "inverted": 0,
+    ...              "sliding_mean": 0.2, "edge_length": 1.9}, "frame 1")
+    'frame 1: OK: on the target (mean 0.01 µm, max 0.50 µm); 0 flipped triangles; no sliding (0.20 µm from the affine prediction, edge 1.90 µm)'
+    """
+    def num(key):
+        try:
+            v = float(row.get(key, float("nan")))
+        except (TypeError, ValueError):
+            return float("nan")
+        return v
+
+    head = f"{name}: " if name else ""
+    if "mean_distance" not in row:  # the transfer itself failed
+        return f"{head}FAILED: {row.get('reason', 'no result')}"
+    parts = [f"on the target (mean {num('mean_distance'):.2f} µm, max {num('hausdorff'):.2f} µm)",
+             f"{int(row.get('inverted', 0))} flipped triangle{'s' if int(row.get('inverted', 0)) != 1 else ''}"]
+    s, h = num("sliding_mean"), num("edge_length")
+    if math.isfinite(s):
+        slid = "reason" in row and "sliding" in str(row.get("reason"))
+        parts.append(f"{'SLIDING' if slid else 'no sliding'} ({s:.2f} µm from the affine prediction, edge {h:.2f} µm)")
+    else:
+        parts.append("sliding not assessed")
+    le = num("landmark_error_mean")
+    if math.isfinite(le):
+        parts.append(f"landmarks within {le:.2f} µm")
+    verdict = "OK" if row.get("ok") else f"FAILED ({row.get('reason')})"
+    return f"{head}{verdict}: " + "; ".join(parts)
 
 
 _QC_COLUMNS = [

@@ -21,6 +21,7 @@ STAGES = (
     ("5 Vertex shading", "shading", "._shading_widget:ShadingWidget"),
     ("6 Save", "save", "._save_widget:SaveWidget"),
     ("7 Time-lapse", "timelapse", "._timelapse_widget:TimelapseWidget"),
+    ("7b Align & transfer (meshes)", "transfer", "._transfer_widget:TransferWidget"),
     ("8 Measure", "measure", "._measure_widget:MeasureWidget"),
     ("9 Distortion", "distortion", "._measure_widget:DistortionWidget"),
 )
@@ -44,7 +45,7 @@ class TissueCartographyWidget(QWidget):
     """One dock holding every stage widget (pages of a tool box, in pipeline order).
 
     The stage widgets are attributes (``load``, ``mesh``, ``uv``, ``project``, ``shading``,
-    ``save``, ``timelapse``, ``measure``, ``distortion``); :meth:`show_stage` opens a page.
+    ``save``, ``timelapse``, ``transfer``, ``measure``, ``distortion``); :meth:`show_stage` opens a page.
     """
 
     def __init__(self, napari_viewer):
