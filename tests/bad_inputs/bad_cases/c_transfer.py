@@ -188,3 +188,118 @@ def propagate_long_chain_no_folds():
     assert all(m is not None for m in meshes), table[["frame", "ok", "reason"]]
     assert int(table["inverted"].max()) == 0, table["inverted"].tolist()
     assert bool(table["ok"].all()), table[["frame", "reason"]]
+
+
+# --- method="affine", landmarks=, the sliding QC, transfer_to_each ---
+
+def _lm(ref, idx=(0, 15, 40, 77, 120)):
+    p = ref.vertices[list(idx)]
+    return p, p + 0.5
+
+
+@case("transfer", ok=True)
+def transfer_affine_onto_stretched_sphere():
+    ref = sphere()
+    c = ref.vertices.mean(0)
+    tgt = ntc.Mesh((ref.vertices - c) * [1.3, 1.0, 0.85] + c, ref.faces)
+    m, rep = ntc.transfer_with_report(ref, tgt, method="affine")
+    assert rep["affine_det"] > 0 and rep["inverted_remaining"] == 0
+    assert np.abs(m.vertices - tgt.vertices).max() < 0.5
+
+
+@case("transfer", raises=(InputError, r"landmarks: expected a pair"))
+def transfer_landmarks_not_a_pair():
+    ref = sphere()
+    ntc.transfer_uv(ref, sphere_plain(), method="affine", landmarks=ref.vertices[:4])
+
+
+@case("transfer", raises=(InputError, r"landmarks: .*\(K, 3\)"))
+def transfer_landmarks_2d():
+    ref = sphere()
+    ntc.transfer_uv(ref, sphere_plain(), landmarks=(ref.vertices[:4, :2], ref.vertices[:4, :2]))
+
+
+@case("transfer", raises=(InputError, r"landmarks: expected at least 3 pairs"))
+def transfer_landmarks_two_pairs():
+    ref = sphere()
+    ntc.transfer_uv(ref, sphere_plain(), method="rigid", landmarks=(ref.vertices[:2], ref.vertices[:2]))
+
+
+@case("transfer", raises=(InputError, r"landmarks: .*NaN"))
+def transfer_landmarks_nan():
+    ref = sphere()
+    a, b = _lm(ref)
+    b = b.copy()
+    b[1, 2] = np.nan
+    ntc.transfer_uv(ref, sphere_plain(), method="conformal", landmarks=(a, b))
+
+
+@case("transfer", raises=(InputError, r"landmarks: the target points are collinear"))
+def transfer_landmarks_collinear():
+    ref = sphere()
+    a, _ = _lm(ref)
+    line = np.outer(np.arange(5.0), [1.0, 2.0, 3.0])
+    ntc.transfer_uv(ref, sphere_plain(), landmarks=(a, line))
+
+
+@case("transfer", raises=(InputError, r"landmarks: 5 reference points but 4"))
+def transfer_landmarks_mismatched():
+    ref = sphere()
+    a, b = _lm(ref)
+    ntc.transfer_uv(ref, sphere_plain(), method="affine", landmarks=(a, b[:4]))
+
+
+@case("transfer", raises=(InputError, r"landmark_weight"))
+def transfer_landmark_weight_negative():
+    ntc.transfer_uv(sphere(), sphere_plain(), landmark_weight=-1.0)
+
+
+@case("transfer", ok=True)
+def transfer_landmarks_every_method():
+    ref = sphere()
+    tgt = ntc.Mesh(ref.vertices + 2.0, ref.faces)
+    a = ref.vertices[[0, 15, 40, 77, 120]]
+    for method in ("rigid", "shrinkwrap", "conformal", "affine"):
+        m = ntc.transfer_uv(ref, tgt, method=method, landmarks=(a, a + 2.0))
+        assert np.abs(m.vertices - tgt.vertices).max() < 0.5, method
+
+
+@case("transfer", raises=(InputError, r"prediction"))
+def transfer_qc_prediction_wrong_shape():
+    ref = sphere()
+    ntc.transfer_qc(ref, ref, ref, prediction=np.zeros((4, 3)))
+
+
+@case("transfer", raises=(InputError, r"landmarks"))
+def transfer_qc_landmarks_one_side():
+    ref = sphere()
+    ntc.transfer_qc(ref, ref, ref, landmarks=(ref.vertices[:4],))
+
+
+@case("transfer", raises=(InputError, r"landmarks: expected one entry per frame"))
+def propagate_landmarks_wrong_count():
+    ref = sphere()
+    ntc.propagate_uv(ref, 0, [sphere_plain(), sphere_plain()], landmarks=[ref.vertices[:4]])
+
+
+@case("transfer", raises=(InputError, r"targets"))
+def transfer_to_each_no_targets():
+    from napari_tissue_cartography.transfer import transfer_to_each
+
+    transfer_to_each(sphere(), [])
+
+
+@case("transfer", raises=(InputError, r"landmarks\[0\]"))
+def transfer_to_each_landmarks_bad_shape():
+    from napari_tissue_cartography.transfer import transfer_to_each
+
+    ref = sphere()
+    transfer_to_each(ref, [sphere_plain()], reference_landmarks=ref.vertices[:4],
+                     landmarks=[np.zeros((4, 2))])
+
+
+@case("transfer", raises=(InputError, r"target"))
+def predict_positions_target_not_a_mesh():
+    from napari_tissue_cartography.transfer import predict_positions
+
+    predict_positions(sphere(), "target.obj")
