@@ -157,10 +157,16 @@ def _affine_align(
         raise ComputationError("affine alignment: the initial transform is improper (det <= 0)")
     b = np.asarray(b0, dtype=np.float64)
     lm = landmarks
+    # target samples are paired with the nearest reference vertex in reference coordinates
+    # (through the inverse map): one tree for all iterations instead of one per iteration
+    kr = cKDTree(Vu, balanced_tree=False, compact_nodes=False)
+
+    def nearest_ref(A, b):
+        return kr.query((Pt - b) @ np.linalg.inv(A).T)[1]
 
     def cost(A, b):
         da = np.sqrt(tgt.closest(P @ A.T + b)[0]).mean()
-        db, _ = cKDTree(Vu @ A.T + b).query(Pt)
+        db = np.linalg.norm(Vu[nearest_ref(A, b)] @ A.T + b - Pt, axis=1)
         return float(0.5 * (da + db.mean()))
 
     clipped = False
@@ -168,7 +174,7 @@ def _affine_align(
     for it in range(1, max_iterations + 1):
         X = P @ A.T + b
         _, _, C = tgt.closest(X)
-        _, ib = cKDTree(Vu @ A.T + b).query(Pt)
+        ib = nearest_ref(A, b)
         src = np.concatenate([P, Vu[ib]])
         dst = np.concatenate([C, Pt])
         e = np.linalg.norm(np.concatenate([X - C, Vu[ib] @ A.T + b - Pt]), axis=1)

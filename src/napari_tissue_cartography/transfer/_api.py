@@ -149,6 +149,10 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
                       affine_mean_distance=aff["mean_distance"], affine_iterations=aff["iterations"],
                       affine_clipped=aff["clipped"])
     report["prealigned_vertices"] = x0
+    if opts.get("predict"):
+        # the affine prediction the QC's sliding check compares with, from this rigid step
+        # (the one predict_positions would compute again)
+        report["predicted_vertices"] = x0 if method == "affine" else _prealign_affine(reference, tgt, rig, opts)["vertices"]
     if method == "rigid":
         x = rig.vertices
     else:

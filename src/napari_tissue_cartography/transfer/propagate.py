@@ -13,7 +13,7 @@ from ..types import Mesh
 from ._api import METHODS, _check_options, _transfer, transfer_with_report
 from ._target import _check_mesh
 from ._affine import check_landmarks
-from .qc import _thresholds, predict_positions, qc_table, transfer_qc
+from .qc import _thresholds, qc_table, transfer_qc
 
 __all__ = ["propagate_uv", "transfer_to_each"]
 
@@ -202,12 +202,11 @@ def propagate_uv(
                 with warnings.catch_warnings():
                     # what the transfer warns about (remaining inversions) is in the QC row
                     warnings.simplefilter("ignore", RuntimeWarning)
-                    out, rep = _transfer(source_mesh, frames[i], dict(opts, landmarks=pair(src, i)))
+                    out, rep = _transfer(source_mesh, frames[i], dict(opts, landmarks=pair(src, i), predict=True))
                 # the sliding check compares with an affine alignment of the *source* frame
                 # (frame-to-frame motion is near affine; the key frame may be far away)
-                pred = rep["prealigned_vertices"] if method == "affine" else predict_positions(
-                    source_mesh, frames[i], landmarks=pair(src, i), seed=opts["seed"])
-                row = transfer_qc(out, frames[i], reference, thresholds=qc_thresholds, prediction=pred,
+                row = transfer_qc(out, frames[i], reference, thresholds=qc_thresholds,
+                                  prediction=rep["predicted_vertices"],
                                   landmarks=pair(k, i))
                 row.update(
                     frame=i,
@@ -310,9 +309,9 @@ def transfer_to_each(
             _check_mesh(tg, f"targets[{i}]")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # in the QC row
-                out, rep = _transfer(reference, tg, dict(opts, landmarks=pairs[i]))
-            pred = rep["prealigned_vertices"] if method == "affine" else "affine"
-            row = transfer_qc(out, tg, reference, thresholds=qc_thresholds, prediction=pred, landmarks=pairs[i])
+                out, rep = _transfer(reference, tg, dict(opts, landmarks=pairs[i], predict=True))
+            row = transfer_qc(out, tg, reference, thresholds=qc_thresholds, prediction=rep["predicted_vertices"],
+                              landmarks=pairs[i])
             row.update(frame=i, source_frame=-1, method=method,
                        inverted_repaired=rep["inverted_found"] - rep["inverted_remaining"],
                        rigid_scale=rep["rigid_scale"], rigid_mean_distance=rep["rigid_mean_distance"])
