@@ -93,18 +93,27 @@ def test_tangential_slide_fails_the_qc_a_correct_transfer_passes():
     assert q1["ok"], q1["reason"]
 
 
+# turned by 2.6 rad about (nearly) the long axis: the symmetric copy turned by π less is nearer
+# the identity, which the rigid step prefers among equally good fits
+R2 = _rot([2.6, 0.2, 0.1])
+
+
+def _affine2(v):
+    return v @ (R2 @ STRETCH).T + T1
+
+
 def _plain_case():
     ref = ellipsoid_mesh((0, 0, 0), (30.0, 20.0, 15.0), 40, 80)  # symmetric: 4 proper self-maps
     ico = trimesh.creation.icosphere(4)
-    tgt = ntc.Mesh(_affine(np.asarray(ico.vertices) * [30.0, 20.0, 15.0]), np.asarray(ico.faces))
+    tgt = ntc.Mesh(_affine2(np.asarray(ico.vertices) * [30.0, 20.0, 15.0]), np.asarray(ico.faces))
     idx = [0, 400, 1500, 2500, 3000]
     lm_ref = ref.vertices[idx]
-    return ref, tgt, (lm_ref, _affine(lm_ref))
+    return ref, tgt, (lm_ref, _affine2(lm_ref))
 
 
 def test_landmarks_pick_the_right_one_of_symmetric_solutions():
     ref, tgt, lm = _plain_case()
-    truth = _affine(ref.vertices)
+    truth = _affine2(ref.vertices)
     without = _err(ntc.transfer_uv(ref, tgt, method="affine"), truth).mean()
     out, rep = ntc.transfer_with_report(ref, tgt, method="affine", landmarks=lm)
     e = _err(out, truth)
@@ -171,7 +180,7 @@ def test_propagate_with_landmarks_per_frame():
     ref, tgt, lm = _plain_case()
     meshes, table = ntc.propagate_uv(ref, 0, [ref, tgt], "affine", landmarks=[lm[0], lm[1]])
     assert bool(table["ok"].all()), table["reason"].tolist()
-    assert _err(meshes[1], _affine(ref.vertices)).mean() <= 3.0
+    assert _err(meshes[1], _affine2(ref.vertices)).mean() <= 3.0
     assert table.loc[1, "landmark_error_mean"] < 1.0 and table.loc[1, "sliding_mean"] < 0.5
     with pytest.raises(InputError, match="one entry per frame"):
         ntc.propagate_uv(ref, 0, [ref, tgt], "affine", landmarks=[lm[0]])

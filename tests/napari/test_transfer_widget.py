@@ -19,7 +19,9 @@ from napari_tissue_cartography.transfer._rigid import _rotvec
 trimesh = pytest.importorskip("trimesh")
 
 AXES = np.array([30.0, 20.0, 15.0])
-A = _rotvec([0.3, -0.5, 0.8]) @ np.diag([1.3, 1.0, 0.85])
+# turned by 2.6 rad about (nearly) the long axis: without landmarks the rigid step prefers the
+# symmetric copy turned by π less (nearer the identity)
+A = _rotvec([2.6, 0.2, 0.1]) @ np.diag([1.3, 1.0, 0.85])
 SHIFT = np.array([40.0, -6.0, 4.0])
 LM_IDX = [0, 120, 400, 700, 1000]
 IMAGES = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "images")
@@ -141,3 +143,38 @@ def test_bad_input_and_cancel(scene, wait_widget, errors):
     w.cancel()
     wait_widget(w, 180_000)
     assert not any(lay.name.endswith("(UV)") for lay in viewer.layers)
+
+
+def test_chain_over_a_t_stack_surface(scene, wait_widget, errors):
+    """One Surface layer with 4D vertices (T, Z, Y, X) is a movie of surfaces: chain backward
+    from the last frame."""
+    from napari_tissue_cartography.viewer._transfer_widget import split_time_surface
+
+    viewer, w, ref, _ = scene
+    frames = [ntc.Mesh(ref.vertices * (1 + 0.04 * t) + [1.5 * t, 0, 0], ref.faces) for t in range(3)]
+    verts = np.concatenate([np.c_[np.full(len(m.vertices), t), m.vertices] for t, m in enumerate(frames)])
+    faces = np.concatenate([m.faces + t * len(ref.vertices) for t, m in enumerate(frames)])
+    parts = split_time_surface(verts, faces)
+    assert len(parts) == 3 and all(np.array_equal(f, ref.faces) for _, f in parts)
+    np.testing.assert_allclose(parts[2][0], frames[2].vertices)
+    viewer.add_surface((verts, faces), name="stack")
+    # the reference lies on the last frame
+    from napari_tissue_cartography.viewer._layers import mesh_to_surface_tuple
+
+    data, kw, _ = mesh_to_surface_tuple(ref.copy(vertices=frames[2].vertices), "key")
+    viewer.add_surface(data, **kw)
+    w.reference.value = viewer.layers["key"]
+    w.targets.value = [viewer.layers["stack"]]
+    w.mode.value = "chain"
+    w.key_frame.value = 2
+    w.direction.value = "backward"
+    w.method.value = "shrinkwrap"
+    w.run()
+    wait_widget(w, 180_000)
+    assert not errors(), errors()
+    assert list(w.qc_table["target"]) == ["stack t=0", "stack t=1", "stack t=2"]
+    assert bool(w.qc_table["ok"].all()), w.qc_table["reason"].tolist()
+    for t in (0, 1):
+        out = viewer.layers[f"stack t={t} (UV)"].metadata["ntc_mesh"]
+        assert np.abs(out.vertices - frames[t].vertices).max() < 0.5
+    assert "stack t=2 (UV)" not in viewer.layers

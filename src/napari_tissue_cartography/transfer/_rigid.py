@@ -96,6 +96,11 @@ def _similarity(P, Q, w=None, scale=True):
     return R, s, t
 
 
+def _angle(R) -> float:
+    """Rotation angle (radians) of a proper rotation matrix."""
+    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))
+
+
 def _matrix(R, s, t):
     M = np.eye(4)
     M[:3, :3] = s * R
@@ -331,9 +336,14 @@ def _rigid_align(
 
     # the inertia frame leaves near-ties between sign choices for shapes with weak features:
     # refine every close candidate and keep the best fit
+    # a shape with symmetries (an ellipsoid) ties several candidates: the one nearest the
+    # identity is tried first and wins a near-tie below (frames of a movie share coordinates;
+    # a 180° turn between two frames would flip the map while every distance looks perfect)
+    close = [c for c in proper if c[1] <= 1.25 * proper[0][1] + 1e-3 * radius]
+    close = [min(close, key=lambda c: _angle(c[2]))] + close
     tries = []
-    for c in proper:
-        if c[1] <= 1.25 * proper[0][1] and all(np.abs(c[2] - o[2]).max() > 0.2 for o in tries):
+    for c in close:
+        if all(np.abs(c[2] - o[2]).max() > 0.2 for o in tries):
             tries.append(c)
     tries = tries[:3]
     if landmarks is not None:
@@ -346,7 +356,8 @@ def _rigid_align(
         tries = [(True, 0.0, Rl, tl if scale else landmarks[1].mean(0) - Rl @ landmarks[0].mean(0))]
         s0 = sl if scale else 1.0
     fits = [run_icp(c[2], s0, c[3], Vr, nr, kr) for c in tries]
-    R, s, t, it, _ = min(fits, key=lambda f: f[4])
+    best = min(f[4] for f in fits)
+    R, s, t, it, _ = min((f for f in fits if f[4] <= 1.02 * best + 1e-3 * radius), key=lambda f: _angle(f[0]))
     Pr = Vr[sr]
     # with landmarks the orientation is the user's (a mirrored landmark set fits badly and
     # fails the overlap check); without, the inertia frames decide whether to test a mirror
