@@ -84,14 +84,18 @@ def test_one_to_all_with_landmarks(scene, wait_widget, errors):
     viewer.add_surface(data, translate=(0, 0, -80), **kw)
     for name in ("atlas", "embryo", "atlas landmarks"):
         viewer.layers[name].visible = False
-    viewer.dims.ndisplay = 3
-    getattr(viewer, "scene", viewer).camera.angles = (0, 0, 90)
-    viewer.reset_view()
     QApplication.processEvents()
-    viewer.screenshot(os.path.join(IMAGES, "transfer_widget_result.png"), canvas_only=True)
     img = w.native.grab().toImage()
     img.save(os.path.join(IMAGES, "transfer_widget.png"))
     assert img.width() > 100 and img.height() > 300
+    # the canvas alone, wide: the dock is closed for the picture
+    viewer.window.remove_dock_widget("all")
+    viewer.window._qt_window.resize(1100, 650)
+    viewer.dims.ndisplay = 3
+    getattr(viewer, "scene", viewer).camera.angles = (0, 20, 90)
+    viewer.reset_view()
+    QApplication.processEvents()
+    viewer.screenshot(os.path.join(IMAGES, "transfer_widget_result.png"), canvas_only=True)
 
 
 def test_without_landmarks_the_symmetric_copy_is_flagged_by_nothing_but_the_truth(scene, wait_widget):
