@@ -182,3 +182,15 @@ def test_chain_over_a_t_stack_surface(scene, wait_widget, errors):
         out = viewer.layers[f"stack t={t} (UV)"].metadata["ntc_mesh"]
         assert np.abs(out.vertices - frames[t].vertices).max() < 0.5
     assert "stack t=2 (UV)" not in viewer.layers
+
+
+def test_transfer_surfaces_for_scripts(scene):
+    """The viewer API function behind the widget: same layers, same QC."""
+    from napari_tissue_cartography import viewer as ntv
+
+    viewer, _, ref, _ = scene
+    layers, table = ntv.transfer_surfaces(viewer, viewer.layers["atlas"], [viewer.layers["embryo"]])
+    assert [lay.name for lay in layers] == ["embryo (UV)"] and layers[0].visible
+    assert bool(table["ok"].all()) and table.loc[0, "landmark_error_mean"] < 1.0
+    out = layers[0].metadata["ntc_mesh"]
+    assert np.linalg.norm(out.vertices - affine(ref.vertices), axis=1).mean() <= 3.0

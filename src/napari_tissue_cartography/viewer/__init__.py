@@ -32,6 +32,7 @@ from ._api import (
 )
 from ._measure import annotations_to_3d, measure_movie_labels
 from ._steps import SEGMENT_METHODS, SURFACE_KINDS, UV_METHODS, parse_offsets, uv_distortion
+from ._transfer import transfer_surfaces
 
 __all__ = [
     "load_sample",
@@ -48,6 +49,7 @@ __all__ = [
     "measure_movie_labels",
     "annotations_to_3d",
     "show_pipeline",
+    "transfer_surfaces",
     "parse_offsets",
     "uv_distortion",
     "UV_METHODS",

@@ -12,7 +12,8 @@ Landmarks: one Points layer per surface, named ``"<surface name> landmarks"`` (t
 landmark layers* button makes them, picking on the surface in 3D); the k-th point of each
 layer is the same anatomical place. They constrain the alignment of every method.
 
-The widget only reads its inputs and runs :func:`mesh_transfer_step` in a worker (progress,
+The widget only reads its inputs and runs :func:`._transfer.mesh_transfer_step` (the step,
+also behind :func:`napari_tissue_cartography.viewer.transfer_surfaces`) in a worker (progress,
 cancel); the QC is shown in words per target and as a table, and the results are Surface
 layers ``"<target> (UV)"`` with the UV map and the QC row in their metadata, visible.
 """
@@ -24,113 +25,24 @@ import threading
 import numpy as np
 from magicgui.widgets import CheckBox, ComboBox, Label, PushButton, Select, SpinBox, Table, TextEdit
 
-from ..errors import Cancelled, InputError
+from ..errors import InputError
 from ..transfer import METHODS
 from ._base import _StepWidget
-from ._layers import layer_kind, surface_to_mesh
+from ._layers import layer_kind
+from ._transfer import (  # noqa: F401 -- the step and its helpers, re-exported for the widget's users
+    DIRECTIONS,
+    TRANSFER_MODES,
+    landmark_layer_name,
+    mesh_transfer_step,
+    split_time_surface,
+    transfer_inputs,
+    uv_checker,
+)
 
 __all__ = ["TransferWidget", "mesh_transfer_step", "TRANSFER_MODES", "landmark_layer_name"]
 
-TRANSFER_MODES = ("one-to-all", "chain")
-DIRECTIONS = ("both", "forward", "backward")
 _QC_SHOWN = ["target", "ok", "mean_distance", "hausdorff", "inverted", "sliding_mean", "distortion_change",
              "landmark_error_mean", "reason"]
-
-
-def landmark_layer_name(surface_name: str) -> str:
-    """The name of the Points layer holding the landmarks of a surface."""
-    return f"{surface_name} landmarks"
-
-
-def split_time_surface(vertices, faces):
-    """A T-stack (vertices (N, 4) with the frame index first) → one (vertices (V, 3), faces)
-    per frame, in frame order."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    out = []
-    for t in np.unique(v[:, 0]):
-        sel = v[:, 0] == t
-        new = np.full(len(v), -1, np.int64)
-        new[sel] = np.arange(int(sel.sum()))
-        ff = f[sel[f].all(1)]
-        out.append((v[sel, 1:], new[ff]))
-    return out
-
-
-def uv_checker(squares: int = 8, size: int = 256) -> np.ndarray:
-    """An RGB checker texture (size, size, 3) in [0, 1] whose hue runs along u and brightness
-    along v: on a surface it shows where the UV map lies, and which way round."""
-    import colorsys
-
-    u = (np.arange(size) + 0.5) / size
-    cu = np.floor(u * squares).astype(int)
-    hue = np.array([colorsys.hsv_to_rgb(k / squares, 0.65, 1.0) for k in range(squares)])[cu]  # (W, 3)
-    on = ((cu[None, :] + cu[:, None]) % 2 == 0)[..., None]  # rows are v (row 0 at v = 1)
-    shade = np.linspace(1.0, 0.55, size)[:, None, None]
-    return np.where(on, hue[None] * shade, 0.15 + 0.1 * shade).astype(np.float32)
-
-
-def mesh_transfer_step(reference, targets, *, names, mode="one-to-all", key_frame=0, direction="both",
-                       method="affine", scale=True, reference_landmarks=None, landmarks=None, cancel=None,
-                       checker=True):
-    """Step generator of the widget: yields progress messages, returns ``(layer tuples, qc table, words)``.
-
-    ``targets`` are Meshes named by ``names``; ``landmarks`` one (K, 3) array or None per
-    target. One-to-all: :func:`~napari_tissue_cartography.transfer.transfer_to_each`; chain:
-    :func:`~napari_tissue_cartography.transfer.propagate_uv` from ``targets[key_frame]``
-    (the reference's own landmarks are those of the key frame when the key target has none).
-    Each result is a Surface layer tuple ``"<name> (UV)"`` with ``metadata["ntc_qc_row"]``
-    (and the mesh with its UV map in ``metadata["ntc_mesh"]``), textured with
-    :func:`uv_checker` when ``checker``.
-
-    Raises
-    ------
-    Cancelled
-        ``cancel`` was set before the end (nothing is returned).
-    """
-    from ..transfer import propagate_uv, qc_in_words, transfer_to_each
-    from ._layers import mesh_to_surface_tuple
-    from ._timelapse_widget import _pump
-
-    if mode not in TRANSFER_MODES:
-        raise InputError(f"mode: expected one of {TRANSFER_MODES}, got {mode!r}")
-    if direction not in DIRECTIONS:
-        raise InputError(f"direction: expected one of {DIRECTIONS}, got {direction!r}")
-    n = len(targets)
-    yield f"transferring onto {n} surface{'s' if n != 1 else ''} ({mode}, {method})"
-
-    def job(put):
-        def tick(d, tot, row):
-            i = int(row["frame"])
-            put(f"transfer {d}/{tot}: {names[i]} ({'ok' if row.get('ok') else 'FAILED'})")
-
-        if mode == "one-to-all":
-            return transfer_to_each(reference, targets, method, reference_landmarks=reference_landmarks,
-                                    landmarks=landmarks, progress=tick, cancel=cancel, scale=scale)
-        lms = landmarks
-        if lms is not None and reference_landmarks is not None and lms[key_frame] is None:
-            lms = list(lms)
-            lms[key_frame] = reference_landmarks
-        return propagate_uv(reference, key_frame, targets, method, direction=direction, landmarks=lms,
-                            progress=tick, cancel=cancel, scale=scale)
-
-    meshes, table = yield from _pump(job, cancel)
-    if (table["reason"].astype(str) == "cancelled").any():
-        raise Cancelled("align & transfer: cancelled; nothing was added")
-    yield "making layers"
-    table.insert(1, "target", [names[int(i)] for i in table["frame"]])
-    rows = table.to_dict("records")
-    words = [qc_in_words(r, names[int(r["frame"])]) for r in rows]
-    tuples = []
-    for i, m in enumerate(meshes):
-        if m is None or (mode == "chain" and i == key_frame):
-            continue  # the key frame's map is the reference itself
-        data, kw, lt = mesh_to_surface_tuple(m, f"{names[i]} (UV)", metadata={"ntc_qc_row": rows[i]},
-                                             texture=uv_checker() if checker else None)
-        kw["visible"] = True
-        tuples.append((data, kw, lt))
-    return tuples, table, words
-
 
 class TransferWidget(_StepWidget):
     """Carry a UV map from a reference Surface layer onto other Surface layers (no volumes)."""
@@ -185,62 +97,25 @@ class TransferWidget(_StepWidget):
 
     # inputs -----------------------------------------------------------------------------
     def _surfaces(self):
-        """The chosen reference and the targets in layer order: [(layer, name, vertices, faces)]."""
-        lays = [lay for lay in self.viewer.layers if lay in list(self.targets.value or [])]
-        if not lays:
-            raise InputError("targets: select the Surface layers to transfer onto")
-        if self.reference.value is None:
-            raise InputError("reference: choose the Surface layer with the UV map")
-        return lays
-
-    def _landmarks(self, name):
-        from ._api import _points_world
-
-        if not self.use_landmarks.value:
-            return None
-        lname = landmark_layer_name(name)
-        if lname not in self.viewer.layers:
-            return None
-        pts = _points_world(self.viewer.layers[lname])
-        return pts if len(pts) else None
+        """The chosen target layers in layer-list order."""
+        chosen = list(self.targets.value or [])
+        return [lay for lay in self.viewer.layers if lay in chosen]
 
     def _inputs(self):
-        lays = self._surfaces()
-        ref = surface_to_mesh(self.reference.value, require_uv=True)
-        targets, names, lms = [], [], []
-        if len(lays) == 1 and np.asarray(lays[0].data[0]).shape[1] == 4:  # a T-stack of surfaces
-            from ..types import Mesh
-
-            base = lays[0].name
-            lm_all = self._landmarks(base)
-            for t, (v, f) in enumerate(split_time_surface(lays[0].data[0], lays[0].data[1])):
-                v = v * np.asarray(lays[0].scale)[-3:] + np.asarray(lays[0].translate)[-3:]
-                targets.append(Mesh(v, f, name=f"{base} t={t}"))
-                names.append(f"{base} t={t}")
-                lms.append(self._landmarks(f"{base} t={t}") if lm_all is None else None)
-        else:
-            for lay in lays:
-                targets.append(surface_to_mesh(lay))
-                names.append(lay.name)
-                lms.append(self._landmarks(lay.name))
-        ref_lm = self._landmarks(self.reference.value.name)
-        if all(lm is None for lm in lms):  # no target has landmarks: the reference's alone pair with nothing
-            lms, ref_lm = None, None
-        k = int(self.key_frame.value)
-        if self.mode.value == "chain" and not 0 <= k < len(targets):
-            raise InputError(f"key frame: {k} is out of range for {len(targets)} targets")
-        return ref, targets, names, lms, ref_lm
+        return transfer_inputs(self.viewer, self.reference.value, self._surfaces(),
+                               use_landmarks=bool(self.use_landmarks.value), mode=self.mode.value,
+                               key_frame=int(self.key_frame.value))
 
     def add_landmark_layers(self, _=None):
         """Add an empty landmark Points layer for the reference and each target that has none
         (click on the surface in 3D to pick; the k-th point of each layer must be the same place)."""
         from ._api import add_seam_points_layer
 
-        try:
-            lays = [self.reference.value] + self._surfaces()
-        except InputError as exc:
-            self._fail(exc)
+        lays = self._surfaces()
+        if self.reference.value is None or not lays:
+            self._fail(InputError("targets: choose the reference and select the target Surface layers first"))
             return []
+        lays = [self.reference.value] + lays
         added = []
         for lay in dict.fromkeys(lays):
             name = landmark_layer_name(lay.name)
