@@ -174,3 +174,48 @@ def parse_offsets_inverted_range():
     from napari_tissue_cartography import viewer as ntv
 
     ntv.parse_offsets("2:-2:1")
+
+
+# --- transfer_surfaces (the Align & transfer widget's function) ---
+
+@case("viewer", raises=(InputError, r"targets: select"), timeout=SLOW)
+def transfer_surfaces_no_targets():
+    from napari_tissue_cartography import viewer as ntv
+
+    _, _, surf = _layers()
+    ntv.transfer_surfaces(None, surf, [])
+
+
+@case("viewer", raises=(InputError, r"targets: layer 'membrane' is not a Surface layer"), timeout=SLOW)
+def transfer_surfaces_onto_an_image_layer():
+    from napari_tissue_cartography import viewer as ntv
+
+    _, img, surf = _layers()
+    ntv.transfer_surfaces(None, surf, [img])
+
+
+@case("viewer", raises=(InputError, r"UV"), timeout=SLOW)
+def transfer_surfaces_reference_without_uv():
+    from napari_tissue_cartography import viewer as ntv
+
+    L, _, surf = _layers()
+    plain = L.Surface((surf.data[0], surf.data[1]), name="plain")
+    ntv.transfer_surfaces(None, plain, [surf])
+
+
+@case("viewer", raises=(InputError, r"mode"), timeout=SLOW)
+def transfer_surfaces_mode_unknown():
+    from napari_tissue_cartography import viewer as ntv
+
+    _, _, surf = _layers()
+    ntv.transfer_surfaces(None, surf, [surf], mode="all-to-one")
+
+
+@case("viewer", ok=True, timeout=SLOW)
+def transfer_surfaces_onto_a_shifted_copy():
+    from napari_tissue_cartography import viewer as ntv
+
+    L, _, surf = _layers()
+    moved = L.Surface((surf.data[0] + 3.0, surf.data[1]), name="moved")
+    tuples, table = ntv.transfer_surfaces(None, surf, [moved], method="affine")
+    assert [t[1]["name"] for t in tuples] == ["moved (UV)"] and bool(table["ok"].all()), table["reason"]
