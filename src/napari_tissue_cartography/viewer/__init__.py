@@ -33,6 +33,7 @@ from ._api import (
 )
 from ._measure import annotations_to_3d, measure_movie_labels
 from ._steps import SEGMENT_METHODS, SURFACE_KINDS, UV_METHODS, parse_offsets, uv_distortion
+from ._transfer import transfer_surfaces
 
 __all__ = [
     "load_sample",
@@ -50,6 +51,7 @@ __all__ = [
     "annotations_to_3d",
     "show_pipeline",
     "compute_flow",
+    "transfer_surfaces",
     "parse_offsets",
     "uv_distortion",
     "UV_METHODS",
