@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -43,3 +46,74 @@ def test_project_writes_and_exit_0(files, tmp_path, capsys):
     vol, mesh = files
     rc = main(["project", str(vol), str(mesh), "--size", "8", "--out", str(tmp_path / "p.tif")])
     assert rc == 0 and (tmp_path / "p.tif").is_file()
+
+
+# --- ntc --version, ntc doctor ---------------------------------------------------------------
+
+
+def test_version_flag(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"napari-tissue-cartography {ntc.__version__}"
+
+
+def test_doctor_reports_every_field(capsys, monkeypatch):
+    import json
+    import os
+    import platform
+    from importlib import metadata
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["doctor", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["version"] == ntc.__version__
+    assert info["cpu_count"] == os.cpu_count()
+    assert info["platform"] == platform.platform()
+    assert info["memory"]["total"] > 2**28  # bytes: at least 256 MiB
+    pk = info["packages"]
+    for name in ("numpy", "scipy", "numba", "napari", "npe2", "vispy", "qtpy"):
+        assert pk[name] == metadata.version(name), name
+    assert info["qt"]["binding"] in ("PyQt5", "PyQt6", "PySide2", "PySide6")
+    assert info["opengl"] == {"status": "no display"}
+    nc = info["numba_cache"]
+    src = (Path(ntc.__file__).parent / "_kernels.py").read_text()
+    assert nc["kernels"] == src.count("@njit(cache=True") > 0
+    assert nc["cached"] >= 0 and nc["dirs"]
+    assert Path(info["data"]["package"]) == Path(ntc.__file__).resolve().parent
+
+    # the text form: one "name: value" line per fact
+    assert main(["doctor"]) == 0
+    text = capsys.readouterr().out
+    for field in ("napari-tissue-cartography:", "python:", "platform:", "cpus:", "memory:",
+                  "qt binding:", "opengl: no display", "numba cache:", "shared data:", "packages:"):
+        assert field in text, field
+    assert "  numpy" in text and metadata.version("numpy") in text
+
+
+def test_doctor_counts_cached_kernels(tmp_path, monkeypatch):
+    import numba.core.config as nconf
+
+    from napari_tissue_cartography import _doctor
+
+    monkeypatch.setattr(nconf, "CACHE_DIR", str(tmp_path))
+    assert _doctor.numba_cache()["dir"] == str(tmp_path)
+    deep = tmp_path / "some" / "mirrored" / "path"  # numba mirrors the source folder there
+    deep.mkdir(parents=True)
+    for name in ("_kernels._fill-38.py311.nbi", "_kernels._bake-45.py311.nbi", "other.f-1.py311.nbi"):
+        (deep / name).write_text("")
+    nc = _doctor.numba_cache()
+    in_tree = len(list((Path(ntc.__file__).parent / "__pycache__").glob("_kernels.*.nbi")))
+    assert nc["cached"] == 2 + in_tree
+
+
+def test_doctor_opengl_under_a_display(monkeypatch):
+    from napari_tissue_cartography import _doctor
+
+    if not os.environ.get("DISPLAY"):
+        pytest.skip("no X display (pytest-xvfb provides one in the test suite)")
+    gl = _doctor.opengl()
+    assert gl["status"] == "ok", gl
+    major = int(gl["version"].split(".")[0])
+    assert major >= 2 and gl["renderer"]

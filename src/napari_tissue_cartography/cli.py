@@ -301,6 +301,16 @@ def _cmd_replay(args) -> int:
     return 0
 
 
+def _cmd_doctor(args) -> int:
+    import json
+
+    from ._doctor import collect, format_report
+
+    info = collect(gl_timeout=args.gl_timeout)
+    print(json.dumps(info, indent=2) if args.json else format_report(info))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
@@ -339,6 +349,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--overwrite", action="store_true")
     rp.add_argument("--quiet", action="store_true")
     rp.set_defaults(func=_cmd_replay)
+
+    dr = sub.add_parser("doctor", help="what is installed (versions, Qt, OpenGL, numba cache, data paths): paste it into a bug report")
+    dr.add_argument("--json", action="store_true", help="print the facts as JSON")
+    dr.add_argument("--gl-timeout", type=float, default=30.0, help="seconds the OpenGL probe may take (default: %(default)s)")
+    dr.set_defaults(func=_cmd_doctor)
 
     _add_batch_commands(sub)
     return p

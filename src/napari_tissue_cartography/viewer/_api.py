@@ -225,6 +225,8 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
     points_layer : napari Points layer, optional
         World coordinates (µm, Z, Y, X).
 
+    Notes
+    -----
     The layer is updated in place (same name); its ``metadata["ntc_mesh"]`` carries the UV.
     """
     mesh = surface_to_mesh(surface_layer)
