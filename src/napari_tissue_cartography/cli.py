@@ -312,6 +312,7 @@ def _cmd_doctor(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ntc`` argument parser: one subcommand per task (``ntc --help`` lists them)."""
     from ._version import __version__
 
     p = argparse.ArgumentParser(prog="ntc", description="Tissue cartography from the command line.")

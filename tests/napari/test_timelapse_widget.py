@@ -8,6 +8,9 @@ reference UV map lies on frame 0 (or the key frame) and is carried to the others
 from __future__ import annotations
 
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,6 +21,7 @@ import napari_tissue_cartography as ntc  # noqa: E402
 from napari_tissue_cartography.datasets import ellipsoid_mesh  # noqa: E402
 from napari_tissue_cartography.errors import Cancelled  # noqa: E402
 
+DOCS_IMAGES = Path(__file__).resolve().parents[2] / "docs" / "images"
 T = 3
 SHAPE = (26, 28, 30)
 CENTER = np.array([13.0, 14.0, 15.0])
@@ -118,7 +122,9 @@ def test_project_into_a_movie_store(scene, wait_widget, errors):
 
     QApplication.processEvents()
     img = w.native.grab().toImage()
-    img.save(str(tmp / "timelapse_widget.png"))
+    # NTC_DOCS_SCREENSHOTS=1 writes the docs' picture (docs/widgets/timelapse.md)
+    out = DOCS_IMAGES if os.environ.get("NTC_DOCS_SCREENSHOTS") == "1" else tmp
+    img.save(str(out / "timelapse_widget.png"))
     assert img.width() > 100 and img.height() > 300
 
 
