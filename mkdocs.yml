@@ -21,6 +21,7 @@ theme:
 
 markdown_extensions:
   - admonition
+  - pymdownx.details
   - attr_list
   - tables
   - toc:

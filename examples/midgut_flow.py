@@ -7,17 +7,16 @@ same image every frame): the measured velocity is then the motion the UV transfe
 ``(P₁(r) − P₀(r)) / dt``. Its normal part and the area rate are the surface's own; its
 tangential part is how the transfer (shrinkwrap) slides, not the tissue's flow.
 
-    python examples/midgut_flow.py DATA_DIR [--size 512] [--frames 3]
+    python examples/midgut_flow.py [DATA_DIR] [--size 512] [--frames 3] [--data DIR] [--out DIR]
 
-``DATA_DIR`` holds ``initial_uv.obj`` and ``meshes/``.
+``DATA_DIR`` (default: ``btc/midgut`` in the reference data, ``--data``) holds
+``initial_uv.obj`` and ``meshes/``. Writes ``flow_midgut.png`` (docs/flow.md).
 """
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
+from _example import arguments, need, save
 
 import napari_tissue_cartography as ntc
 from napari_tissue_cartography.types import Projection
@@ -34,22 +33,17 @@ def painted(mesh, size):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser()
-    ap.add_argument("data", type=Path)
-    ap.add_argument("--size", type=int, default=512)
-    ap.add_argument("--frames", type=int, default=3)
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "images" / "flow_midgut.png")
-    args = ap.parse_args(argv)
-    ref = ntc.read_obj(args.data / "initial_uv.obj")
-    targets = sorted((args.data / "meshes").glob("mesh_*.obj"))[: args.frames]
+    args = arguments(__doc__, argv, positional=("midgut", "btc's midgut folder (default: DATA/btc/midgut)"),
+                     size=(int, 512, "projection size N"), frames=(int, 3, "number of frames"))
+    folder = need(args.midgut or args.data / "btc" / "midgut")
+    need(folder / "initial_uv.obj")
+    ref = ntc.read_obj(folder / "initial_uv.obj")
+    targets = sorted((folder / "meshes").glob("mesh_*.obj"))[: args.frames]
     meshes = [ref] + [ntc.transfer_uv(ref, ntc.read_obj(p)) for p in targets[1:]]
     frames = [painted(m, args.size) for m in meshes]
     table, maps = ntc.flow_movie(frames, meshes=meshes, method="ilk")
     print(table.to_string())
 
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     p0 = frames[0]
@@ -78,9 +72,7 @@ def main(argv=None):
     ax = axs[0, 0]
     ax.quiver(cc, rr, d_col[::s, ::s], -d_row[::s, ::s], color="k", angles="xy", scale_units="xy", scale=0.2, width=0.002)
     fig.suptitle("btc midgut, frame 1 → 2 (texture painted in UV: the UV transfer's motion)")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=80)
-    print("wrote", args.out)
+    save(fig, args, "flow_midgut.png", dpi=80)
 
 
 if __name__ == "__main__":
