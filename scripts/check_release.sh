@@ -78,9 +78,10 @@ BASE_PY=$("$PY" -c 'import sys; print(getattr(sys, "_base_executable", sys.execu
 say "fresh virtual environment ($BASE_PY)"
 "$BASE_PY" -m venv "$WORK/venv"
 V=$WORK/venv/bin
-"$V/python" -m pip install -q --upgrade pip
+quiet() { grep -v "^WARNING: Location" || true; }  # pip's notes on index folders this machine lacks
+"$V/python" -m pip install -q --upgrade pip 2>&1 | quiet
 # the wheel with its Qt extra; pytest + pytest-qt only to run the smoke test
-"$V/python" -m pip install -q "$WHEEL[all]" "pytest>=8" "pytest-qt>=4.4"
+"$V/python" -m pip install -q "$WHEEL[all]" "pytest>=8" "pytest-qt>=4.4" 2>&1 | quiet
 RUN=$WORK/run
 mkdir -p "$RUN"
 cd "$RUN"
