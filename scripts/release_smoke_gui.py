@@ -18,13 +18,15 @@ def test_installed_plugin_opens_its_dock_and_sample(make_napari_viewer):
 
     # the package imported is the installed one (site-packages), not a checkout
     assert "site-packages" in Path(ntc.__file__).parts, ntc.__file__
+    viewer = make_napari_viewer(show=True)
+    # the plugin is found the way napari finds it: its entry point names the manifest
     pm = npe2.PluginManager.instance()
+    if PLUGIN not in pm._manifests:
+        pm.discover()
     manifest = pm.get_manifest(PLUGIN)
     assert manifest.package_metadata.version == ntc.__version__
     widgets = {w.display_name for w in manifest.contributions.widgets}
     assert {"Tissue cartography", "1 Load volume", "9 Distortion"} <= widgets
-
-    viewer = make_napari_viewer(show=True)
     dock, widget = viewer.window.add_plugin_dock_widget(PLUGIN, "Tissue cartography")
     assert type(widget).__name__ == "TissueCartographyWidget"
     assert "site-packages" in Path(sys.modules[type(widget).__module__].__file__).parts
