@@ -242,6 +242,8 @@ def compute_uv(viewer, surface_layer, *, method: str = "automatic", obj_path=Non
         Also show the map beside the surface (layer ``"<surface> UV map"``, the seams on it as
         ``"<surface> UV seams"``) and the cut as coloured paths (``"<surface> seam paths"``).
 
+    Notes
+    -----
     The layer is updated in place (same name); its ``metadata["ntc_mesh"]`` carries the UV.
     """
     mesh = surface_to_mesh(surface_layer)
