@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import h5py
@@ -11,6 +12,11 @@ import numpy as np
 from napari_tissue_cartography.viewer._load_widget import LoadWidget
 
 DOCS_IMAGES = Path(__file__).resolve().parents[2] / "docs" / "images"
+
+
+def _pictures(tmp_path):
+    """docs/images only on request (NTC_DOCS_SCREENSHOTS=1): a test run leaves the tree clean."""
+    return DOCS_IMAGES if os.environ.get("NTC_DOCS_SCREENSHOTS") == "1" else tmp_path
 
 
 def test_export_for_ilastik_section(make_napari_viewer, wait_widget, errors, tmp_path):
@@ -38,8 +44,7 @@ def test_export_for_ilastik_section(make_napari_viewer, wait_widget, errors, tmp
         assert [(a["key"], a["resolution"]) for a in tags["axes"]] == [("z", 2.0), ("y", 2.0), ("x", 2.0)]
         assert d[()].max() == 255 and d[()].min() == 0
     load.native.resize(420, load.native.sizeHint().height())
-    DOCS_IMAGES.mkdir(exist_ok=True)
-    load.native.grab().save(str(DOCS_IMAGES / "load_widget_ilastik.png"))
+    load.native.grab().save(str(_pictures(tmp_path) / "load_widget_ilastik.png"))
     # the file exists: an error notification, the file untouched, the viewer alive
     before = (tmp_path / "membrane.h5").read_bytes()
     load.ilastik_downsample.value = "2"
@@ -111,4 +116,4 @@ def test_save_widget_writes_png_textures(make_napari_viewer, wait_widget, errors
     a = np.asarray(Image.open(png))
     assert a.dtype == np.uint8 and a[0].min() == 255 and a[-1].max() == 0  # v = 1 on top, as Blender reads it
     save.native.resize(420, save.native.sizeHint().height())
-    save.native.grab().save(str(DOCS_IMAGES / "save_widget_png.png"))
+    save.native.grab().save(str(_pictures(tmp_path) / "save_widget_png.png"))
