@@ -103,6 +103,7 @@ from .io.zarr import open_movie
 from .flow import area_rate, flow_maps, flow_movie, surface_velocity, velocity_curl, velocity_divergence
 from .pipeline import MeshRecipe, mesh_from_volume, replay_session
 from .classifier import PixelClassifier, load_pixel_classifier, predict_probabilities, train_pixel_classifier
+from .classifier import PixelFeatures, compute_pixel_features
 from . import datasets
 
 __all__ = [
@@ -215,4 +216,6 @@ __all__ = [
     "train_pixel_classifier",
     "predict_probabilities",
     "load_pixel_classifier",
+    "PixelFeatures",
+    "compute_pixel_features",
 ]

@@ -27,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["GROUPS", "TRUNCATE", "n_features", "feature_names", "halo", "sigma_voxels", "block_features"]
+__all__ = ["GROUPS", "TRUNCATE", "n_features", "feature_names", "halo", "sigma_voxels", "block_features",
+           "iter_block_features"]
 
 #: feature groups in the order they appear per channel and scale (``intensity`` once per channel)
 GROUPS = ("intensity", "gaussian", "gradient", "dog", "hessian", "structure")
@@ -181,7 +182,14 @@ def _eig_columns(comps, core, out, col):
     return col + 3
 
 
-def block_features(ext: np.ndarray, spacing, sigmas_um, groups, core) -> np.ndarray:
+def _threads(n_jobs) -> int:
+    import os
+
+    n = os.cpu_count() or 1
+    return n if n_jobs is None or int(n_jobs) < 1 else min(int(n_jobs), n)
+
+
+def block_features(ext: np.ndarray, spacing, sigmas_um, groups, core, out=None, n_jobs=None) -> np.ndarray:
     """Features of the core of a block read with its halo.
 
     Parameters
@@ -197,20 +205,66 @@ def block_features(ext: np.ndarray, spacing, sigmas_um, groups, core) -> np.ndar
         Feature groups (:data:`GROUPS`).
     core : tuple of 3 slices
         The core within ``ext``.
+    out : (N, F) float32 array, optional
+        Written in place (e.g. rows of a whole-volume feature cache) and returned.
+    n_jobs : int, optional
+        Threads for the Gaussians (scipy releases the GIL in them); default every core. The
+        values do not depend on it.
 
     Returns
     -------
     (N, F) float32
         One row per core voxel (C order of the core), columns as :func:`feature_names`.
     """
-    from scipy import ndimage as ndi
-
     sp = np.asarray(spacing, dtype=np.float64)
     C = ext.shape[0]
     shape = tuple(s.stop - s.start for s in core)
     N = int(np.prod(shape))
     F = n_features(C, len(sigmas_um), groups)
-    out = np.empty((N, F), np.float32)
+    if out is None:
+        out = np.empty((N, F), np.float32)
+    elif out.shape != (N, F) or out.dtype != np.float32:
+        raise ValueError(f"out: expected a ({N}, {F}) float32 array, got {out.shape} {out.dtype}")
+    gen = iter_block_features(ext, sp, sigmas_um, groups, core, out, n_jobs)
+    while True:
+        try:
+            next(gen)
+        except StopIteration as stop:
+            return stop.value
+
+
+def iter_block_features(ext, spacing, sigmas_um, groups, core, out, n_jobs=None):
+    """:func:`block_features` as a generator: yields ``(channel, scale index)`` after each scale
+    (a worker can stop there), returns ``out`` filled."""
+    from scipy import ndimage as ndi
+
+    sp = np.asarray(spacing, dtype=np.float64)
+    F = n_features(ext.shape[0], len(sigmas_um), groups)
+    nt = _threads(n_jobs)
+    pool = None
+    if nt > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(nt)
+
+    def smooth_all(arrays, sv):
+        # the six structure-tensor components are independent: smoothed side by side
+        f = lambda a: ndi.gaussian_filter(a, sv, mode="reflect", truncate=TRUNCATE, output=np.float32)  # noqa: E731
+        return list(pool.map(f, arrays)) if pool is not None else [f(a) for a in arrays]
+
+    try:
+        col = yield from _fill(ext, sp, sigmas_um, groups, core, out, smooth_all)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    assert col == F
+    return out
+
+
+def _fill(ext, sp, sigmas_um, groups, core, out, smooth_all):
+    from scipy import ndimage as ndi
+
+    C = ext.shape[0]
     col = 0
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
     for c in range(C):
@@ -220,7 +274,7 @@ def block_features(ext: np.ndarray, spacing, sigmas_um, groups, core) -> np.ndar
             col += 1
         prev = x
         prev_grad = None
-        for s in sigmas_um:
+        for si, s in enumerate(sigmas_um):
             sv = sigma_voxels(s, sp)
             g = ndi.gaussian_filter(x, sv, mode="reflect", truncate=TRUNCATE, output=np.float32)
             need_grad = "gradient" in groups
@@ -248,12 +302,9 @@ def block_features(ext: np.ndarray, spacing, sigmas_um, groups, core) -> np.ndar
                     col = _eig_columns(comps, core, out, col)
                 elif grp == "structure":
                     pg = prev_grad if prev_grad is not None else [_diff(prev, a, sp[a]) for a in range(3)]
-                    comps = [
-                        ndi.gaussian_filter(pg[a] * pg[b], sv, mode="reflect", truncate=TRUNCATE, output=np.float32)
-                        for a, b in pairs
-                    ]
+                    comps = smooth_all([pg[a] * pg[b] for a, b in pairs], sv)
                     col = _eig_columns(comps, core, out, col)
             prev = g
             prev_grad = grad
-    assert col == F
-    return out
+            yield c, si
+    return col

@@ -18,7 +18,7 @@ from .._validate import as_spacing, available_bytes, check_alloc, check_finite, 
 from ..errors import Cancelled, InputError
 from . import _features as ft
 
-__all__ = ["PixelClassifier", "train_pixel_classifier", "predict_probabilities", "iter_blocks"]
+__all__ = ["PixelClassifier", "train_pixel_classifier", "predict_probabilities", "iter_predict", "iter_blocks"]
 
 log = logging.getLogger(__name__)
 
@@ -258,9 +258,11 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
 
     Parameters
     ----------
-    volume : Volume or (Z, Y, X) / (C, Z, Y, X) array
+    volume : Volume, (Z, Y, X) / (C, Z, Y, X) array, or PixelFeatures
         All channels are used. numpy, dask, h5py and memory-mapped arrays are read block by
-        block (only the blocks around scribbles).
+        block (only the blocks around scribbles). Precomputed features
+        (:func:`compute_pixel_features`) are read at the scribbled voxels only: retraining after
+        more strokes takes the fitting time alone.
     scribbles : (Z, Y, X) int
         Labels on the volume's grid: 0 = unlabeled, 1..K = classes (a napari Labels layer).
         At least two classes must be scribbled.
@@ -296,11 +298,24 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
         Scribbles of another shape, not integer labels, fewer than two scribbled classes; a
         NaN or infinite value in the volume; bad options.
     """
-    data, sp = _volume_and_spacing(volume, spacing)
-    shape = tuple(int(s) for s in data.shape[1:])
+    from ._cache import PixelFeatures
+
+    cached = isinstance(volume, PixelFeatures)
+    if cached:
+        data, sp, shape = None, volume.spacing, volume.shape
+        if spacing is not None and not np.allclose(as_spacing(spacing), sp):
+            raise InputError(f"spacing: the features were computed at {tuple(sp)} µm, not {tuple(spacing)}")
+        sig = volume.sigmas_um if sigmas_um is None else _as_sigmas(sigmas_um, sp)
+        groups = volume.groups if features is None else _as_groups(features)
+        if (sig, groups) != (volume.sigmas_um, volume.groups):
+            raise InputError("sigmas_um / features: differ from those of the precomputed features "
+                             f"(σ {volume.sigmas_um} µm, {volume.groups}); leave them unset")
+    else:
+        data, sp = _volume_and_spacing(volume, spacing)
+        shape = tuple(int(s) for s in data.shape[1:])
+        sig = _as_sigmas(sigmas_um, sp)
+        groups = _as_groups(features)
     lab = _as_scribbles(scribbles, shape)
-    sig = _as_sigmas(sigmas_um, sp)
-    groups = _as_groups(features)
     n_est = count(n_estimators, "n_estimators", 1)
     depth = None if max_depth is None else count(max_depth, "max_depth", 1)
     cap = count(max_samples_per_class, "max_samples_per_class", 1)
@@ -315,7 +330,7 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
             f"scribbles: only class {int(classes[0])} is labelled; paint at least two classes "
             "(e.g. 1 = background, 2 = tissue)"
         )
-    C = int(data.shape[0])
+    C = volume.n_channels if cached else int(data.shape[0])
     F = ft.n_features(C, len(sig), groups)
 
     # a random subset of at most ``cap`` voxels per class, chosen before any feature is computed
@@ -330,6 +345,12 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
     check_alloc(n_samples * F * 4.0 * 2, "scribbles", f"a feature table of {n_samples} voxels x {F} features",
                 "lower max_samples_per_class")
 
+    if cached:
+        # only the scribbled rows of the table are read
+        idx = np.flatnonzero(chosen.reshape(-1))
+        X, y = volume.data[idx], lab.reshape(-1)[idx]
+        return _fit(X, y, classes, counts, C, sig, groups, sp, n_est, depth, class_weight, random_state,
+                    n_jobs, progress, cancel, 1)
     # features only in the bounding box of the scribbles, block by block
     nz = np.nonzero(chosen)
     region = tuple(slice(int(a.min()), int(a.max()) + 1) for a in nz)
@@ -352,18 +373,30 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
         y_parts.append(lab[core].reshape(-1)[sel])
     X = np.concatenate(X_parts)
     y = np.concatenate(y_parts)
+    return _fit(X, y, classes, counts, C, sig, groups, sp, n_est, depth, class_weight, random_state,
+                n_jobs, progress, cancel, len(blocks) + 1)
+
+
+def _fit(X, y, classes, counts, C, sig, groups, sp, n_est, depth, class_weight, random_state, n_jobs,
+         progress, cancel, steps):
     if _cancelled(cancel):
         raise Cancelled("train_pixel_classifier: cancelled")
     if progress is not None:
-        progress(len(blocks), len(blocks) + 1, f"fitting {n_est} trees on {len(y)} voxels")
+        progress(steps - 1, steps, f"fitting {n_est} trees on {len(y)} voxels")
 
     from sklearn.ensemble import RandomForestClassifier
 
     rf = RandomForestClassifier(
         n_estimators=n_est, max_depth=depth, class_weight=class_weight, random_state=int(random_state),
-        n_jobs=n_jobs, oob_score=False,
+        n_jobs=n_jobs, oob_score=len(y) >= 2 * len(classes),
     )
-    rf.fit(X, y)
+    import warnings
+
+    with warnings.catch_warnings():
+        # few scribbles: some voxels are in every bootstrap sample (no out-of-bag vote for them)
+        warnings.simplefilter("ignore", UserWarning)
+        rf.fit(X, y)
+    oob = float(rf.oob_score_) if getattr(rf, "oob_score", False) and hasattr(rf, "oob_score_") else None
     clf = from_sklearn(rf, n_classes=int(classes.max()), n_channels=C, sigmas_um=sig, groups=groups)
     clf.info.update(
         spacing=[float(s) for s in sp],
@@ -374,9 +407,10 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
         class_weight=class_weight if isinstance(class_weight, (str, type(None))) else str(class_weight),
         random_state=int(random_state),
         train_accuracy=float(np.mean(clf.predict_features(X).argmax(1) + 1 == y)),
+        oob_accuracy=oob,
     )
     if progress is not None:
-        progress(len(blocks) + 1, len(blocks) + 1, "trained")
+        progress(steps, steps, "trained")
     return clf
 
 
@@ -447,10 +481,11 @@ def predict_probabilities(classifier: PixelClassifier, volume, *, spacing=None, 
     Parameters
     ----------
     classifier : PixelClassifier
-    volume : Volume or (Z, Y, X) / (C, Z, Y, X) array
+    volume : Volume, (Z, Y, X) / (C, Z, Y, X) array, or PixelFeatures
         With the classifier's number of channels. Read one block (plus its halo of about
         3σ_max) at a time: a dask, h5py or memory-mapped volume larger than memory works when
-        ``out`` is too.
+        ``out`` is too. Precomputed features (:func:`compute_pixel_features` with the
+        classifier's scales) skip the feature computation: only the forest runs.
     spacing : (3,) float, optional
         µm per voxel; overrides the Volume's (default 1 for an array). The scales stay in µm.
     region : 3 slices or ints (Z, Y, X), optional
@@ -476,15 +511,46 @@ def predict_probabilities(classifier: PixelClassifier, volume, *, spacing=None, 
     """
     if not isinstance(classifier, PixelClassifier):
         raise InputError(f"classifier: expected a PixelClassifier (train_pixel_classifier, load_pixel_classifier), got {type(classifier).__name__}")
-    data, sp = _volume_and_spacing(volume, spacing)
-    if int(data.shape[0]) != classifier.n_channels:
-        raise InputError(
-            f"volume: the classifier was trained on {classifier.n_channels} channel(s), the volume has {data.shape[0]}"
-        )
-    shape = tuple(int(s) for s in data.shape[1:])
-    reg = _as_region(region, shape)
     _check_callable(progress, "progress")
     _check_cancel(cancel)
+    gen = iter_predict(classifier, volume, spacing=spacing, region=region, block_shape=block_shape, out=out)
+    while True:
+        try:
+            done, total, msg = next(gen)
+        except StopIteration as stop:
+            return stop.value
+        if progress is not None and done > 0:
+            progress(done, total, msg)
+        # checked before each block (the first yield comes once the inputs are checked)
+        if done < total and _cancelled(cancel):
+            gen.close()
+            raise Cancelled("predict_probabilities: cancelled")
+
+
+#: rows of precomputed features per forest call (progress and cancel between them)
+_ROWS = 2**18
+
+
+def iter_predict(classifier, volume, *, spacing=None, region=None, block_shape=None, out=None):
+    """:func:`predict_probabilities` as a generator: yields ``(done, total, message)`` after each
+    block (of a volume) or run of rows (of :class:`PixelFeatures`), returns the probabilities.
+    The first yield, ``(0, total, ...)``, comes once the inputs are checked and ``out`` allocated."""
+    from ._cache import PixelFeatures
+
+    if not isinstance(classifier, PixelClassifier):
+        raise InputError(f"classifier: expected a PixelClassifier (train_pixel_classifier, load_pixel_classifier), got {type(classifier).__name__}")
+    cached = isinstance(volume, PixelFeatures)
+    if cached:
+        volume.check_matches(classifier)
+        shape, sp = volume.shape, volume.spacing
+    else:
+        data, sp = _volume_and_spacing(volume, spacing)
+        if int(data.shape[0]) != classifier.n_channels:
+            raise InputError(
+                f"volume: the classifier was trained on {classifier.n_channels} channel(s), the volume has {data.shape[0]}"
+            )
+        shape = tuple(int(s) for s in data.shape[1:])
+    reg = _as_region(region, shape)
     K = classifier.n_classes
     rshape = tuple(r.stop - r.start for r in reg)
     if out is None:
@@ -493,13 +559,25 @@ def predict_probabilities(classifier: PixelClassifier, volume, *, spacing=None, 
         out = np.empty((K,) + rshape, np.float32)
     elif tuple(out.shape) != (K,) + rshape:
         raise InputError(f"out: expected shape {(K,) + rshape}, got {tuple(out.shape)}")
+    if cached:
+        # the forest alone, over runs of whole planes (or the region's rows)
+        plane = rshape[1] * rshape[2]
+        step = max(1, _ROWS // plane)
+        starts = list(range(0, rshape[0], step))
+        yield 0, len(starts), "predicting"
+        for i, z0 in enumerate(starts):
+            z1 = min(z0 + step, rshape[0])
+            sub = (slice(reg[0].start + z0, reg[0].start + z1),) + reg[1:]
+            p = classifier.predict_features(volume.rows(sub))
+            out[:, z0:z1] = p.T.reshape((K, z1 - z0) + rshape[1:])
+            yield i + 1, len(starts), f"predicted planes {reg[0].start + z0}-{reg[0].start + z1 - 1}"
+        return out
     h = classifier.halo(sp)
     F = classifier.n_features
     bs = _block_shape(rshape, F, h, block_shape)
     blocks = list(iter_blocks(reg, bs, shape, h))
+    yield 0, len(blocks), "predicting"
     for i, (core, read, inner) in enumerate(blocks):
-        if _cancelled(cancel):
-            raise Cancelled("predict_probabilities: cancelled")
         ext = _read_block(data, read)
         feats = ft.block_features(ext, sp, classifier.sigmas_um, classifier.groups, inner)
         del ext
@@ -508,6 +586,5 @@ def predict_probabilities(classifier: PixelClassifier, volume, *, spacing=None, 
         cshape = tuple(c.stop - c.start for c in core)
         dst = tuple(slice(c.start - r.start, c.stop - r.start) for c, r in zip(core, reg))
         out[(slice(None),) + dst] = p.T.reshape((K,) + cshape)
-        if progress is not None:
-            progress(i + 1, len(blocks), f"predicted block {i + 1}/{len(blocks)}")
+        yield i + 1, len(blocks), f"predicted block {i + 1}/{len(blocks)}"
     return out
