@@ -29,6 +29,9 @@ contributions:
     - id: napari-tissue-cartography.load_widget
       title: Load volume
       python_name: napari_tissue_cartography.viewer._load_widget:LoadWidget
+    - id: napari-tissue-cartography.classifier_widget
+      title: Segment (pixel classifier)
+      python_name: napari_tissue_cartography.viewer._classifier_widget:ClassifierWidget
     - id: napari-tissue-cartography.mesh_widget
       title: Segment and mesh
       python_name: napari_tissue_cartography.viewer._mesh_widget:MeshWidget
@@ -78,19 +81,21 @@ contributions:
       display_name: Tissue cartography
     - command: napari-tissue-cartography.load_widget
       display_name: 1 Load volume
+    - command: napari-tissue-cartography.classifier_widget
+      display_name: 2 Segment (pixel classifier)
     - command: napari-tissue-cartography.mesh_widget
-      display_name: 2 Segment and mesh
+      display_name: 3 Segment and mesh
     - command: napari-tissue-cartography.uv_widget
-      display_name: 3 UV map
+      display_name: 4 UV map
     - command: napari-tissue-cartography.project_widget
-      display_name: 4 Project
+      display_name: 5 Project
     - command: napari-tissue-cartography.shading_widget
-      display_name: 5 Vertex shading
+      display_name: 6 Vertex shading
     - command: napari-tissue-cartography.save_widget
-      display_name: 6 Save
+      display_name: 7 Save
     - command: napari-tissue-cartography.timelapse_widget
-      display_name: 7 Time-lapse
+      display_name: 8 Time-lapse
     - command: napari-tissue-cartography.measure_widget
-      display_name: 8 Measure
+      display_name: 9 Measure
     - command: napari-tissue-cartography.distortion_widget
-      display_name: 9 Distortion
+      display_name: 10 Distortion

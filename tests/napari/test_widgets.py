@@ -44,7 +44,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
         assert lay.data.shape == datasets.EMBRYO_SHAPE
         assert tuple(lay.scale) == datasets.EMBRYO_SPACING
 
-    mesh_w = _plugin_dock(viewer, "2 Segment and mesh")
+    mesh_w = _plugin_dock(viewer, "3 Segment and mesh")
     mesh_w.layer.value = viewer.layers["membrane"]
     mesh_w.otsu.value = False
     mesh_w.threshold.value = 300.0  # the sheet's baseline (700) is above, the background (100) below
@@ -73,7 +73,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert q["closed"] and q["genus"] == 0 and q["n_components"] == 1
     assert tuple(surf.scale) == (1.0, 1.0, 1.0)
 
-    uv_w = _plugin_dock(viewer, "3 UV map")
+    uv_w = _plugin_dock(viewer, "4 UV map")
     uv_w.surface.value = surf
     uv_w.method.value = "sphere"
     uv_w.axis.value = "Y (1)"
@@ -87,7 +87,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     assert dist.shape == (len(surf.data[0]),) and np.isfinite(dist).all()
     assert "flipped triangles: 0 of" in uv_w.quality.value  # in words (was the key n_flipped)
 
-    proj_w = _plugin_dock(viewer, "4 Project")
+    proj_w = _plugin_dock(viewer, "5 Project")
     proj_w.channels.value = [viewer.layers["membrane"], viewer.layers["nuclei"]]
     proj_w.surface.value = surf
     proj_w.size.value = 128
@@ -132,7 +132,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     flipped = surf.texture[np.clip((tc[:, 1] * 128).astype(int), 0, 127), cols, 0]
     assert abs(np.corrcoef(flipped[ok], shaded[ok])[0, 1]) < 0.25
 
-    shade_w = _plugin_dock(viewer, "5 Vertex shading")
+    shade_w = _plugin_dock(viewer, "6 Vertex shading")
     shade_w.image.value = viewer.layers["membrane"]
     shade_w.surface.value = surf
     shade_w.offset.value = 2.0  # live: moving the slider runs the shading
@@ -145,7 +145,7 @@ def test_pipeline_through_widgets(make_napari_viewer, wait_widget, errors, tmp_p
     expect = project_vertices(vol, mesh, offsets=(-3.0,))[0, 0]
     assert np.allclose(np.asarray(sh.vertex_values), np.nan_to_num(expect, nan=sh.contrast_limits[0]), atol=1e-3)
 
-    save_w = _plugin_dock(viewer, "6 Save")
+    save_w = _plugin_dock(viewer, "7 Save")
     save_w.surface.value = surf
     save_w.projection.value = viewer.layers["projection membrane"]
     save_w.folder.value = tmp_path
@@ -184,8 +184,8 @@ def test_mesh_widget_defaults_close_the_sample(make_napari_viewer, wait_widget, 
 def test_plugin_widgets_open_from_the_manifest(make_napari_viewer):
     viewer = make_napari_viewer()
     viewer.add_image(np.zeros((4, 5, 6)), name="vol")
-    expect = {"1 Load volume": "LoadWidget", "2 Segment and mesh": "MeshWidget", "3 UV map": "UVWidget",
-              "4 Project": "ProjectWidget", "5 Vertex shading": "ShadingWidget", "6 Save": "SaveWidget"}
+    expect = {"1 Load volume": "LoadWidget", "3 Segment and mesh": "MeshWidget", "4 UV map": "UVWidget",
+              "5 Project": "ProjectWidget", "6 Vertex shading": "ShadingWidget", "7 Save": "SaveWidget"}
     for name, cls in expect.items():
         dw, widget = viewer.window.add_plugin_dock_widget("napari-tissue-cartography", name)
         assert type(widget).__name__ == cls

@@ -15,14 +15,15 @@ __all__ = ["TissueCartographyWidget", "STAGES", "step_widgets"]
 #: (page title, attribute, factory path) in pipeline order
 STAGES = (
     ("1 Load volume", "load", "._load_widget:LoadWidget"),
-    ("2 Segment and mesh", "mesh", "._mesh_widget:MeshWidget"),
-    ("3 UV map", "uv", "._uv_widget:UVWidget"),
-    ("4 Project", "project", "._project_widget:ProjectWidget"),
-    ("5 Vertex shading", "shading", "._shading_widget:ShadingWidget"),
-    ("6 Save", "save", "._save_widget:SaveWidget"),
-    ("7 Time-lapse", "timelapse", "._timelapse_widget:TimelapseWidget"),
-    ("8 Measure", "measure", "._measure_widget:MeasureWidget"),
-    ("9 Distortion", "distortion", "._measure_widget:DistortionWidget"),
+    ("2 Segment (pixel classifier)", "classifier", "._classifier_widget:ClassifierWidget"),
+    ("3 Segment and mesh", "mesh", "._mesh_widget:MeshWidget"),
+    ("4 UV map", "uv", "._uv_widget:UVWidget"),
+    ("5 Project", "project", "._project_widget:ProjectWidget"),
+    ("6 Vertex shading", "shading", "._shading_widget:ShadingWidget"),
+    ("7 Save", "save", "._save_widget:SaveWidget"),
+    ("8 Time-lapse", "timelapse", "._timelapse_widget:TimelapseWidget"),
+    ("9 Measure", "measure", "._measure_widget:MeasureWidget"),
+    ("10 Distortion", "distortion", "._measure_widget:DistortionWidget"),
 )
 
 
@@ -43,7 +44,7 @@ def step_widgets():
 class TissueCartographyWidget(QWidget):
     """One dock holding every stage widget (pages of a tool box, in pipeline order).
 
-    The stage widgets are attributes (``load``, ``mesh``, ``uv``, ``project``, ``shading``,
+    The stage widgets are attributes (``load``, ``classifier``, ``mesh``, ``uv``, ``project``, ``shading``,
     ``save``, ``timelapse``, ``measure``, ``distortion``); :meth:`show_stage` opens a page.
     """
 

@@ -1,4 +1,4 @@
-"""Measure and Distortion dock widgets (Plugins ▸ Tissue Cartography ▸ 8 Measure / 9 Distortion).
+"""Measure and Distortion dock widgets (Plugins ▸ Tissue Cartography ▸ 9 Measure / 10 Distortion).
 
 * :class:`MeasureWidget`: a Labels layer drawn or segmented on a projection + the projection
   → :func:`~napari_tissue_cartography.measure_labels` in a worker → the table goes to the
