@@ -109,7 +109,7 @@ def test_scribble_train_preview_predict_save_load(shell_viewer, wait_widget, err
     wait_widget(w, 120_000)
     np.testing.assert_array_equal(viewer.layers["vol probability 2"].data, p)
 
-    # the mesh widget meshes the probability at 0.5: two closed spheres (outer and inner wall)
+    # the mesh widget meshes the probability at 0.5: the largest piece is the shell's outer wall
     from napari_tissue_cartography.viewer._mesh_widget import MeshWidget
 
     m = MeshWidget(viewer)
@@ -122,8 +122,8 @@ def test_scribble_train_preview_predict_save_load(shell_viewer, wait_widget, err
     surf = viewer.layers["vol probability surface"]
     verts = np.asarray(surf.data[0])
     rad = np.linalg.norm(verts - CENTER, axis=1)
-    assert rad.min() > R_IN - 2.5 and rad.max() < R_OUT + 2.5
-    assert "closed, genus 0" in m.quality.value and "2 component(s)" in m.quality.value
+    assert abs(np.median(rad) - R_OUT) < 1.0 and rad.min() > R_OUT - 2.5 and rad.max() < R_OUT + 2.5
+    assert "closed, genus 0" in m.quality.value and "1 component(s)" in m.quality.value
 
 
 def test_retrain_is_cheap_and_cancel_adds_nothing(shell_viewer, wait_widget, errors):

@@ -43,7 +43,7 @@ def features_step(volume: Volume, *, sigmas_um=None, groups=None):
     and feature groups as :func:`~napari_tissue_cartography.compute_pixel_features`)."""
     if not isinstance(volume, Volume):
         raise InputError(f"volume: expected a Volume, got {type(volume).__name__}")
-    yield f"features of {volume.shape} voxels"
+    yield f"features of {tuple(volume.data.shape[1:])} voxels"
     return (yield from _messages(iter_pixel_features(volume, sigmas_um=sigmas_um, features=groups)))
 
 
@@ -72,8 +72,9 @@ def features_and_train_step(volume: Volume | None, scribbles, *, features: Pixel
     """``(features, classifier)``: the features of ``volume`` unless given (computed once),
     then a classifier trained on the scribbled rows."""
     if features is None:
-        if volume is not None and tuple(np.shape(scribbles)) != tuple(volume.shape):
-            raise InputError(f"scribbles: shape {tuple(np.shape(scribbles))} is not the volume's {tuple(volume.shape)}")
+        zyx = tuple(volume.data.shape[1:]) if volume is not None else None
+        if zyx is not None and tuple(np.shape(scribbles)) != zyx:
+            raise InputError(f"scribbles: shape {tuple(np.shape(scribbles))} is not the volume's {zyx}")
         scribble_counts(scribbles)  # bad labels before the long feature computation
         features = yield from features_step(volume)
     clf = yield from train_step(features, scribbles, n_estimators=n_estimators)

@@ -69,8 +69,8 @@ class ClassifierWidget(_StepWidget):
         self._retrain_timer.setSingleShot(True)
         self._retrain_timer.setInterval(400)
         self._retrain_timer.timeout.connect(self._retrain_live)
-        self.viewer.dims.events.current_step.connect(lambda _e=None: self._preview_timer.start())
-        self.viewer.dims.events.ndisplay.connect(lambda _e=None: self._preview_timer.start())
+        self.viewer.dims.events.current_step.connect(self._dims_changed)
+        self.viewer.dims.events.ndisplay.connect(self._dims_changed)
         self.scribbles.changed.connect(self._watch_scribbles)
 
     # inputs ----------------------------------------------------------------------------------
@@ -96,8 +96,8 @@ class ClassifierWidget(_StepWidget):
         if lab is None:
             raise InputError("scribbles: no Labels layer chosen (press 'Add scribbles layer' and paint)")
         data = np.asarray(lab.data)
-        if data.shape != tuple(vol.shape):
-            raise InputError(f"scribbles: layer {lab.name!r} has shape {data.shape}, the volume {tuple(vol.shape)}")
+        if data.shape != tuple(vol.data.shape[1:]):
+            raise InputError(f"scribbles: layer {lab.name!r} has shape {data.shape}, the volume {tuple(vol.data.shape[1:])}")
         return data
 
     # scribbles -------------------------------------------------------------------------------
@@ -110,7 +110,7 @@ class ClassifierWidget(_StepWidget):
             return None
         name = new_name(self.viewer, f"{lay.name} scribbles")
         sp = tuple(float(s) for s in vol.spacing)
-        lab = self.viewer.add_labels(np.zeros(vol.shape, np.uint8), name=name, scale=sp,
+        lab = self.viewer.add_labels(np.zeros(tuple(vol.data.shape[1:]), np.uint8), name=name, scale=sp,
                                      metadata={"ntc_spacing": sp})
         lab.selected_label = cs.FOREGROUND
         lab.brush_size = 6
@@ -132,7 +132,7 @@ class ClassifierWidget(_StepWidget):
                     getattr(lab.events, ev).connect(self._scribbles_changed)
 
     def _scribbles_changed(self, _e=None):
-        if self.live.value and self.classifier is not None and self.features is not None:
+        if self._alive() and self.classifier is not None and self.features is not None:
             self._retrain_timer.start()
 
     def _retrain_live(self):
@@ -180,10 +180,20 @@ class ClassifierWidget(_StepWidget):
             return None
         return ax, idx
 
+    def _dims_changed(self, _e=None):
+        if self.classifier is not None:
+            self._preview_timer.start()
+
+    def _alive(self) -> bool:
+        try:
+            return bool(self.live.value)
+        except RuntimeError:  # the widget was deleted (viewer closing)
+            return False
+
     def update_preview(self):
         """The foreground probability on the shown slice (the forest alone, on the cached
         features): nothing without a classifier, features of this volume, or in 3D view."""
-        if self.classifier is None or not self.live.value:
+        if self.classifier is None or not self._alive():
             return None
         lay = self.layer.value
         if lay is None:
