@@ -8,13 +8,17 @@ well outside it. Default features (4 scales: 1.05, 2.1, 4.2, 8.4 µm; 37 feature
 channel) and 100 trees. btc has no classifier (it sends users to ilastik), so there is no
 side-by-side number.
 
-Reported: seconds to train (features of the scribbled blocks + fitting) and to predict (all
-blocks), wall and CPU time, one run each after a warm-up on a small volume (numba kernels
-compiled); peak memory of the process; the mesh of the prediction (components, genus).
+Reported, the interactive route (what the Segment widget does): seconds to compute the
+features of every voxel once (:func:`compute_pixel_features`), to train on the scribbled rows
+of that table, to preview one slice and to predict the whole volume from it (the forest
+alone); with ``--blockwise`` also the route without the table (features recomputed block by
+block in each call: train, predict, preview). Wall and CPU time, one run each after a warm-up
+on a small volume (numba kernels compiled); peak memory of the process; the mesh of the
+prediction (components, genus); whether both routes give the same probabilities.
 
 Run::
 
-    python benchmarks/bench_classifier.py [--trees 100]
+    python benchmarks/bench_classifier.py [--trees 100] [--blockwise]
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ def scribbles(a):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--trees", type=int, default=100)
+    ap.add_argument("--blockwise", action="store_true", help="also time the route without the feature table")
     args = ap.parse_args()
     import napari_tissue_cartography as ntc
 
@@ -80,26 +85,38 @@ def main():
     print(f"machine: {machine()}; load average {os.getloadavg()[0]:.1f}")
     print(f"volume {a.shape}, scribbled voxels {int((s > 0).sum())} ({100 * np.mean(s > 0):.3f} %), "
           f"per class {np.bincount(s.ravel())[1:].tolist()}")
-    t, c = time.perf_counter(), time.process_time()
-    clf = ntc.train_pixel_classifier(v, s, n_estimators=args.trees)
-    tt, ct = time.perf_counter() - t, time.process_time() - c
-    print(f"{clf}")
-    t, c = time.perf_counter(), time.process_time()
-    p = ntc.predict_probabilities(clf, v)
-    tp, cp = time.perf_counter() - t, time.process_time() - c
-    t = time.perf_counter()
-    ntc.predict_probabilities(clf, v, region=(95, slice(None), slice(None)))
-    tz = time.perf_counter() - t
+    rows = []
+
+    def timed(label, f):
+        t, c = time.perf_counter(), time.process_time()
+        out = f()
+        rows.append((label, time.perf_counter() - t, time.process_time() - c))
+        return out
+
+    feats = timed("features of every voxel, once", lambda: ntc.compute_pixel_features(v))
+    clf = timed(f"train ({args.trees} trees) on the scribbled rows", lambda: ntc.train_pixel_classifier(
+        feats, s, n_estimators=args.trees))
+    print(f"{clf}; {feats}; out-of-bag accuracy {clf.info['oob_accuracy']:.4f}")
+    timed("preview one slice (z = 95)", lambda: ntc.predict_probabilities(clf, feats, region=(95, slice(None), slice(None))))
+    p = timed(f"predict {FULL} from the table", lambda: ntc.predict_probabilities(clf, feats))
+    if args.blockwise:
+        del feats
+        clf2 = timed(f"blockwise: train ({args.trees} trees)", lambda: ntc.train_pixel_classifier(
+            v, s, n_estimators=args.trees))
+        p2 = timed(f"blockwise: predict {FULL}", lambda: ntc.predict_probabilities(clf2, v))
+        timed("blockwise: preview one slice", lambda: ntc.predict_probabilities(clf2, v, region=(95, slice(None), slice(None))))
+        print(f"same forest: {np.array_equal(clf.threshold, clf2.threshold)}; same probabilities: {np.array_equal(p, p2)}")
+        del p2
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     tissue = p[1] > 0.5
     dice = 2 * np.sum(tissue & rough) / (tissue.sum() + rough.sum())
     m = ntc.marching_cubes(p[1], 0.5, spacing=SPACING, smooth_sigma=2.0, largest_component=True)
     q = ntc.mesh_quality(m)
+    print(f"load average after the run {os.getloadavg()[0]:.1f}")
     print("| step | wall (s) | CPU (s) |")
     print("|---|---|---|")
-    print(f"| train ({args.trees} trees) | {tt:.1f} | {ct:.1f} |")
-    print(f"| predict {FULL} | {tp:.1f} | {cp:.1f} |")
-    print(f"| predict one slice (preview) | {tz:.1f} | |")
+    for label, w, c in rows:
+        print(f"| {label} | {w:.2f} | {c:.2f} |")
     print(f"peak RSS {peak:.0f} MB; tissue fraction {tissue.mean():.3f}, Dice against the rough Otsu mask {dice:.3f}; "
           f"mesh {m.n_vertices} vertices, components {q['n_components']}, genus {q['genus']}, closed {q['closed']}")
 

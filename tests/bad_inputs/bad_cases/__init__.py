@@ -3,6 +3,7 @@
 from . import (  # noqa: F401
     c_io,
     c_segmentation,
+    c_classifier,
     c_meshing,
     c_cleanup,
     c_mesh_utils,
