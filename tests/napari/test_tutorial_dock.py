@@ -50,7 +50,7 @@ def test_tutorial_through_the_dock(make_napari_viewer, qtbot, wait_widget, notes
     qtbot.wait(100)
     # one dock, every stage; it scrolls: the window's minimum size grows by the dock's width
     # at most, never in height (nine stacked docks made it grow past 3,000 px)
-    assert dock.toolbox.count() == 9
+    assert dock.toolbox.count() == 10
     hint = dock.minimumSizeHint()
     assert hint.width() <= 470 and hint.height() <= 400, (hint.width(), hint.height())
     assert win.minimumSizeHint().height() <= max(before.height(), 600), (before.height(), win.minimumSizeHint().height())

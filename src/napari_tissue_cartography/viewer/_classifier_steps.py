@@ -91,7 +91,7 @@ def classifier_quality_text(classifier: PixelClassifier) -> str:
         parts.append(f"out-of-bag accuracy {100 * oob:.1f} % (voxels each tree did not see: "
                      "an estimate of accuracy near the strokes)")
     parts.append(f"{classifier.n_trees} trees, {classifier.n_features} features at σ "
-                 + ", ".join(f"{s:g}" for s in classifier.sigmas_um) + " µm")
+                 + ", ".join(f"{s:.3g}" for s in classifier.sigmas_um) + " µm")
     return "\n".join(parts)
 
 
