@@ -287,3 +287,43 @@ def test_files_that_are_not_classifiers(tmp_path, texture):
         with pytest.raises(InputError, match=why) as e:
             load_pixel_classifier(tmp_path / name)
         assert name in str(e.value) and "not a pixel classifier file" in str(e.value)
+
+
+# ---------------------------------------------------------------- features computed once
+
+
+def test_feature_table_equals_the_block_route(texture):
+    from napari_tissue_cartography.classifier import PixelFeatures, compute_pixel_features
+    from napari_tissue_cartography.classifier._cache import iter_pixel_features
+    from napari_tissue_cartography.viewer._worker import drain
+
+    vol, fg, scr, clf = texture
+    v = ntc.Volume(vol, SPACING)
+    calls = []
+    feats = compute_pixel_features(v, sigmas_um=SIGMAS, progress=lambda *a: calls.append(a))
+    assert isinstance(feats, PixelFeatures) and feats.data.shape == (32 * 64 * 64, 28) and feats.shape == SHAPE
+    assert [c[:2] for c in calls] == [(1, 3), (2, 3), (3, 3)]  # one slab, three scales
+    # the table's rows are the block route's features, bit for bit; slabs of 7 planes too
+    h = ft.halo(SIGMAS, SPACING, ft.GROUPS)
+    core = tuple(slice(0, n) for n in SHAPE)
+    assert np.array_equal(feats.data, ft.block_features(vol[None], SPACING, SIGMAS, ft.GROUPS, core, n_jobs=1))
+    slabs = drain(iter_pixel_features(v, sigmas_um=SIGMAS, slab_voxels=(7 + 2 * int(h[0])) * 64 * 64))
+    assert np.array_equal(slabs.data, feats.data)
+    # trained on the scribbled rows: the same forest; predicted from the table: the same numbers
+    clf2 = train_pixel_classifier(feats, scr, n_estimators=50)
+    for k in ("left", "right", "feature", "threshold", "value"):
+        assert np.array_equal(getattr(clf2, k), getattr(clf, k)), k
+    assert clf2.info["n_scribbled"] == clf.info["n_scribbled"] and 0.95 < clf2.info["oob_accuracy"] <= 1
+    whole = predict_probabilities(clf, v)
+    assert np.array_equal(predict_probabilities(clf, feats), whole)
+    box = predict_probabilities(clf, feats, region=(slice(3, 9), slice(26, 40), 5))
+    assert np.array_equal(box, whole[:, 3:9, 26:40, 5:6])
+    assert _dice(whole[1] > 0.5, fg) >= 0.95
+    # cancel between scales; features of other scales refused by the classifier
+    n = []
+    with pytest.raises(Cancelled):
+        compute_pixel_features(v, sigmas_um=SIGMAS, cancel=lambda: len(n) >= 1, progress=lambda *a: n.append(a))
+    assert len(n) == 1
+    other = compute_pixel_features(v, sigmas_um=(1.0, 2.0))
+    with pytest.raises(InputError, match="not those the classifier reads"):
+        predict_probabilities(clf, other)
