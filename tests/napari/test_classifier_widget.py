@@ -126,7 +126,7 @@ def test_scribble_train_preview_predict_save_load(shell_viewer, wait_widget, err
     assert "closed, genus 0" in m.quality.value and "1 component(s)" in m.quality.value
 
 
-def test_retrain_is_cheap_and_cancel_adds_nothing(shell_viewer, wait_widget, errors):
+def test_retrain_is_cheap_and_cancel_adds_nothing(shell_viewer, wait_widget, errors, qtbot):
     viewer, w, vol, shell, r = shell_viewer
     lab = w.add_scribbles()
     _paint(lab.data, shell, r)
@@ -138,6 +138,13 @@ def test_retrain_is_cheap_and_cancel_adds_nothing(shell_viewer, wait_widget, err
     w.train()
     wait_widget(w, 120_000)
     assert w.features is feats and w.classifier.info["n_scribbled"]["2"] > 0
+    # painting with the brush (live preview on): retrained by itself, on the same features
+    before = w.classifier
+    n2 = w.classifier.info["n_scribbled"]["2"]
+    lab.brush_size = 3
+    lab.paint((30, 5, 5), 2)  # a corner far from the shell (data coordinates)
+    qtbot.waitUntil(lambda: w.classifier is not before and w.worker is None, timeout=120_000)
+    assert w.features is feats and w.classifier.info["n_scribbled"]["2"] > n2
     # cancel a prediction that must compute the features: nothing is added
     n_layers = len(viewer.layers)
     w.features, w._features_key = None, None
