@@ -221,3 +221,31 @@ def test_organoid_screenshot(make_napari_viewer, wait_widget, errors, shared_dat
     assert shot[..., :3].std() > 5
     tissue = w.preview_layer.data[15] > 0.5
     assert 0.1 < tissue.mean() < 0.6
+
+
+def test_too_large_for_the_feature_table_uses_blocks(shell_viewer, wait_widget, errors, monkeypatch):
+    """Where the feature table would not fit in memory: a warning, training and prediction
+    block by block, the same probabilities; no preview."""
+    import napari_tissue_cartography.viewer._classifier_steps as cs_mod
+    import napari_tissue_cartography.viewer._classifier_widget as cw_mod
+
+    viewer, w, vol, shell, r = shell_viewer
+    lab = w.add_scribbles()
+    _paint(lab.data, shell, r)
+    w.train()
+    wait_widget(w, 120_000)
+    w.predict()
+    wait_widget(w, 120_000)
+    want = viewer.layers["vol probability"].data
+    w.classifier = w.features = w._features_key = None
+    monkeypatch.setattr(cs_mod, "table_fits", lambda *a, **k: False)
+    monkeypatch.setattr(cw_mod, "table_fits", lambda *a, **k: False)
+    w.train()
+    wait_widget(w, 120_000)
+    assert w.features is None and w.classifier is not None
+    assert any("do not fit in memory" in m for m in w.warnings)
+    assert w.update_preview() is None
+    w.predict()
+    wait_widget(w, 120_000)
+    np.testing.assert_array_equal(viewer.layers["vol probability 2"].data, want)
+    assert errors() == []

@@ -22,7 +22,7 @@ from .._validate import available_bytes, check_alloc, count
 from ..errors import Cancelled, InputError
 from . import _features as ft
 
-__all__ = ["PixelFeatures", "compute_pixel_features", "iter_pixel_features"]
+__all__ = ["PixelFeatures", "compute_pixel_features", "iter_pixel_features", "table_fits"]
 
 # voxels of one slab (with its halo): the feature intermediates take about 80 bytes per voxel
 _SLAB_VOXELS = 2**25
@@ -85,6 +85,16 @@ class PixelFeatures:
     def __repr__(self) -> str:
         return (f"PixelFeatures(shape={self.shape}, n_features={self.n_features}, sigmas_um={self.sigmas_um}, "
                 f"{self.nbytes / 2**20:.0f} MB)")
+
+
+def table_fits(volume, *, sigmas_um=None, features=None, spacing=None) -> bool:
+    """Whether the feature table of ``volume`` fits in memory (else: the block route)."""
+    from .._validate import _MEMORY_SHARE
+    from ._forest import _as_groups, _as_sigmas, _volume_and_spacing
+
+    data, sp = _volume_and_spacing(volume, spacing)
+    F = ft.n_features(int(data.shape[0]), len(_as_sigmas(sigmas_um, sp)), _as_groups(features))
+    return float(np.prod(data.shape[1:], dtype=np.float64)) * F * 4.0 <= _MEMORY_SHARE * available_bytes()
 
 
 def iter_pixel_features(volume, *, sigmas_um=None, features=None, spacing=None, slab_voxels=None, n_jobs=None):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..classifier import PixelClassifier, PixelFeatures
-from ..classifier._cache import iter_pixel_features
+from ..classifier._cache import iter_pixel_features, table_fits
 from ..classifier._forest import iter_predict, train_pixel_classifier
 from ..errors import InputError
 from ..types import Volume
@@ -26,6 +26,14 @@ __all__ = ["FOREGROUND", "features_step", "train_step", "predict_step", "preview
 
 #: the label whose probability is meshed
 FOREGROUND = 1
+
+
+def _warn(msg: str) -> None:
+    import warnings
+
+    from ..errors import InputWarning
+
+    warnings.warn(msg, InputWarning, stacklevel=3)
 
 
 def _messages(gen):
@@ -70,12 +78,20 @@ def train_step(features: PixelFeatures, scribbles, *, n_estimators: int = 100):
 def features_and_train_step(volume: Volume | None, scribbles, *, features: PixelFeatures | None = None,
                             n_estimators: int = 100):
     """``(features, classifier)``: the features of ``volume`` unless given (computed once),
-    then a classifier trained on the scribbled rows."""
+    then a classifier trained on the scribbled rows. When the feature table does not fit in
+    memory: ``(None, classifier)`` trained block by block (a warning says so)."""
     if features is None:
         zyx = tuple(volume.data.shape[1:]) if volume is not None else None
         if zyx is not None and tuple(np.shape(scribbles)) != zyx:
             raise InputError(f"scribbles: shape {tuple(np.shape(scribbles))} is not the volume's {zyx}")
-        scribble_counts(scribbles)  # bad labels before the long feature computation
+        counts = scribble_counts(scribbles)  # bad labels before the long feature computation
+        if not table_fits(volume):
+            _warn("the features of every voxel do not fit in memory: training and prediction compute them "
+                  "block by block each time (slower), and there is no live preview")
+            if FOREGROUND not in counts:
+                raise InputError(f"scribbles: no voxel has label {FOREGROUND} (the surface / foreground); paint some")
+            yield "training block by block"
+            return None, train_pixel_classifier(volume, scribbles, n_estimators=n_estimators)
         features = yield from features_step(volume)
     clf = yield from train_step(features, scribbles, n_estimators=n_estimators)
     return features, clf
@@ -122,10 +138,11 @@ def preview_slice(classifier: PixelClassifier, features: PixelFeatures, axis: in
     return np.squeeze(p[FOREGROUND - 1], axis=axis)
 
 
-def predict_step(classifier: PixelClassifier, *, features: PixelFeatures | None = None, frames=None,
+def predict_step(classifier: PixelClassifier, *, features: PixelFeatures | Volume | None = None, frames=None,
                  frame: int | None = None, spacing=None, name: str = "probability", history=None):
-    """The foreground probability as an Image layer tuple: of the volume of ``features``, or of
-    every frame of ``frames`` (T, Z, Y, X) — the cached features serve frame ``frame``.
+    """The foreground probability as an Image layer tuple: of the volume of ``features`` (a
+    :class:`PixelFeatures`, or a Volume: block by block), or of every frame of ``frames``
+    (T, Z, Y, X) — cached features serve frame ``frame``.
 
     Returns ``[(data, kwargs, "image")]``: (Z, Y, X) or (T, Z, Y, X) float32 in [0, 1]; mesh it
     with "Segment and mesh" at threshold 0.5.
@@ -146,7 +163,7 @@ def predict_step(classifier: PixelClassifier, *, features: PixelFeatures | None 
         data = np.empty(tuple(frames.shape[:1]) + tuple(frames.shape[-3:]), np.float32)
         for t in range(T):
             yield f"frame {t + 1}/{T}"
-            if features is not None and t == frame and features.shape == data.shape[1:]:
+            if isinstance(features, PixelFeatures) and t == frame and features.shape == data.shape[1:]:
                 src = features
             else:
                 f = np.asarray(frames[t], dtype=np.float32)

@@ -13,6 +13,7 @@ import numpy as np
 from magicgui.widgets import CheckBox, FileEdit, Label, PushButton, SpinBox
 
 from ..classifier import load_pixel_classifier
+from ..classifier._cache import table_fits
 from ..errors import InputError
 from . import _api as api
 from . import _classifier_steps as cs
@@ -244,6 +245,10 @@ class ClassifierWidget(_StepWidget):
         def gen_step():
             f = feats
             if f is None and frames is None:
+                if not table_fits(vol, sigmas_um=clf.sigmas_um, features=clf.groups):
+                    # too large for the feature table: the block route
+                    tuples = yield from cs.predict_step(clf, features=vol, name=name, history=hist)
+                    return None, tuples
                 # features once: kept for the preview and for predicting again
                 f = yield from cs.features_step(vol, sigmas_um=clf.sigmas_um, groups=clf.groups)
             tuples = yield from cs.predict_step(clf, features=f, frames=frames, frame=frame, spacing=vol.spacing,
@@ -299,7 +304,12 @@ class ClassifierWidget(_StepWidget):
         self._status.value = f"classifier loaded from {path}"
         self._show_quality()
         if lay is not None and self.live.value and self.features is None:
-            return self._compute_features_for_preview()
+            try:
+                fits = table_fits(self._volume()[1], sigmas_um=clf.sigmas_um, features=clf.groups)
+            except InputError:
+                fits = False
+            if fits:
+                return self._compute_features_for_preview()
         self.update_preview()
         return None
 
