@@ -249,3 +249,28 @@ def test_too_large_for_the_feature_table_uses_blocks(shell_viewer, wait_widget, 
     wait_widget(w, 120_000)
     np.testing.assert_array_equal(viewer.layers["vol probability 2"].data, want)
     assert errors() == []
+
+
+def test_time_lapse_predicted_frame_by_frame(make_napari_viewer, wait_widget, errors):
+    """A (T, Z, Y, X) layer: trained on the shown frame, Predict gives every frame; the second
+    frame (new noise) is segmented as well as the first."""
+    vol, shell, r = _shell_volume(0)
+    vol2, _, _ = _shell_volume(1)
+    viewer = make_napari_viewer(show=True)
+    img = viewer.add_image(np.stack([vol, vol2]), name="movie", scale=(1.0,) + SPACING,
+                           metadata={"ntc_axes": "T, Z, Y, X"})
+    w = ClassifierWidget(viewer)
+    w.layer.value = img
+    lab = w.add_scribbles()
+    assert lab.data.shape == SHAPE
+    _paint(lab.data, shell, r)
+    w.train()
+    wait_widget(w, 120_000)
+    w.predict()
+    wait_widget(w, 120_000)
+    assert errors() == []
+    prob = viewer.layers["movie probability"]
+    assert prob.data.shape == (2,) + SHAPE and prob.metadata["ntc_axes"] == "T, Z, Y, X"
+    np.testing.assert_allclose(prob.scale, (1.0,) + SPACING)
+    for t in range(2):
+        assert _auc(prob.data[t], shell) > 0.99, t
