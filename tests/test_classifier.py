@@ -311,8 +311,11 @@ def test_feature_table_equals_the_block_route(texture):
     assert np.array_equal(slabs.data, feats.data)
     # trained on the scribbled rows: the same forest; predicted from the table: the same numbers
     clf2 = train_pixel_classifier(feats, scr, n_estimators=50)
+    # the block route with several blocks (rows gathered block by block) fits it too
+    clf3 = train_pixel_classifier(v, scr, sigmas_um=SIGMAS, n_estimators=50, block_shape=(8, 20, 40))
     for k in ("left", "right", "feature", "threshold", "value"):
         assert np.array_equal(getattr(clf2, k), getattr(clf, k)), k
+        assert np.array_equal(getattr(clf3, k), getattr(clf, k)), k
     assert clf2.info["n_scribbled"] == clf.info["n_scribbled"] and 0.95 < clf2.info["oob_accuracy"] <= 1
     whole = predict_probabilities(clf, v)
     assert np.array_equal(predict_probabilities(clf, feats), whole)

@@ -357,7 +357,7 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
     h = ft.halo(sig, sp, groups)
     bs = _block_shape(tuple(r.stop - r.start for r in region), F, h, block_shape)
     blocks = list(iter_blocks(region, bs, shape, h))
-    X_parts, y_parts = [], []
+    X_parts, y_parts, idx_parts = [], [], []
     for i, (core, read, inner) in enumerate(blocks):
         if _cancelled(cancel):
             raise Cancelled("train_pixel_classifier: cancelled")
@@ -371,8 +371,13 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
         sel = m.reshape(-1)
         X_parts.append(feats[sel])
         y_parts.append(lab[core].reshape(-1)[sel])
-    X = np.concatenate(X_parts)
-    y = np.concatenate(y_parts)
+        local = np.nonzero(m)
+        idx_parts.append(np.ravel_multi_index(tuple(a + c.start for a, c in zip(local, core)), shape))
+    # rows in the volume's C order, whatever the blocks: the forest's bootstrap draws the same
+    # voxels as from a feature table (PixelFeatures), so both routes fit the same forest
+    order = np.argsort(np.concatenate(idx_parts), kind="stable")
+    X = np.concatenate(X_parts)[order]
+    y = np.concatenate(y_parts)[order]
     return _fit(X, y, classes, counts, C, sig, groups, sp, n_est, depth, class_weight, random_state,
                 n_jobs, progress, cancel, len(blocks) + 1)
 
