@@ -26,7 +26,7 @@ def test_installed_plugin_opens_its_dock_and_sample(make_napari_viewer):
     manifest = pm.get_manifest(PLUGIN)
     assert manifest.package_metadata.version == ntc.__version__
     widgets = {w.display_name for w in manifest.contributions.widgets}
-    assert {"Tissue cartography", "1 Load volume", "9 Distortion"} <= widgets
+    assert {"Tissue cartography", "1 Load volume", "11 Distortion"} <= widgets
     dock, widget = viewer.window.add_plugin_dock_widget(PLUGIN, "Tissue cartography")
     assert type(widget).__name__ == "TissueCartographyWidget"
     assert "site-packages" in Path(sys.modules[type(widget).__module__].__file__).parts

@@ -250,12 +250,12 @@ def test_flow_widget_is_registered():
     from napari_tissue_cartography.viewer._flow_widget import FlowWidget
 
     titles = [t for t, _, _ in STAGES]
-    assert titles[-1] == "10 Tissue flow"
+    assert titles[-1] == "12 Tissue flow"
     assert [int(t.split()[0]) for t in titles] == list(range(1, len(titles) + 1))
     man = yaml.safe_load((Path(__file__).resolve().parents[2] / "napari.yaml").read_text())
     cmd = [c for c in man["contributions"]["commands"] if c["id"].endswith(".flow_widget")]
     assert cmd and cmd[0]["python_name"].endswith("_flow_widget:FlowWidget")
-    assert any(w["display_name"] == "10 Tissue flow" for w in man["contributions"]["widgets"])
+    assert any(w["display_name"] == "12 Tissue flow" for w in man["contributions"]["widgets"])
     assert FlowWidget.what == "tissue flow"
 
 

@@ -103,7 +103,7 @@ def test_save_widget_writes_png_textures(make_napari_viewer, wait_widget, errors
     proj = Projection(data=data, positions=pos, normals=nrm, offsets=[0.0], grid="btc", channel_names=["m"])
     add_layer_tuples(viewer, projection_to_layer_tuples(proj, name="proj"))
     save = SaveWidget(viewer)
-    viewer.window.add_dock_widget(save, name="6 Save", area="right")
+    viewer.window.add_dock_widget(save, name="7 Save", area="right")
     save.projection.value = [lay for lay in save.projection.choices if lay is not None][0]
     save.folder.value = tmp_path
     save.basename.value = "tex"

@@ -52,7 +52,7 @@ def test_tutorial_through_the_dock(make_napari_viewer, qtbot, wait_widget, notes
     # at most, never in height (nine stacked docks made it grow past 3,000 px)
     from napari_tissue_cartography.viewer._dock import STAGES
 
-    assert dock.toolbox.count() == len(STAGES) >= 11
+    assert dock.toolbox.count() == len(STAGES) >= 12
     hint = dock.minimumSizeHint()
     assert hint.width() <= 470 and hint.height() <= 400, (hint.width(), hint.height())
     assert win.minimumSizeHint().height() <= max(before.height(), 600), (before.height(), win.minimumSizeHint().height())

@@ -55,7 +55,7 @@ def fingers_viewer(make_napari_viewer):
     data, kw, _ = mesh_to_surface_tuple(mesh, "fingers")
     surf = viewer.add_surface(data, **kw)
     w = UVWidget(viewer)
-    viewer.window.add_dock_widget(w, name="3 UV map", area="right")
+    viewer.window.add_dock_widget(w, name="4 UV map", area="right")
     viewer.window._qt_window.resize(1500, 950)
     w.surface.value = surf
     w.method.value = "seam from points"

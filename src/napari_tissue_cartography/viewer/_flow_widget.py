@@ -1,4 +1,4 @@
-"""Flow dock widget (Plugins ▸ Tissue Cartography ▸ 10 Tissue flow).
+"""Flow dock widget (Plugins ▸ Tissue Cartography ▸ 12 Tissue flow).
 
 A projected movie (a Time-lapse result, or a movie store opened with the plugin's reader or
 named by its path) → :func:`~._flow_steps.flow_step` in a worker (one progress step per frame
