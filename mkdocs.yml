@@ -65,14 +65,17 @@ nav:
   - Widgets:
       - widgets/index.md
       - 1 Load volume: widgets/load.md
-      - 2 Segment and mesh: widgets/mesh.md
-      - 3 UV map: widgets/uv.md
-      - 4 Project: widgets/project.md
-      - 5 Vertex shading: widgets/shading.md
-      - 6 Save: widgets/save.md
-      - 7 Time-lapse: widgets/timelapse.md
-      - 8 Measure: widgets/measure.md
-      - 9 Distortion: widgets/distortion.md
+      - 2 Segment (pixel classifier): widgets/classifier.md
+      - 3 Segment and mesh: widgets/mesh.md
+      - 4 UV map: widgets/uv.md
+      - 5 Project: widgets/project.md
+      - 6 Vertex shading: widgets/shading.md
+      - 7 Save: widgets/save.md
+      - 8 Time-lapse: widgets/timelapse.md
+      - 9 Align & transfer (meshes): widgets/transfer.md
+      - 10 Measure: widgets/measure.md
+      - 11 Distortion: widgets/distortion.md
+      - 12 Tissue flow: widgets/flow.md
   - Examples: gallery.md
   - Guides:
       - Scripting napari: scripting.md
@@ -82,6 +85,7 @@ nav:
       - Flat and open tissues: tissues.md
       - Tissue flow: flow.md
       - Pixel classifier: classifier.md
+      - File formats (PLY, STL, OFF, ilastik, PNG textures): formats.md
       - Bug reports (ntc doctor): doctor.md
   - Reference:
       - Conventions: conventions.md

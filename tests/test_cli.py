@@ -78,8 +78,9 @@ def test_doctor_reports_every_field(capsys, monkeypatch):
     assert info["qt"]["binding"] in ("PyQt5", "PyQt6", "PySide2", "PySide6")
     assert info["opengl"] == {"status": "no display"}
     nc = info["numba_cache"]
-    src = (Path(ntc.__file__).parent / "_kernels.py").read_text()
-    assert nc["kernels"] == src.count("@njit(cache=True") > 0
+    srcs = [p for p in Path(ntc.__file__).parent.rglob("*.py") if p.name != "_doctor.py"]
+    assert nc["kernels"] == sum(p.read_text().count("@njit(cache=True") for p in srcs) > 0
+    assert info["compiled_kernels"]["status"] == "ok" and "_ckernels" in info["compiled_kernels"]["path"]
     assert nc["cached"] >= 0 and nc["dirs"]
     assert Path(info["data"]["package"]) == Path(ntc.__file__).resolve().parent
 
@@ -87,7 +88,8 @@ def test_doctor_reports_every_field(capsys, monkeypatch):
     assert main(["doctor"]) == 0
     text = capsys.readouterr().out
     for field in ("napari-tissue-cartography:", "python:", "platform:", "cpus:", "memory:",
-                  "qt binding:", "opengl: no display", "numba cache:", "shared data:", "packages:"):
+                  "qt binding:", "opengl: no display", "numba cache:", "compiled projection kernels:", "shared data:",
+                  "packages:"):
         assert field in text, field
     assert "  numpy" in text and metadata.version("numpy") in text
 
@@ -101,10 +103,10 @@ def test_doctor_counts_cached_kernels(tmp_path, monkeypatch):
     assert _doctor.numba_cache()["dir"] == str(tmp_path)
     deep = tmp_path / "some" / "mirrored" / "path"  # numba mirrors the source folder there
     deep.mkdir(parents=True)
-    for name in ("_kernels._fill-38.py311.nbi", "_kernels._bake-45.py311.nbi", "other.f-1.py311.nbi"):
+    for name in ("_polyline._fill-38.py311.nbi", "_forest._bake-45.py311.nbi", "other.f-1.py311.nbi"):
         (deep / name).write_text("")
     nc = _doctor.numba_cache()
-    in_tree = len(list((Path(ntc.__file__).parent / "__pycache__").glob("_kernels.*.nbi")))
+    in_tree = sum(len(list((Path(m).parent / "__pycache__").glob(f"{Path(m).stem}.*.nbi"))) for m in nc["modules"])
     assert nc["cached"] == 2 + in_tree
 
 

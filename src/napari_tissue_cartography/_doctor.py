@@ -94,11 +94,23 @@ def opengl(timeout: float = 30.0) -> dict:
     return json.loads(lines[-1])
 
 
+def _numba_modules() -> dict[str, int]:
+    """The package's modules that keep numba kernels on disk: ``{path: number of kernels}``."""
+    root = Path(util.find_spec("napari_tissue_cartography").origin).parent
+    out = {}
+    for src in sorted(root.rglob("*.py")):
+        n = src.read_text(encoding="utf-8").count("@njit(cache=True")
+        if n and src.name != "_doctor.py":
+            out[str(src)] = n
+    return out
+
+
 def numba_cache() -> dict:
-    """Where numba keeps the kernels of ``_kernels.py`` compiled, and how many are there."""
-    spec = util.find_spec("napari_tissue_cartography._kernels")
-    src = Path(spec.origin)
-    n_kernels = src.read_text(encoding="utf-8").count("@njit(cache=True")
+    """Where numba keeps the package's compiled kernels (the classifier's and the polyline
+    simplification's; projection uses the C library, see :func:`compiled_kernels`), and how
+    many of them are cached."""
+    modules = _numba_modules()
+    n_kernels = sum(modules.values())
     try:
         from numba.core.config import CACHE_DIR
         from numba.misc.appdirs import AppDirs
@@ -106,20 +118,30 @@ def numba_cache() -> dict:
         return {"status": f"numba unavailable: {exc}", "kernels": n_kernels, "cached": 0, "dirs": []}
     # numba's own order: $NUMBA_CACHE_DIR, else __pycache__ beside the source when writable,
     # else a user-wide cache directory (its path mirrors the source's folder)
-    dirs = []
-    if CACHE_DIR:
-        dirs.append(Path(CACHE_DIR))
-    dirs.append(src.parent / "__pycache__")
-    dirs.append(Path(AppDirs(appname="numba", appauthor=False).user_cache_dir))
+    user = Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+    dirs = ([Path(CACHE_DIR)] if CACHE_DIR else []) + sorted({Path(m).parent / "__pycache__" for m in modules}) + [user]
     found = set()
     for d in dirs:
-        if d.is_dir():
-            pattern = "_kernels.*.nbi"
+        if not d.is_dir():
+            continue
+        for m in modules:
+            pattern = f"{Path(m).stem}.*.nbi"
             hits = d.glob(pattern) if d.name == "__pycache__" else d.rglob(pattern)
             found.update(p.name for p in hits)
     where = next((d for d in dirs if d.is_dir() and os.access(d, os.W_OK)), dirs[0])
     return {"status": "ok", "kernels": n_kernels, "cached": len(found), "dir": str(where),
-            "dirs": [str(d) for d in dirs]}
+            "dirs": [str(d) for d in dirs], "modules": modules}
+
+
+def compiled_kernels() -> dict:
+    """The projection's C library (``_ckernels``): its file, or why it does not load."""
+    try:
+        from . import _clib
+
+        cdll = _clib.lib()
+        return {"status": "ok", "path": str(cdll._name), "threads": _clib.n_threads()}
+    except Exception as exc:
+        return {"status": f"missing: {exc}"}
 
 
 def data_paths() -> dict:
@@ -171,6 +193,7 @@ def collect(gl_timeout: float = 30.0) -> dict:
         "display": has_display(),
         "opengl": opengl(gl_timeout),
         "numba_cache": numba_cache(),
+        "compiled_kernels": compiled_kernels(),
         "data": data_paths(),
     }
 
@@ -191,9 +214,10 @@ def format_report(info: dict) -> str:
     if nc["status"] == "ok":
         cached = f"{nc['cached']} of {nc['kernels']} kernels cached in {nc['dir']}"
         if nc["cached"] == 0:
-            cached += " (the first projection compiles them)"
+            cached += " (the first classifier / polyline call compiles them)"
     else:
         cached = nc["status"]
+    ck = info["compiled_kernels"]
     data = info["data"]
     lines = [
         f"napari-tissue-cartography: {info['version']}",
@@ -204,6 +228,8 @@ def format_report(info: dict) -> str:
         f"qt binding: {qt['binding'] or qt['status']}" + (f" (Qt {qt['qt']})" if qt["qt"] else ""),
         f"opengl: {gl_text}",
         f"numba cache: {cached}",
+        "compiled projection kernels: " + (f"{ck['path']} ({ck['threads']} threads)" if ck["status"] == "ok"
+                                           else ck["status"]),
         f"package: {data['package']}",
         f"shared data: {data['shared_data']} ({'found' if data['shared_data_exists'] else 'absent'};"
         f" set NTC_SHARED_DATA to move it)",
