@@ -5,7 +5,7 @@ volume (the tiny stack upsampled with ``scipy.ndimage.zoom(order=1)``), 5 normal
 -2..2 µm, one channel, 1.05 µm voxels. Each measurement runs in its own subprocess (ours in
 this venv, btc in ``$BTC_PYTHON``, default /work/btcvenv/bin/python), so that peak RSS
 (``VmHWM`` of /proc/self/status, the process's own high-water mark) is that of one projection. Times are of the projection call only
-(wall clock and process CPU time), after one warm-up call (numba kernels loaded from cache);
+(wall clock and process CPU time), after one warm-up call (the compiled kernels loaded);
 btc and ours run in interleaved rounds so that both see the same load of a shared machine.
 
 Run::

@@ -10,7 +10,7 @@ registered with :func:`case` and one expectation:
 * ``warns="regex"`` (with either): a warning whose message matches must be emitted.
 
 Every case runs in a child process forked from a warmed parent (numpy, scipy, the package and
-its numba kernels already loaded) with an address-space limit (``RLIMIT_AS``) and a wall-clock
+its compiled kernels already loaded) with an address-space limit (``RLIMIT_AS``) and a wall-clock
 limit, so a blow-up, a hang or a crash fails the case instead of the test session. The runner
 is :mod:`_runner`; the pytest side is ``test_corpus.py``.
 """

@@ -2,7 +2,7 @@
 
 Usage: ``python _runner.py RESULTS.jsonl [CASE ...]`` (no case names: all cases).
 
-The parent imports numpy, scipy, the package and the cases, warms the numba kernels on a tiny
+The parent imports numpy, scipy, the package and the cases, warms the compiled kernels on a tiny
 pipeline, then forks one child per case (up to ``NTC_CORPUS_JOBS`` at a time, default the CPU
 count). Each child sets ``RLIMIT_AS`` to the parent's address space plus
 ``NTC_CORPUS_MEM_MB`` (default 1536 MiB), works in a fresh temporary folder and reports its
@@ -40,7 +40,7 @@ def _vm_size() -> int:
 
 
 def _warm() -> None:
-    """Load the heavy modules and compile the numba kernels once, in the parent."""
+    """Load the heavy modules and load the compiled kernels (C and numba) once, in the parent."""
     import warnings
 
     import numpy as np

@@ -56,7 +56,7 @@ def scene(make_napari_viewer):
 def test_one_to_all_with_landmarks(scene, wait_widget, errors, tmp_path):
     viewer, w, ref, tgt = scene
     # the docs' pictures are refreshed only on request (NTC_DOCS_SCREENSHOTS=1): a test run leaves the tree clean
-    out = IMAGES if os.environ.get("NTC_DOCS_SCREENSHOTS") == "1" else str(tmp_path)
+    pictures = IMAGES if os.environ.get("NTC_DOCS_SCREENSHOTS") == "1" else str(tmp_path)
     assert w.method.value == "affine" and w.mode.value == "one-to-all" and not w.key_frame.visible
     assert w.run() is not None
     wait_widget(w, 180_000)
@@ -88,7 +88,7 @@ def test_one_to_all_with_landmarks(scene, wait_widget, errors, tmp_path):
         viewer.layers[name].visible = False
     QApplication.processEvents()
     img = w.native.grab().toImage()
-    img.save(os.path.join(out, "transfer_widget.png"))
+    img.save(os.path.join(pictures, "transfer_widget.png"))
     assert img.width() > 100 and img.height() > 300
     # the canvas alone, wide: the dock is closed for the picture
     viewer.window.remove_dock_widget("all")
@@ -97,7 +97,7 @@ def test_one_to_all_with_landmarks(scene, wait_widget, errors, tmp_path):
     getattr(viewer, "scene", viewer).camera.angles = (0, 20, 90)
     viewer.reset_view()
     QApplication.processEvents()
-    viewer.screenshot(os.path.join(out, "transfer_widget_result.png"), canvas_only=True)
+    viewer.screenshot(os.path.join(pictures, "transfer_widget_result.png"), canvas_only=True)
 
 
 def test_without_landmarks_the_symmetric_copy_is_flagged_by_nothing_but_the_truth(scene, wait_widget):
