@@ -72,7 +72,7 @@ nav:
       - 6 Vertex shading: widgets/shading.md
       - 7 Save: widgets/save.md
       - 8 Time-lapse: widgets/timelapse.md
-      - 9 Align & transfer (meshes): widgets/transfer.md
+      - 9 Align and transfer (meshes): widgets/transfer.md
       - 10 Measure: widgets/measure.md
       - 11 Distortion: widgets/distortion.md
       - 12 Tissue flow: widgets/flow.md

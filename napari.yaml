@@ -51,7 +51,7 @@ contributions:
       title: Time-lapse
       python_name: napari_tissue_cartography.viewer._timelapse_widget:TimelapseWidget
     - id: napari-tissue-cartography.transfer_widget
-      title: Align & transfer (meshes)
+      title: Align and transfer (meshes)
       python_name: napari_tissue_cartography.viewer._transfer_widget:TransferWidget
     - id: napari-tissue-cartography.measure_widget
       title: Measure
@@ -102,7 +102,7 @@ contributions:
     - command: napari-tissue-cartography.timelapse_widget
       display_name: 8 Time-lapse
     - command: napari-tissue-cartography.transfer_widget
-      display_name: 9 Align & transfer (meshes)
+      display_name: 9 Align and transfer (meshes)
     - command: napari-tissue-cartography.measure_widget
       display_name: 10 Measure
     - command: napari-tissue-cartography.distortion_widget

@@ -8,6 +8,11 @@ This module imports only numpy, so that every stage (and the kernels) can use it
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # numpy is imported where it is used
+    import numpy as np
+
 __all__ = ["GRIDS", "INSIDE_TOL", "OVERLAP_TOL", "grid_affine", "mask_to_runs", "runs_to_mask"]
 
 GRIDS = ("center", "btc")
@@ -47,7 +52,7 @@ def mask_to_runs(mask) -> list[int]:
     return np.column_stack([starts, ends - starts]).ravel().astype(int).tolist()
 
 
-def runs_to_mask(runs, shape) -> "np.ndarray":
+def runs_to_mask(runs, shape) -> np.ndarray:
     """The (H, W) bool mask of :func:`mask_to_runs`; None when ``runs`` is not a valid record
     for ``shape`` (an older or edited file)."""
     import numpy as np

@@ -41,7 +41,7 @@ def test_contributions_cover_every_stage():
     c = pm.contributions
     widget_names = {w.display_name for w in c.widgets}
     for stage in ("Load volume", "Segment and mesh", "UV map", "Project", "Vertex shading", "Save",
-                  "Time-lapse", "Align & transfer", "Measure", "Distortion"):
+                  "Time-lapse", "Align and transfer", "Measure", "Distortion"):
         assert any(stage in n for n in widget_names), stage
     patterns = {p for r in c.readers for p in r.filename_patterns}
     assert {"*.obj", "*.h5"} <= patterns

@@ -1,4 +1,4 @@
-"""The Align & transfer widget: mesh-only transfer between Surface layers with landmark Points
+"""The Align and transfer widget: mesh-only transfer between Surface layers with landmark Points
 layers (one-to-all and chain), QC in words and in the layer metadata, cancel (napari, Xvfb).
 
 The reference is a 60 µm ellipsoid (symmetric: only the landmarks tell which way round the
@@ -47,7 +47,7 @@ def scene(make_napari_viewer):
     viewer.add_points(lm, name="atlas landmarks", size=3, face_color="yellow")
     viewer.add_points(affine(lm), name="embryo landmarks", size=3, face_color="yellow")
     w = TransferWidget(viewer)
-    viewer.window.add_dock_widget(w, name="Align & transfer")
+    viewer.window.add_dock_widget(w, name="Align and transfer")
     w.reference.value = viewer.layers["atlas"]
     w.targets.value = [viewer.layers["embryo"]]
     return viewer, w, ref, tgt

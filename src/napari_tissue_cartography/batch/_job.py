@@ -13,7 +13,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..io import write_table
-from ..errors import InputError, InputFileNotFoundError
+from ..errors import InputError
 from ..transfer import METHODS, plot_qc, propagate_uv, qc_table
 from ..transfer.propagate import _cancelled
 from ..types import Mesh, Projection, Volume

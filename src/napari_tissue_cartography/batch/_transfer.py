@@ -9,7 +9,6 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
 
 from ..io import write_table
 from ..errors import EXPECTED_ERRORS, InputError

@@ -212,7 +212,6 @@ class MovieStore:
         """A new, empty store for a (T, C, L, H, W) movie (fill NaN, every frame not done)."""
         import zarr
         from ome_zarr.format import FormatV04, FormatV05
-        from ome_zarr.writer import write_multiscales_metadata
 
         if ngff not in ("0.4", "0.5"):
             raise InputError(f"ngff: expected '0.4' or '0.5', got {ngff!r}")

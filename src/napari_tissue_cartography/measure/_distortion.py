@@ -6,7 +6,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from ..errors import InputError
-from ..types import Mesh, Projection
+from ..types import Mesh
 from ._common import _JUMP_RATIO, _positions_of
 
 

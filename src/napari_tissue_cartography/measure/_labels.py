@@ -10,7 +10,7 @@ from scipy import ndimage as ndi
 from ..errors import InputError
 from ..types import Mesh, Projection
 from ._common import _bilinear, _positions_of
-from ._distortion import _cell_weights, _sqrt_det, area_factor, pixel_jacobian
+from ._distortion import _cell_weights, _sqrt_det, pixel_jacobian
 
 
 # --------------------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ STAGES = (
     ("6 Vertex shading", "shading", "._shading_widget:ShadingWidget"),
     ("7 Save", "save", "._save_widget:SaveWidget"),
     ("8 Time-lapse", "timelapse", "._timelapse_widget:TimelapseWidget"),
-    ("9 Align & transfer (meshes)", "transfer", "._transfer_widget:TransferWidget"),
+    ("9 Align and transfer (meshes)", "transfer", "._transfer_widget:TransferWidget"),
     ("10 Measure", "measure", "._measure_widget:MeasureWidget"),
     ("11 Distortion", "distortion", "._measure_widget:DistortionWidget"),
     ("12 Tissue flow", "flow", "._flow_widget:FlowWidget"),

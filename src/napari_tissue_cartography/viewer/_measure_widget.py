@@ -26,7 +26,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from magicgui.widgets import CheckBox, FileEdit, Label, PushButton, SpinBox
+from magicgui.widgets import CheckBox, FileEdit, PushButton, SpinBox
 from napari.utils.notifications import show_error, show_info
 
 from ..measure import (
@@ -321,7 +321,7 @@ class DistortionWidget(_StepWidget):
         self.button = PushButton(text="Show distortion")
         self.button.changed.connect(self.run)
         self._busy_buttons = [self.button]
-        self._info = Label(value="area factor: µm² of tissue per pixel; angle distortion: σ1/σ2 (1 = conformal)")
+        self._info = status_label("area factor: µm² of tissue per pixel; angle distortion: σ1/σ2 (1 = conformal)")
         # curvature of a surface, thickness between two (apical, basal): vertex colours, and maps
         # on the projection's grid (saved with the projection)
         self.surface_box = self._layer_box("surface", ("surface",), optional=True)

@@ -48,7 +48,7 @@ class MeshWidget(_StepWidget):
         self.downsample = SpinBox(label="downsample", value=1, min=1, max=16)
         self.smooth_iterations = SpinBox(label="Taubin iterations", value=10, min=0, max=1000)
         self.edge_length = FloatSpinBox(label="remesh edge µm (0: off)", value=0.0, min=0.0, max=1e4, step=0.5)
-        self.open_at_border = CheckBox(text="open at the border (no lid where the volume ends)", value=False)
+        self.open_at_border = CheckBox(text="open at the border (no lid)", value=False)
         # height map (flat-ish sheets seen along one axis)
         self.axis = SpinBox(label="height axis (0 = Z)", value=0, min=0, max=2)
         self.h_method = ComboBox(label="height from", choices=list(s.HEIGHT_METHODS), value="local std maximum")

@@ -1,4 +1,4 @@
-"""Mesh-only transfer between Surface layers: the step of the *Align & transfer* widget and its
+"""Mesh-only transfer between Surface layers: the step of the *Align and transfer* widget and its
 function for scripts (:func:`transfer_surfaces`), importable without Qt widgets.
 
 The logic is the library's (:func:`~napari_tissue_cartography.transfer.transfer_to_each`,
@@ -173,7 +173,7 @@ def transfer_inputs(viewer, reference_layer, target_layers, *, use_landmarks=Tru
 def transfer_surfaces(viewer, reference_layer, target_layers, *, mode="one-to-all", method="affine", key_frame=0,
                       direction="both", scale=True, use_landmarks=True, checker=True):
     """Transfer the UV map of ``reference_layer`` onto Surface layers, without volumes (what the
-    *Align & transfer* widget runs, for scripts).
+    *Align and transfer* widget runs, for scripts).
 
     Parameters as the widget's (see :func:`mesh_transfer_step`); landmarks from the Points
     layers ``"<surface> landmarks"`` when ``use_landmarks``.

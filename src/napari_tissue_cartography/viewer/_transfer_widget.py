@@ -1,4 +1,4 @@
-"""Align & transfer dock widget: carry a UV map between Surface layers, no volume needed.
+"""Align and transfer dock widget: carry a UV map between Surface layers, no volume needed.
 
 Cross-sample alignment (an atlas or one embryo's map onto others) and mesh-only time-lapse
 work: the reference Surface layer (with its UV map) is transferred onto target Surface
@@ -47,7 +47,7 @@ _QC_SHOWN = ["target", "ok", "mean_distance", "hausdorff", "inverted", "sliding_
 class TransferWidget(_StepWidget):
     """Carry a UV map from a reference Surface layer onto other Surface layers (no volumes)."""
 
-    what = "Align & transfer"
+    what = "Align and transfer"
 
     def __init__(self, napari_viewer):
         super().__init__(napari_viewer, labels=True)

@@ -30,7 +30,7 @@ from collections.abc import Callable, Generator
 from napari.qt.threading import thread_worker
 from napari.utils.notifications import show_error, show_info, show_warning
 
-from ..errors import InputError, TissueCartographyError
+from ..errors import TissueCartographyError
 
 __all__ = ["drain", "run_step", "start_step", "error_message", "warning_message", "StepFailed"]
 

@@ -210,7 +210,7 @@ def compute_uv_two_seams_beside():
     assert tuples[0][1]["metadata"]["ntc_uv_seams"] == 2
 
 
-# --- transfer_surfaces (the Align & transfer widget's function) ---
+# --- transfer_surfaces (the Align and transfer widget's function) ---
 
 @case("viewer", raises=(InputError, r"targets: select"), timeout=SLOW)
 def transfer_surfaces_no_targets():
