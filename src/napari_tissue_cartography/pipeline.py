@@ -482,7 +482,22 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
         kind = st["step"]
         where = f"steps[{i}] ({kind})"
         try:
-            if kind == "load_volume":
+            if kind == "load_sample":
+                from . import datasets
+
+                names = list(st.get("names") or [])
+                if st.get("dataset") == "synthetic_embryo":
+                    vol = datasets.synthetic_embryo()
+                    if len(names) != vol.n_channels:
+                        raise InputError(f"{where}: {len(names)} layer names for {vol.n_channels} channels")
+                    for k, nm in enumerate(names):
+                        objects[nm] = (vol, k)
+                elif st.get("dataset") == "embryo_mesh" and len(names) == 1:
+                    objects[names[0]] = datasets.embryo_mesh()
+                else:
+                    raise InputError(f"{where}: dataset {st.get('dataset')!r} with names {names}: expected "
+                                     "'synthetic_embryo' (two names) or 'embryo_mesh' (one name)")
+            elif kind == "load_volume":
                 p = Path(st["path"])
                 p = p if p.is_absolute() else base / p
                 frames = read_frames(p, spacing=st.get("spacing"), axes=st.get("axes"), kind=st.get("kind", "auto"))
@@ -548,4 +563,5 @@ def replay_session(session, *, base_dir=None, progress=None, cancel=None) -> dic
             raise InputError(f"{where}: missing field {e.args[0]!r}") from None
     if progress is not None:
         progress(len(steps), len(steps), "done")
-    return objects
+    # a loaded channel is kept as (Volume, channel) while replaying; hand it back as a Volume
+    return {nm: (_session_volume(objects, [nm], nm) if isinstance(o, tuple) else o) for nm, o in objects.items()}

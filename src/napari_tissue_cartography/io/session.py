@@ -8,6 +8,7 @@ A session file is JSON::
       "software": "napari-tissue-cartography", "version": "...",
       "steps": [
         {"step": "load_volume", "name": "membrane", "path": "embryo.tif", "spacing": null, ...},
+                                  # or {"step": "load_sample", "dataset": "synthetic_embryo", "names": [...]}
         {"step": "mesh_volume", "input": "membrane", "name": "membrane surface", "recipe": {...}},
         {"step": "compute_uv", "input": "membrane surface", "method": "sphere", ...},
         {"step": "project", "images": ["membrane"], "surface": "membrane surface", "size": [512, 512], ...}
@@ -35,7 +36,7 @@ __all__ = ["SESSION_FORMAT", "SESSION_VERSION", "STEPS", "read_session", "write_
 SESSION_FORMAT = "napari-tissue-cartography session"
 SESSION_VERSION = 1
 #: the steps a session may hold, in pipeline order
-STEPS = ("load_volume", "segment", "mesh_volume", "height_map", "refine_to_signal", "compute_uv", "project")
+STEPS = ("load_sample", "load_volume", "segment", "mesh_volume", "height_map", "refine_to_signal", "compute_uv", "project")
 
 
 def _check_steps(steps, where: str) -> list[dict]:
