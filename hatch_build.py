@@ -11,6 +11,7 @@ flags of this Python on every platform) and loaded by ``_clib.py`` through ctype
 
 from __future__ import annotations
 
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -72,8 +73,16 @@ class CKernelsBuildHook(BuildHookInterface):
             # the editable wheel points at src/: the library must be there
             build_ckernels(SRC)
             return
-        lib = build_ckernels(Path(self.directory) / "_ckernels_build")
+        # built outside the output folder (which holds only wheels); removed in finalize
+        self._ckernels_tmp = tempfile.mkdtemp(prefix="ntc_ckernels_")
+        lib = build_ckernels(Path(self._ckernels_tmp))
         build_data["force_include"][str(lib)] = f"napari_tissue_cartography/{lib.name}"
+
+    def finalize(self, version, build_data, artifact_path):
+        tmp = getattr(self, "_ckernels_tmp", None)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+            self._ckernels_tmp = None
 
 
 if __name__ == "__main__":
