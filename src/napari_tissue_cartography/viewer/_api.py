@@ -110,7 +110,22 @@ def _history(layers) -> list:
 
 
 def load_sample(viewer=None, *, mesh: bool = False) -> list:
-    """Add the synthetic embryo (membrane, nuclei Image layers; ``mesh=True``: also its mesh)."""
+    """Add the synthetic embryo (membrane, nuclei Image layers; ``mesh=True``: also its mesh).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+        None: return the layer data tuples only.
+    mesh : bool
+        Also add the embryo's surface (an ellipsoid, µm) with a latitude-longitude UV map.
+
+    Returns
+    -------
+    list
+        The layers added (Image layers with ``scale = spacing`` = (2, 1.5, 1.5) µm, (Z, Y, X)),
+        or their data tuples without a viewer. They carry a session record, so a session
+        started from the sample replays (``ntc replay``).
+    """
     from ._sample import embryo_mesh_sample, embryo_sample
 
     tuples = embryo_sample()
@@ -315,6 +330,19 @@ def pick_on_surface(surface_layer, position, view_direction) -> np.ndarray | Non
     ``position`` and ``view_direction`` are world coordinates (µm, Z, Y, X), as napari's mouse
     events give them in 3D; the ray is followed from the camera (the smallest ray parameter
     wins). Möller-Trumbore ray-triangle intersection over all faces.
+
+    Parameters
+    ----------
+    surface_layer : napari.layers.Surface
+    position : (3,) float
+        A point on the ray, world µm (Z, Y, X).
+    view_direction : (3,) float
+        The ray's direction (need not be unit length).
+
+    Returns
+    -------
+    (3,) float array or None
+        The hit in world µm (Z, Y, X); None when the ray misses the surface.
     """
     v = _surface_world(surface_layer)
     f = np.asarray(surface_layer.data[1], dtype=np.int64)
@@ -357,6 +385,20 @@ def add_seam_points_layer(viewer, surface_layer=None, *, name: str = "seam point
     rotates the view) casts the viewing ray onto the surface (:func:`pick_on_surface`) and adds
     the first point it meets to the layer; clicks beside the surface add nothing. Points can
     also be typed in (``layer.data``), in world µm (Z, Y, X).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    surface_layer : napari.layers.Surface, optional
+        The surface clicks are cast onto (without one the layer is a plain Points layer).
+    name : str
+        Name of the Points layer.
+    seam_id : int, optional
+        The seam (0, 1, ...) of a several-seam cut that these points draw.
+
+    Returns
+    -------
+    napari.layers.Points
     """
     if seam_id is None:
         layer = viewer.add_points(np.zeros((0, 3)), ndim=3, name=name, size=4, face_color="yellow")
@@ -491,6 +533,22 @@ def shade_vertices(viewer, image_layer, surface_layer, *, offset: float = 0.0, n
 
     Adds (or updates) a Surface layer ``"<surface> shading"`` whose ``vertex_values`` are the
     sampled intensities (no UV map needed); the first time, the shaded surface is hidden.
+
+    Parameters
+    ----------
+    viewer : napari.Viewer or None
+    image_layer : napari.layers.Image
+        The volume channel to sample (``scale = spacing``).
+    surface_layer : napari.layers.Surface
+    offset : float
+        µm along the outward normals (negative: inside).
+    name : str, optional
+        Layer name (default ``"<surface> shading"``).
+
+    Returns
+    -------
+    list
+        The Surface layer added or updated (or its data tuple without a viewer).
     """
     vol = layers_to_volume(image_layer)
     mesh = surface_to_mesh(surface_layer)
@@ -509,7 +567,26 @@ def save_results(folder, *, basename: str = "tissue", surface_layer=None, projec
     the session file ``<basename>_session.json``: the steps that made them (load, segment, mesh,
     UV, project, with their parameters), which ``ntc replay`` redoes headless
     (:func:`napari_tissue_cartography.pipeline.replay_session`). Nothing is written when a
-    target exists (unless ``overwrite``). Returns the written paths."""
+    target exists (unless ``overwrite``).
+
+    Parameters
+    ----------
+    folder : str or Path
+        Output folder (made if missing).
+    basename : str
+        Stem of the files: ``<basename>.obj``, ``<basename>_projection.tif`` (+ positions,
+        normals, JSON sidecar), ``<basename>_session.json``.
+    surface_layer : napari.layers.Surface, optional
+    projection_layer : napari.layers.Image, optional
+        A layer of a projection (:func:`projection_of` finds its Projection).
+    overwrite : bool
+        Replace existing files.
+
+    Returns
+    -------
+    list of str
+        The paths written, the session file last.
+    """
     mesh = surface_to_mesh(surface_layer) if surface_layer is not None else None
     proj = layer_projection(projection_layer) if projection_layer is not None else None
     meta = {}
@@ -530,6 +607,14 @@ def projection_of(layer) -> Projection | None:
     its time slider shows) and for those its reader read (projection files written by
     :func:`napari_tissue_cartography.write_projection` or the Save widget, opened with
     ``viewer.open(path, plugin="napari-tissue-cartography")`` or by drag-and-drop).
+
+    Parameters
+    ----------
+    layer : napari layer
+
+    Returns
+    -------
+    Projection or None
     """
     return projection_or_none(layer)
 
@@ -542,7 +627,23 @@ def show_pipeline(viewer, volume: Volume, mesh: Mesh, projection: Projection, *,
     the projection as a flat map beside it (``"map <channel>"`` layers), in one 3D view.
 
     The map is placed as by :func:`project_to_layers` (nominal µm per pixel, beside the
-    surface along X). Returns the added layers.
+    surface along X).
+
+    Parameters
+    ----------
+    viewer : napari.Viewer
+    volume : Volume
+        (C, Z, Y, X), spacing µm.
+    mesh : Mesh
+        The surface, µm (Z, Y, X), with the UV map the projection was made on.
+    projection : Projection
+    channels : sequence of int, optional
+        Channels blended into the texture, each in its colour (default: all).
+
+    Returns
+    -------
+    list
+        The layers added.
     """
     if not isinstance(volume, Volume) or not isinstance(mesh, Mesh) or not isinstance(projection, Projection):
         raise InputError("show_pipeline: expected (Volume, Mesh, Projection)")

@@ -126,6 +126,19 @@ def measure_movie_labels(labels_layer, projection_layer, *, intensity: bool = Tr
     """Measure a movie's labels frame by frame (each frame with its own geometry): one table
     with a ``frame`` column (:func:`~napari_tissue_cartography.measure_labels` on the movie).
 
+    Parameters
+    ----------
+    labels_layer : napari.layers.Labels
+        ``(T, H, W)`` or ``(T, 1, H, W)`` on the movie's grid.
+    projection_layer : napari.layers.Image
+        A Time-lapse result or a movie store opened with the plugin's reader.
+    intensity : bool
+        Add the mean intensity of every channel and layer.
+
+    Returns
+    -------
+    pandas.DataFrame
+
     Raises
     ------
     InputError
@@ -158,6 +171,12 @@ def annotations_to_3d(annotation_layer, projection_layer) -> np.ndarray:
     Each point is mapped through the positions of the frame it lies on (a Time-lapse result
     or a movie store: the per-frame Projections, :func:`~napari_tissue_cartography.tracks_to_3d`);
     on a single projection, through that projection.
+
+    Parameters
+    ----------
+    annotation_layer : napari.layers.Points or napari.layers.Tracks
+    projection_layer : napari.layers.Image
+        A projection layer (one projection or a movie).
 
     Returns
     -------

@@ -164,6 +164,15 @@ def parse_offsets(offsets) -> np.ndarray:
 
     Text is comma/space separated values (``"-2, 0, 2"``) or a range ``"start:stop:step"``
     with both ends included (``"-2:2:1"`` is -2, -1, 0, 1, 2).
+
+    Parameters
+    ----------
+    offsets : float, sequence of float or str
+
+    Returns
+    -------
+    (L,) float64 array
+        µm along the outward normals.
     """
     if isinstance(offsets, str):
         txt = offsets.strip()
@@ -363,6 +372,17 @@ def uv_distortion(mesh: Mesh, quality: dict | None = None) -> np.ndarray:
     0 keeps areas; ``+log 2`` a region that takes twice its share of the map. The per-face
     values of :func:`napari_tissue_cartography.uv_quality` averaged onto the vertices with
     3D-area weights (``face_to_vertex``). NaN where faces have no UV.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        With a UV map.
+    quality : dict, optional
+        Its :func:`napari_tissue_cartography.uv_quality` report, when already computed.
+
+    Returns
+    -------
+    (V,) float array
     """
     from .. import uv as uvm
 
