@@ -553,6 +553,20 @@ def flow_maps(p0: Projection, p1: Projection, dt: float = 1.0, *, mesh: Mesh | N
               method: str = "optical_flow", **kw) -> dict:
     """Velocity and its maps for one frame pair.
 
+    Parameters
+    ----------
+    p0, p1 : Projection
+        Frames t and t+1 on the same grid, each with its own positions (µm, Z, Y, X).
+    dt : float
+        Time between the frames (the unit of the rates).
+    mesh : Mesh, optional
+        Frame t's mesh: the exact Jacobian and its libigl mean curvature for ``area_rate``.
+    method : {"optical_flow", "ilk", "piv"}
+        Image motion (see :func:`surface_velocity`).
+    **kw
+        Further keywords of :func:`surface_velocity` (``channel``, ``layer``, ``margin``, PIV
+        options).
+
     Returns
     -------
     dict

@@ -111,7 +111,20 @@ def uv_to_pixel(uv, size, grid: str = "center") -> np.ndarray:
 
 
 def pixel_to_uv(rc, size, grid: str = "center") -> np.ndarray:
-    """Fractional pixel (row, col) -> (u, v); the inverse of :func:`uv_to_pixel`."""
+    """Fractional pixel (row, col) -> (u, v); the inverse of :func:`uv_to_pixel`.
+
+    Parameters
+    ----------
+    rc : (N, 2) array_like
+        Fractional pixel coordinates (row down, col right).
+    size : int or (H, W)
+    grid : {"center", "btc"}
+        As in :func:`uv_to_pixel`.
+
+    Returns
+    -------
+    (N, 2) float64 (u, v), v up (row 0 is v near 1).
+    """
     h, w = _check_size(size, _check_grid(grid))
     rc = np.asarray(rc, dtype=np.float64)
     if rc.shape[-1] != 2:

@@ -224,6 +224,19 @@ def angle_distortion(projection, *, mesh: Mesh | None = None, grid: str | None =
     or, without it, from the projection's own record (``metadata["outside_triangles_runs"]``,
     written by :func:`~napari_tissue_cartography.project` and kept in the sidecar); a plain
     positions array without a mesh has no such record.
+
+    Parameters
+    ----------
+    projection : Projection or (3, H, W) array
+        Its ``positions`` (µm, Z, Y, X; NaN outside the layout).
+    mesh : Mesh, optional
+        The mesh (with UV) that made the projection: exact per-face Jacobian.
+    grid : {"center", "btc"}, optional
+        Overrides the projection's grid (see :func:`pixel_jacobian`).
+
+    Returns
+    -------
+    (H, W) float64, ≥ 1; NaN as above.
     """
     g = metric_tensor(projection, mesh=mesh, grid=grid)
     # Pixels outside every UV triangle (btc's boundary band, dilated pixels) hold copies of

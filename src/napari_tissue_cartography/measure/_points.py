@@ -18,6 +18,16 @@ def points_to_3d(projection, points_rc) -> np.ndarray:
     Bilinear interpolation of the positions map (NaN corners left out); NaN for points
     outside the layout. Extra leading coordinates (napari Points on a (C, L, H, W) image) are
     dropped: the last two columns are (row, col).
+
+    Parameters
+    ----------
+    projection : Projection or (3, H, W) positions array
+    points_rc : (N, 2) or (N, k > 2) array_like
+        Fractional pixel coordinates; the last two columns are (row, col).
+
+    Returns
+    -------
+    (N, 3) float64, µm (Z, Y, X).
     """
     pos, _ = _positions_of(projection)
     rc = np.asarray(points_rc, dtype=np.float64)
@@ -119,6 +129,19 @@ def labels_to_vertex_values(mesh: Mesh, projection, labels) -> np.ndarray:
 
     Each vertex's UV (:func:`vertex_uv`) is mapped to its pixel on the projection's grid
     (nearest pixel); vertices outside the image get 0 (background).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        With the UV map the projection was made on.
+    projection : Projection or (3, H, W) positions array
+        Gives the grid (size and convention).
+    labels : (H, W) int array_like
+        On the projection's grid, 0 background.
+
+    Returns
+    -------
+    (V,) int64
     """
     pos, grid = _positions_of(projection)
     h, w = pos.shape[1:]
