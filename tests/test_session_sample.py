@@ -27,3 +27,13 @@ def test_sample_layers_carry_a_replayable_record(tmp_path):
     assert objects["projection"].data.shape == (2, 2, 48, 64)
     np.testing.assert_allclose(objects["projection"].data, expected.data, equal_nan=True)
     assert np.isfinite(expected.data).mean() > 0.3
+
+
+def test_unknown_sample_dataset_is_an_input_error(tmp_path):
+    import pytest
+
+    with pytest.raises(ntc.InputError, match=r"steps\[0\] \(load_sample\): dataset 'nope'"):
+        replay_session({"steps": [{"step": "load_sample", "dataset": "nope", "names": ["a"]}]}, base_dir=tmp_path)
+    with pytest.raises(ntc.InputError, match="1 layer names for 2 channels"):
+        replay_session({"steps": [{"step": "load_sample", "dataset": "synthetic_embryo", "names": ["a"]}]},
+                       base_dir=tmp_path)
