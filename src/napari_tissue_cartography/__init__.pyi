@@ -6,6 +6,27 @@ libigl, numba, ...) is imported when one of its names is first used. Type checke
 read this file as the package's interface.
 """
 
+# the subpackages and modules, loaded on first attribute access (``ntc.transfer.transfer_qc``)
+from . import (
+    batch,
+    calculus,
+    classifier,
+    cli,
+    datasets,
+    demo,
+    errors,
+    flow,
+    io,
+    measure,
+    mesh,
+    pipeline,
+    segmentation,
+    surface,
+    transfer,
+    types,
+    uv,
+    viewer,
+)
 from ._version import __version__
 from .errors import (
     Cancelled,
