@@ -125,8 +125,10 @@ def _binary_element(p: Path, buf: bytes, off: int, el: _Element, bo: str):
             if pos + np.dtype(q.count).itemsize > len(buf):
                 raise _truncated(p, el, " (record 0)")
             c = int(np.frombuffer(buf, bo + q.count, 1, pos)[0])
-            first.append(c)
             pos += np.dtype(q.count).itemsize + c * np.dtype(q.dtype).itemsize
+            if c < 0 or pos > len(buf):  # before a record dtype of that size is made
+                raise _truncated(p, el, f" (record 0: a list of {c})")
+            first.append(c)
     fields, it = [], iter(first)
     for i, q in enumerate(el.props):
         if q.count is None:
@@ -207,6 +209,11 @@ def _ascii_numbers(p: Path, body: bytes) -> np.ndarray:
     return vals
 
 
+def _is_count(c: float) -> bool:
+    # inf is refused before int(c), which raises OverflowError for it
+    return bool(np.isfinite(c) and c >= 0 and c == int(c))
+
+
 def _ascii_element(p: Path, vals: np.ndarray, pos: int, el: _Element):
     left = len(vals) - pos
     k_min = len(el.props)
@@ -224,8 +231,8 @@ def _ascii_element(p: Path, vals: np.ndarray, pos: int, el: _Element):
             cur += 1
         else:
             c = vals[cur]
-            if not (c >= 0 and c == int(c)):
-                raise InputError(f"{p}: PLY {el.name} 0: list length {c!r} is not a count")
+            if not _is_count(c):
+                raise InputError(f"{p}: PLY {el.name} 0: list length {float(c)!r} is not a count")
             first.append(int(c))
             cur += 1 + int(c)
     width = cur - pos
@@ -257,8 +264,8 @@ def _ascii_element(p: Path, vals: np.ndarray, pos: int, el: _Element):
                 pos += 1
             else:
                 c = vals[pos]
-                if not (c >= 0 and c == int(c)):
-                    raise InputError(f"{p}: PLY {el.name} {r}: list length {c!r} is not a count")
+                if not _is_count(c):
+                    raise InputError(f"{p}: PLY {el.name} {r}: list length {float(c)!r} is not a count")
                 c = int(c)
                 if pos + 1 + c > n_vals:
                     raise _truncated(p, el, f" (record {r}: a list of {c})")
@@ -280,6 +287,9 @@ def _as_index(p: Path, flat, what: str) -> np.ndarray:
     if a.dtype.kind == "f":
         if a.size and not (np.all(np.isfinite(a)) and np.all(a == np.round(a))):
             raise InputError(f"{p}: PLY face {what}: not integer vertex indices")
+        if a.size and np.abs(a).max() >= 2.0**62:  # past int64: the cast would wrap
+            i = int(np.argmax(np.abs(a)))
+            raise InputError(f"{p}: PLY face {what}: vertex index {a[i]:g} is out of range")
     return a.astype(np.int64)
 
 
@@ -305,6 +315,9 @@ def read_ply(p: Path) -> Mesh:
         if next(el for el in elements if el.name == "vertex").n == 0:
             raise InputError(f"{p}: no vertices; expected a surface mesh")
         raise InputError(f"{p}: PLY vertex element without x, y and z properties")
+    lists = [k for k in ("x", "y", "z", "nx", "ny", "nz", *sum(UV_NAMES, ())) if isinstance(v.get(k), tuple)]
+    if lists:
+        raise InputError(f"{p}: PLY vertex property {lists[0]!r} is a list; expected a scalar property")
     vertices = check_vertices(p, np.stack([v["x"], v["y"], v["z"]], axis=1))
     uv = None
     for a, b in UV_NAMES:

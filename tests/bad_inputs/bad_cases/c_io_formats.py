@@ -319,3 +319,41 @@ def write_projection_png_exists(tmp):
 def read_mesh_stl_is_a_ply(tmp):
     _ply(tmp, "m.stl", _TRI_ASCII)
     ntc.read_mesh(tmp / "m.stl")
+
+
+# -- found in review (wip-rev-api): PLY list counts and index values past what numpy takes ----------
+
+@case("io", raises=(InputError, r"m\.ply: PLY face 0: list length inf is not a count"))
+def read_mesh_ply_ascii_list_count_inf(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\ninf 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: .*record 0: a list of 4294967295"))
+def read_mesh_ply_binary_list_count_4e9(tmp):
+    head = _PLY_HEAD.replace("list uchar int", "list uint int")
+    body = np.zeros(9, "<f4").tobytes() + struct.pack("<I", 0xFFFFFFFF) + np.zeros(3, "<i4").tobytes()
+    (tmp / "m.ply").write_bytes(head.format(fmt="binary_little_endian", nv=3, nf=1).encode() + body)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: .*record 0: a list of -1"))
+def read_mesh_ply_binary_list_count_negative(tmp):
+    head = _PLY_HEAD.replace("list uchar int", "list int int")
+    body = np.zeros(9, "<f4").tobytes() + struct.pack("<i", -1) + np.zeros(3, "<i4").tobytes()
+    (tmp / "m.ply").write_bytes(head.format(fmt="binary_little_endian", nv=3, nf=1).encode() + body)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY vertex property 'x' is a list; expected a scalar"))
+def read_mesh_ply_vertex_x_is_a_list(tmp):
+    head = _PLY_HEAD.replace("property float x", "property list uchar float x")
+    (tmp / "m.ply").write_text(head.format(fmt="ascii", nv=3, nf=1) + "1 0 0 0\n1 1 0 0\n1 0 1 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY face vertex_indices: vertex index 1e\+30 is out of range"))
+def read_mesh_ply_float_index_past_int64(tmp):
+    head = _PLY_HEAD.replace("list uchar int", "list uchar float")
+    (tmp / "m.ply").write_text(head.format(fmt="ascii", nv=3, nf=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n")
+    ntc.read_mesh(tmp / "m.ply")
