@@ -153,3 +153,53 @@ def test_uneven_offsets_keep_true_offsets(proj, tmp_path):
     with tifffile.TiffFile(paths["data"]) as tf:
         assert "spacing" not in tf.imagej_metadata or tf.imagej_metadata["spacing"] == 1.0
     assert IOP.read_projection(paths["data"]).offsets.tolist() == [-2.0, 0.0, 3.0]
+
+
+# -- found in review (wip-rev-api) -------------------------------------------------------------
+
+def _plane_projection(size):
+    g = np.linspace(0.0, 9.0, 4)
+    yy, xx = np.meshgrid(g, g, indexing="ij")
+    verts = np.c_[np.full(yy.size, 2.0), yy.ravel(), xx.ravel()]
+    faces = [[a, a + 1, a + 4] for a in (0, 1, 2, 4, 5, 6, 8, 9, 10)]
+    faces += [[a + 1, a + 5, a + 4] for a in (0, 1, 2, 4, 5, 6, 8, 9, 10)]
+    mesh = ntc.Mesh(verts, np.array(faces), uv=verts[:, [2, 1]] / 9.0)
+    vol = np.arange(5 * 10 * 10, dtype=np.float32).reshape(5, 10, 10)
+    return ntc.project(vol, mesh, size, (-1.0, 0.0, 1.0), spacing=(1, 1, 1), reduce="best_focus")
+
+
+@pytest.mark.parametrize("size", [(16, 1), (1, 1), (1, 16)])
+def test_round_trip_of_a_one_pixel_wide_grid(size, tmp_path):
+    # tifffile drops a length-1 X axis: the reader refused its own (3, H, 1) positions
+    proj = _plane_projection(size)
+    proj.metadata["maps"] = {"m": np.arange(size[0] * size[1], dtype=np.float32).reshape(1, *size)}
+    ntc.write_projection(proj, tmp_path / "p")
+    back = ntc.read_projection(tmp_path / "p")
+    assert back.positions.shape == (3, *size)
+    np.testing.assert_array_equal(back.positions, proj.positions)
+    np.testing.assert_array_equal(back.metadata["best_focus_layer"], proj.metadata["best_focus_layer"])
+    np.testing.assert_array_equal(back.metadata["maps"]["m"], proj.metadata["maps"]["m"])
+
+
+def test_integer_maps_keep_their_values(tmp_path):
+    # an int64 / uint16 label map was cast to int16 (wrapped: 40000 -> -25536)
+    proj = _plane_projection((8, 8))
+    labels = np.arange(64, dtype=np.int64).reshape(8, 8) * 10**9
+    u16 = np.full((8, 8), 40000, np.uint16)
+    proj.metadata["maps"] = {"labels": labels, "u16": u16}
+    ntc.write_projection(proj, tmp_path / "p")
+    back = ntc.read_projection(tmp_path / "p").metadata["maps"]
+    np.testing.assert_array_equal(back["labels"], labels)
+    np.testing.assert_array_equal(back["u16"], u16)
+
+
+@pytest.mark.parametrize("value, match", [
+    (np.ones((8, 8)) + 1j, r"metadata\['maps'\]\['m'\] has dtype complex128; expected real numbers"),
+    (np.empty((8, 8), object), r"metadata\['maps'\]\['m'\] has dtype object; expected real numbers"),
+])
+def test_non_real_maps_are_refused(value, match, tmp_path):
+    proj = _plane_projection((8, 8))
+    proj.metadata["maps"] = {"m": value}
+    with pytest.raises(InputError, match=match):
+        ntc.write_projection(proj, tmp_path / "p")
+    assert list(tmp_path.iterdir()) == []

@@ -114,9 +114,11 @@ def projection_arrays(projection: Projection) -> dict[str, np.ndarray]:
     if isinstance(maps, dict):
         for name, arr in maps.items():
             name = str(name)
-            if not name or any(c in name for c in "/\\:*?<>|") or name in ("positions", "normals", "best_focus_layer"):
+            if not name or any(c in name for c in "/\\:*?<>|\0") or name in ("positions", "normals", "best_focus_layer"):
                 raise InputError(f"projection: metadata['maps'] name {name!r} is not usable as a file name part")
             arr = np.asarray(arr)
+            if arr.dtype.kind not in "biuf":  # a tif of complex / object values would drop or garble them
+                raise InputError(f"projection: metadata['maps'][{name!r}] has dtype {arr.dtype}; expected real numbers")
             if arr.ndim not in (2, 3) or arr.shape[-2:] != hw:
                 raise InputError(f"projection: metadata['maps'][{name!r}] has shape {arr.shape}; expected (H, W) or "
                                  f"(k, H, W) with (H, W) = {hw}")
@@ -374,12 +376,13 @@ def write_projection(projection: Projection, path, overwrite: bool = False, *, p
 
 
 def _map_writer(arr: np.ndarray, px):
-    """A writer of one map: ImageJ float32 (YX or CYX), or plain int16 for the layer choice."""
+    """A writer of one map: ImageJ float32 (YX or CYX), or a plain tif of the map's own integer
+    type (int16 for the layer choice; a cast to int16 would wrap larger labels)."""
     import tifffile
 
     a = np.asarray(arr)
     if a.dtype.kind in "iu":
-        return lambda tmp: tifffile.imwrite(tmp, np.ascontiguousarray(a, dtype=np.int16))
+        return lambda tmp: tifffile.imwrite(tmp, np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("=")))
     return lambda tmp: _imagej_write(tmp, a, "YX" if a.ndim == 2 else "CYX", px, None)
 
 
@@ -514,6 +517,8 @@ def read_projection(path, t: int | None = None) -> Projection:
     arrays = {}
     for key in ("positions", "normals"):
         a = imread(paths[key])
+        if a.shape != (3, h, w) and a.size == 3 * h * w:
+            a = a.reshape(3, h, w)  # tifffile drops a length-1 X axis (width 1)
         if a.shape != (3, h, w):
             raise InputError(f"{paths[key]}: shape {a.shape}, expected (3, {h}, {w})")
         arrays[key] = a
@@ -549,11 +554,12 @@ def _read_arrays(side: dict, sc: Path, data_path: Path, hw, meta: dict, imread) 
         if not p.is_file():
             raise InputError(f"{p}: missing map {key!r} of the projection written to {data_path}")
         a = imread(p)
+        shape = rec.get("shape")
+        if (isinstance(shape, list) and all(type(n) is int and n >= 1 for n in shape) and tuple(shape[-2:]) == tuple(hw)
+                and int(np.prod(shape)) == a.size):
+            a = a.reshape(shape)  # tifffile drops length-1 axes: a (1, H, W) map, a width of 1
         if tuple(a.shape[-2:]) != tuple(hw):
             raise InputError(f"{p}: shape {a.shape}, expected (..., {hw[0]}, {hw[1]}) (the projection's grid)")
-        shape = rec.get("shape")
-        if isinstance(shape, list) and len(shape) == a.ndim + 1 and shape[0] == 1:
-            a = a[None]  # a (1, H, W) map is stored as (H, W)
         if key == "best_focus_layer":
             meta[key] = np.asarray(a, dtype=np.int16)
         elif key.startswith("maps/"):

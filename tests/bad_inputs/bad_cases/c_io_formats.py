@@ -357,3 +357,13 @@ def read_mesh_ply_float_index_past_int64(tmp):
     head = _PLY_HEAD.replace("list uchar int", "list uchar float")
     (tmp / "m.ply").write_text(head.format(fmt="ascii", nv=3, nf=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n")
     ntc.read_mesh(tmp / "m.ply")
+
+
+@case("writers", raises=(InputError, r"metadata\['maps'\] name 'a\\x00b' is not usable as a file name part"))
+def write_projection_map_name_with_nul(tmp):
+    # was ValueError: embedded null byte, from tifffile
+    g = np.array([[2.0, 0, 0], [2.0, 9, 0], [2.0, 0, 9]])
+    mesh = ntc.Mesh(g, np.array([[0, 1, 2]]), uv=g[:, [2, 1]] / 9.0)
+    proj = ntc.project(np.ones((4, 10, 10), np.float32), mesh, 8, spacing=(1, 1, 1))
+    proj.metadata["maps"] = {"a\0b": np.zeros((8, 8), np.float32)}
+    ntc.write_projection(proj, tmp / "p")
