@@ -10,7 +10,7 @@
     (3, H, W) float32, ImageJ axes ``CYX``: channel k is the mesh coordinate k, in µm and in
     the (Z, Y, X) order of the volume (same convention as the mesh vertices). NaN outside.
 ``out/embryo_best_focus_layer.tif``, ``out/embryo_<map>.tif`` (only when the projection has them)
-    Per-pixel maps of the projection, each its own float32 (or int16) tif on the (H, W) grid:
+    Per-pixel maps of the projection, each its own float32 tif (integer maps: their own integer type) on the (H, W) grid:
     the chosen layer of a ``reduce="best_focus"`` projection (``metadata["best_focus_layer"]``,
     (C, H, W), -1 where no layer had data) and the images of ``metadata["maps"]`` (name → (H, W)
     or (k, H, W), e.g. curvature and thickness maps). The sidecar lists them under
