@@ -398,7 +398,10 @@ def uv_map(mesh: Mesh, method: str, *, obj_path=None, axis: int = 1, points=None
         paths = uvm.seam_paths(mesh, seams, join=join)
         return uvm.uv_from_seams(mesh, paths, **disk_kw), [mesh.vertices[p] for p in paths]
     if method == "seam from points":
-        pts = np.asarray(points, dtype=float) if points is not None else np.zeros((0, 3))
+        try:
+            pts = np.asarray(points, dtype=float) if points is not None else np.zeros((0, 3))
+        except (TypeError, ValueError):
+            raise InputError(f"points: expected (K, 3) µm points (Z, Y, X) picked on the surface, got {points!r}") from None
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
             raise InputError(
                 "points: pick at least 2 points on the surface (3D Points layer) to draw a seam; "

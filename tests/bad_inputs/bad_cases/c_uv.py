@@ -308,3 +308,20 @@ def seam_uv_edges_without_uv():
 
     m = sphere_plain()
     U.seam_uv_edges(m, [m.faces[0][:2]])
+
+
+# -- found in review (wip-rev-api) -------------------------------------------------------------
+
+@case("uv", raises=(InputError, r"points: expected \(K, 3\) µm points"))
+def uv_map_seam_points_not_numbers():
+    # was ValueError: could not convert string to float
+    from napari_tissue_cartography.pipeline import uv_map
+
+    uv_map(sphere_plain(), "seam from points", points=[["a", "b", "c"], ["d", "e", "f"]])
+
+
+@case("uv", raises=(InputError, r"points: expected \(K, 3\) µm points"))
+def uv_map_seam_points_ragged():
+    from napari_tissue_cartography.pipeline import uv_map
+
+    uv_map(sphere_plain(), "seam from points", points=[[1.0, 2.0, 3.0], [1.0, 2.0]])
