@@ -76,6 +76,24 @@ def check_landmarks(landmarks, name: str = "landmarks"):
     return out[0], out[1]
 
 
+def check_landmarks_near(landmarks, ref_vertices, tgt_vertices, name: str = "landmarks") -> None:
+    """Refuse landmark points far outside their mesh (beyond one bounding-box diagonal of it):
+    points in another frame or unit, which would pull the alignment to overflow."""
+    if landmarks is None:
+        return
+    for side, pts, v in (("reference", landmarks[0], ref_vertices), ("target", landmarks[1], tgt_vertices)):
+        lo, hi = v.min(0), v.max(0)
+        diag = float(np.linalg.norm(hi - lo))
+        far = np.any((pts < lo - diag) | (pts > hi + diag), axis=1)
+        if far.any():
+            i = int(np.argmax(far))
+            raise InputError(
+                f"{name}: {side} point {i} {np.round(pts[i], 3).tolist()} µm lies far outside the {side} mesh "
+                f"({np.round(lo, 2).tolist()}..{np.round(hi, 2).tolist()} µm); landmarks are points on the "
+                f"surfaces, in µm (Z, Y, X), each in its own mesh's frame"
+            )
+
+
 def _affine_lstsq(P, Q, w):
     """Weighted least-squares affine ``Q ≈ P Aᵀ + b``: returns ``(A, b)``."""
     sw = np.sqrt(w / w.sum())[:, None]

@@ -240,8 +240,11 @@ def _rigid_align(
     """
     from scipy.spatial import cKDTree
 
+    from ._affine import check_landmarks_near
+
     rng = np.random.default_rng(seed)
     Vr, Fr = reference.vertices, reference.faces
+    check_landmarks_near(landmarks, Vr[_referenced(Fr, len(Vr))], tgt.V[_referenced(tgt.F, len(tgt.V))])
     raw_r = face_normals(Vr, Fr, normalize=False)
     Ar, cr, Mr = _moments(Vr, Fr, raw_r, "reference")
     At, ct, Mt = _moments(tgt.V, tgt.F, tgt.raw_normals, "target")

@@ -197,9 +197,11 @@ def transfer_qc(
             f"{reference.n_vertices} / {reference.n_faces}"
         )
     thr = _thresholds(thresholds)
-    from ._affine import check_landmarks
+    from ._affine import check_landmarks, check_landmarks_near
 
     lm = check_landmarks(landmarks)
+    check_landmarks_near(lm, reference.vertices[_referenced(reference.faces, reference.n_vertices)],
+                         target.vertices[_referenced(target.faces, target.n_vertices)])
     prediction = _check_prediction(prediction, reference.n_vertices)
     tgt = _Surface(target.vertices, target.faces)
     x = transferred.vertices

@@ -303,3 +303,21 @@ def predict_positions_target_not_a_mesh():
     from napari_tissue_cartography.transfer import predict_positions
 
     predict_positions(sphere(), "target.obj")
+
+
+# -- found in review (wip-rev-api): landmarks in another unit overflowed the alignment ------------
+
+@case("transfer", raises=(InputError, r"landmarks: reference point 0 .* lies far outside the reference mesh"))
+def transfer_landmarks_far_outside_the_mesh():
+    # was IndexError (cKDTree index past the end) inside the rigid ICP
+    ref = sphere()
+    idx = [0, 10, 20, 30]
+    ntc.transfer_uv(ref, sphere_plain(), method="affine", landmarks=(ref.vertices[idx] * 1e300, ref.vertices[idx]))
+
+
+@case("transfer", raises=(InputError, r"landmarks: target point 0 .* lies far outside the target mesh"))
+def transfer_qc_landmarks_far_outside_the_mesh():
+    # was a silent result: landmark_error_mean inf, sliding not assessed (the prediction's SVD failed)
+    ref = sphere()
+    idx = [0, 10, 20, 30]
+    ntc.transfer_qc(ref, sphere_plain(), ref, landmarks=(ref.vertices[idx], ref.vertices[idx] * 1e200))
