@@ -107,7 +107,7 @@ def iter_pixel_features(volume, *, sigmas_um=None, features=None, spacing=None, 
 
     data, sp = _volume_and_spacing(volume, spacing)
     shape = tuple(int(s) for s in data.shape[1:])
-    sig = _as_sigmas(sigmas_um, sp)
+    sig = _as_sigmas(sigmas_um, sp, shape)
     groups = _as_groups(features)
     budget = _SLAB_VOXELS if slab_voxels is None else count(slab_voxels, "slab_voxels", 1)
     C = int(data.shape[0])

@@ -204,7 +204,9 @@ def _check_cancel(cancel):
         raise InputError(f"cancel: expected a threading.Event or a callable (or None), got {cancel!r}")
 
 
-def _as_sigmas(sigmas_um, spacing):
+def _as_sigmas(sigmas_um, spacing, shape=None):
+    """The scales (µm), sorted; with the volume's (Z, Y, X) ``shape``, none wider than the
+    volume (a Gaussian of σ 10^6 voxels has a kernel of 8·10^6 taps: a hang, not a feature)."""
     if sigmas_um is None:
         base = float(np.min(spacing))
         return tuple(base * f for f in (1.0, 2.0, 4.0, 8.0))
@@ -216,6 +218,11 @@ def _as_sigmas(sigmas_um, spacing):
         raise InputError(f"sigmas_um: expected positive µm values, got {sigmas_um!r}") from None
     if not vals:
         raise InputError("sigmas_um: expected at least one scale (µm)")
+    if shape is not None:
+        extent = float(np.max(np.asarray(shape, dtype=np.float64) * np.asarray(spacing, dtype=np.float64)))
+        if max(vals) > extent:
+            raise InputError(f"sigmas_um: {max(vals):g} µm is wider than the volume ({extent:g} µm along its longest "
+                             "axis); expected scales of the structures to tell apart, up to the volume's size")
     return tuple(sorted(set(vals)))
 
 
@@ -313,7 +320,7 @@ def train_pixel_classifier(volume, scribbles, *, sigmas_um=None, features=None, 
     else:
         data, sp = _volume_and_spacing(volume, spacing)
         shape = tuple(int(s) for s in data.shape[1:])
-        sig = _as_sigmas(sigmas_um, sp)
+        sig = _as_sigmas(sigmas_um, sp, shape)
         groups = _as_groups(features)
     lab = _as_scribbles(scribbles, shape)
     n_est = count(n_estimators, "n_estimators", 1)

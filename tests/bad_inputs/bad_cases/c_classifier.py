@@ -146,3 +146,19 @@ def step_predict_nothing():
     from napari_tissue_cartography.viewer._classifier_steps import predict_step
 
     _drain(predict_step(_clf()))
+
+
+# -- found in review (wip-rev-api): a scale far wider than the volume hung for minutes ------------
+
+@case("segmentation", raises=(InputError, r"sigmas_um: 1e\+06 µm is wider than the volume \(20 µm"), timeout=60)
+def compute_pixel_features_sigma_wider_than_the_volume():
+    vol = np.random.default_rng(0).random((20, 16, 12)).astype(np.float32)
+    ntc.compute_pixel_features(vol, spacing=(1, 1, 1), sigmas_um=(1, 1e6))
+
+
+@case("segmentation", raises=(InputError, r"sigmas_um: 1e\+06 µm is wider than the volume"), timeout=60)
+def train_pixel_classifier_sigma_wider_than_the_volume():
+    vol = np.random.default_rng(0).random((20, 16, 12)).astype(np.float32)
+    lab = np.zeros(vol.shape, np.uint8)
+    lab[2:5, 2:5, 2:5], lab[12:16, 8:12, 6:10] = 1, 2
+    ntc.train_pixel_classifier(vol, lab, spacing=(1, 1, 1), sigmas_um=1e6)
