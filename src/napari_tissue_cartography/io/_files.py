@@ -41,10 +41,15 @@ def _check_output_path(path, overwrite: bool) -> Path:
         p = Path(os.fspath(path))
     except TypeError:
         raise InputError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
+    if "\0" in str(p):  # the OS refuses it (ValueError: embedded null byte) only at the write
+        raise InputError(f"path: {str(p)!r} contains a NUL character; expected a file name")
     if p.is_dir():
         raise InputError(f"{p}: is a directory, expected a file name to write")
     if not p.parent.is_dir():
         raise InputError(f"{p}: the folder {p.parent} does not exist")
+    eff = os.access in os.supports_effective_ids
+    if not os.access(p.parent, os.W_OK | os.X_OK, effective_ids=eff):
+        raise InputError(f"{p}: permission denied: the folder {p.parent} is not writable by this user")
     if p.exists() and not overwrite:
         raise OutputExistsError(f"{p}: file exists; pass overwrite=True to replace it", p)
     return p

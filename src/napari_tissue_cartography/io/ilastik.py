@@ -119,6 +119,10 @@ def _plan(shape_zyx, spacing, downsample, voxel_size):
             k = [as_int(d, "downsample", lo=1, expected="integers >= 1 (Z, Y, X)") for d in downsample]
         steps = np.asarray(k, dtype=np.float64)
         new_spacing = spacing * steps
+    name = "voxel_size" if isinstance(downsample, str) else "downsample"
+    if steps.max() > max(int(n.max()), 1):  # before a box filter of that width is made
+        raise InputError(f"{name}: a step of {steps.max():g} voxels is wider than the volume ({int(n.max())} voxels "
+                         "along its longest axis); expected a smaller downsampling")
     n_out = np.floor((n - 1) / steps + 1e-9).astype(np.int64) + 1
     return steps, n_out, new_spacing
 
@@ -220,7 +224,11 @@ def iter_export_for_ilastik(volume, path, *, downsample=1, normalize=None, overw
 
     tmp = p.parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
     try:
-        with h5py.File(tmp, "w") as f:
+        try:
+            f = h5py.File(tmp, "w")
+        except OSError as e:  # e.g. a read-only or virtual file system (h5py: FileNotFoundError)
+            raise InputError(f"{p}: cannot write a file in {p.parent} ({e})") from None
+        with f:
             d = f.create_dataset(dataset, data=data, chunks=chunks, compression="gzip", compression_opts=4,
                                  shuffle=True)
             d.attrs["axistags"] = axistags_json(axes, new_spacing)

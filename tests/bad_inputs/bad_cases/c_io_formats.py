@@ -6,7 +6,7 @@ import struct
 
 import numpy as np
 
-from _harness import case
+from _harness import case, unchanged
 
 from ._common import InputError, InputFileNotFoundError, OutputExistsError, ntc
 
@@ -367,3 +367,29 @@ def write_projection_map_name_with_nul(tmp):
     proj = ntc.project(np.ones((4, 10, 10), np.float32), mesh, 8, spacing=(1, 1, 1))
     proj.metadata["maps"] = {"a\0b": np.zeros((8, 8), np.float32)}
     ntc.write_projection(proj, tmp / "p")
+
+
+# -- found in review (wip-rev-api): export_for_ilastik ------------------------------------------
+
+@case("io", raises=(InputError, r"downsample: a step of 1e\+30 voxels is wider than the volume \(6 voxels"))
+def export_for_ilastik_downsample_1e30(tmp):
+    # was ValueError: Maximum allowed size exceeded (the box filter's weights)
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample=10**30)
+
+
+@case("io", raises=(InputError, r"voxel_size: a step of .* voxels is wider than the volume"))
+def export_for_ilastik_voxel_size_1e30(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample="isotropic", voxel_size=1e30)
+
+
+@case("io", raises=(InputError, r"path: .* contains a NUL character"))
+def export_for_ilastik_nul_in_path(tmp):
+    # was ValueError: embedded null byte, after h5py had left a file '.a' (the name cut at the NUL)
+    with unchanged(tmp):
+        ntc.export_for_ilastik(_vol(), str(tmp / "a") + "\0b.h5")
+
+
+@case("io", raises=(InputError, r"x\.h5: cannot write a file in /proc"))
+def export_for_ilastik_into_proc():
+    # was FileNotFoundError from h5py (its temporary file), even for root
+    ntc.export_for_ilastik(_vol(), "/proc/x.h5")
