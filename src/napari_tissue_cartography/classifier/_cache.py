@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._validate import available_bytes, check_alloc, count
+from .._validate import as_int, available_bytes, check_alloc, count
 from ..errors import Cancelled, InputError
 from . import _features as ft
 
@@ -110,6 +110,8 @@ def iter_pixel_features(volume, *, sigmas_um=None, features=None, spacing=None, 
     sig = _as_sigmas(sigmas_um, sp, shape)
     groups = _as_groups(features)
     budget = _SLAB_VOXELS if slab_voxels is None else count(slab_voxels, "slab_voxels", 1)
+    if n_jobs is not None:  # else int('a') fails deep in the Gaussians
+        as_int(n_jobs, "n_jobs", expected="an integer number of threads (< 1 or None: every core)")
     C = int(data.shape[0])
     F = ft.n_features(C, len(sig), groups)
     N = int(np.prod(shape))

@@ -162,3 +162,9 @@ def train_pixel_classifier_sigma_wider_than_the_volume():
     lab = np.zeros(vol.shape, np.uint8)
     lab[2:5, 2:5, 2:5], lab[12:16, 8:12, 6:10] = 1, 2
     ntc.train_pixel_classifier(vol, lab, spacing=(1, 1, 1), sigmas_um=1e6)
+
+
+@case("segmentation", raises=(InputError, r"n_jobs: expected an integer number of threads"))
+def compute_pixel_features_n_jobs_text():
+    # was ValueError: invalid literal for int() with base 10: 'a'
+    ntc.compute_pixel_features(np.zeros((4, 5, 6), np.float32), spacing=(1, 1, 1), n_jobs="a")
