@@ -386,6 +386,8 @@ def surface_velocity(
 
     p0 = _check_projection(p0, "p0")
     p1 = _check_projection(p1, "p1")
+    if min(p0.shape) < 2:  # the image motion takes gradients along both grid axes
+        raise InputError(f"p0: a grid of {p0.shape[0]} x {p0.shape[1]} pixels; the flow needs at least 2 x 2")
     if p0.shape != p1.shape or p0.grid != p1.grid:
         raise InputError(
             f"p1: expected the size and grid of p0 ({p0.shape}, {p0.grid!r}), got ({p1.shape}, {p1.grid!r})"
@@ -543,7 +545,11 @@ def _area_rate(geo: _Geometry, v: np.ndarray, mean_curvature=None) -> np.ndarray
     if mean_curvature is None:
         hm = geo.mean_curvature()
     else:
-        hm = np.asarray(mean_curvature, dtype=np.float64)
+        try:
+            hm = np.asarray(mean_curvature, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"mean_curvature: expected a {geo.pos.shape[1:]} array of numbers (1/µm on the grid), "
+                             f"got {type(mean_curvature).__name__}") from None
         if hm.shape != geo.pos.shape[1:]:
             raise InputError(f"mean_curvature: expected shape {geo.pos.shape[1:]} (1/µm on the grid), got {hm.shape}")
     return geo.divergence(vt) + 2.0 * hm * vn

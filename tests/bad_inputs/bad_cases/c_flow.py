@@ -249,3 +249,23 @@ def movie_nan_frame_is_a_failed_pair():
     err = list(table["error"])
     assert not isinstance(err[0], str) and "no finite intensity" in err[1], err
     assert np.isfinite(maps["velocity"][0]).any() and np.isnan(maps["velocity"][1]).all()
+
+
+# -- found in review (wip-rev-api) -------------------------------------------------------------
+
+def _strip(p, w=1):
+    return ntc.Projection(data=p.data[..., :w], positions=p.positions[..., :w], normals=p.normals[..., :w],
+                          offsets=[0.0], grid=p.grid)
+
+
+@case("flow", raises=(InputError, r"p0: a grid of 40 x 1 pixels; the flow needs at least 2 x 2"))
+def velocity_one_pixel_wide_grid():
+    # was ValueError from skimage's optical flow (np.gradient of a 1-pixel axis)
+    ntc.surface_velocity(_strip(_sheet()), _strip(_sheet(shift=1.0)))
+
+
+@case("flow", raises=(InputError, r"mean_curvature: expected a \(40, 40\) array of numbers"))
+def area_rate_mean_curvature_text():
+    # was ValueError: could not convert string to float
+    p = _sheet()
+    ntc.area_rate(p, np.zeros((3, 40, 40)), mean_curvature="a")
