@@ -381,6 +381,11 @@ def _off_faces(p: Path, lines: list[bytes], nv: int):
         k = t[0, 0]
         if np.all(t[:, 0] == k) and k == int(k) and 3 <= k <= t.shape[1] - 1:
             idx = t[:, 1 : 1 + int(k)]
+            big = np.abs(idx) >= 2.0**62  # past int64: the cast would wrap
+            if big.any():
+                i = int(np.argmax(big.any(axis=1)))
+                raise InputError(f"{p}: face {i} uses vertex index {idx[i][big[i]][0]:g}, out of range "
+                                 f"(the file has {nv} vertices)")
             if np.all(idx == np.round(idx)):
                 return np.full(len(lines), int(k), np.int64), idx.astype(np.int64).reshape(-1)
     counts = np.empty(len(lines), dtype=np.int64)
@@ -396,7 +401,11 @@ def _off_faces(p: Path, lines: list[bytes], nv: int):
             raise InputError(f"{p}: OFF face {i} declares {k} corners and lists {len(idx)}")
         counts[i] = k
         flat.extend(idx)
-    return counts, np.asarray(flat, dtype=np.int64)
+    try:
+        return counts, np.asarray(flat, dtype=np.int64)
+    except OverflowError:
+        v = next(x for x in flat if abs(x) >= 2**63)
+        raise InputError(f"{p}: a face uses vertex index {v}, out of range (the file has {nv} vertices)") from None
 
 
 def mesh_suffix(path) -> str | None:

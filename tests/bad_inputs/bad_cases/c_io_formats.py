@@ -393,3 +393,17 @@ def export_for_ilastik_nul_in_path(tmp):
 def export_for_ilastik_into_proc():
     # was FileNotFoundError from h5py (its temporary file), even for root
     ntc.export_for_ilastik(_vol(), "/proc/x.h5")
+
+
+@case("io", raises=(InputError, r"m\.off: face 0 uses vertex index 1e\+30, out of range \(the file has 3 vertices\)"))
+def read_mesh_off_index_past_int64(tmp):
+    # was reported as index -9223372036854775808 (the float cast wrapped)
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: a face uses vertex index 99999999999999999999999, out of range"))
+def read_mesh_off_mixed_polygons_index_past_int64(tmp):
+    # was OverflowError: Python int too large to convert to C long
+    (tmp / "m.off").write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 99999999999999999999999\n4 0 1 2 3\n")
+    ntc.read_mesh(tmp / "m.off")
