@@ -6,7 +6,7 @@ import struct
 
 import numpy as np
 
-from _harness import case
+from _harness import case, unchanged
 
 from ._common import InputError, InputFileNotFoundError, OutputExistsError, ntc
 
@@ -319,3 +319,91 @@ def write_projection_png_exists(tmp):
 def read_mesh_stl_is_a_ply(tmp):
     _ply(tmp, "m.stl", _TRI_ASCII)
     ntc.read_mesh(tmp / "m.stl")
+
+
+# -- found in review (wip-rev-api): PLY list counts and index values past what numpy takes ----------
+
+@case("io", raises=(InputError, r"m\.ply: PLY face 0: list length inf is not a count"))
+def read_mesh_ply_ascii_list_count_inf(tmp):
+    _ply(tmp, "m.ply", "0 0 0\n1 0 0\n0 1 0\ninf 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: .*record 0: a list of 4294967295"))
+def read_mesh_ply_binary_list_count_4e9(tmp):
+    head = _PLY_HEAD.replace("list uchar int", "list uint int")
+    body = np.zeros(9, "<f4").tobytes() + struct.pack("<I", 0xFFFFFFFF) + np.zeros(3, "<i4").tobytes()
+    (tmp / "m.ply").write_bytes(head.format(fmt="binary_little_endian", nv=3, nf=1).encode() + body)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: truncated PLY: .*record 0: a list of -1"))
+def read_mesh_ply_binary_list_count_negative(tmp):
+    head = _PLY_HEAD.replace("list uchar int", "list int int")
+    body = np.zeros(9, "<f4").tobytes() + struct.pack("<i", -1) + np.zeros(3, "<i4").tobytes()
+    (tmp / "m.ply").write_bytes(head.format(fmt="binary_little_endian", nv=3, nf=1).encode() + body)
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY vertex property 'x' is a list; expected a scalar"))
+def read_mesh_ply_vertex_x_is_a_list(tmp):
+    head = _PLY_HEAD.replace("property float x", "property list uchar float x")
+    (tmp / "m.ply").write_text(head.format(fmt="ascii", nv=3, nf=1) + "1 0 0 0\n1 1 0 0\n1 0 1 0\n3 0 1 2\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("io", raises=(InputError, r"m\.ply: PLY face vertex_indices: vertex index 1e\+30 is out of range"))
+def read_mesh_ply_float_index_past_int64(tmp):
+    head = _PLY_HEAD.replace("list uchar int", "list uchar float")
+    (tmp / "m.ply").write_text(head.format(fmt="ascii", nv=3, nf=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n")
+    ntc.read_mesh(tmp / "m.ply")
+
+
+@case("writers", raises=(InputError, r"metadata\['maps'\] name 'a\\x00b' is not usable as a file name part"))
+def write_projection_map_name_with_nul(tmp):
+    # was ValueError: embedded null byte, from tifffile
+    g = np.array([[2.0, 0, 0], [2.0, 9, 0], [2.0, 0, 9]])
+    mesh = ntc.Mesh(g, np.array([[0, 1, 2]]), uv=g[:, [2, 1]] / 9.0)
+    proj = ntc.project(np.ones((4, 10, 10), np.float32), mesh, 8, spacing=(1, 1, 1))
+    proj.metadata["maps"] = {"a\0b": np.zeros((8, 8), np.float32)}
+    ntc.write_projection(proj, tmp / "p")
+
+
+# -- found in review (wip-rev-api): export_for_ilastik ------------------------------------------
+
+@case("io", raises=(InputError, r"downsample: a step of 1e\+30 voxels is wider than the volume \(6 voxels"))
+def export_for_ilastik_downsample_1e30(tmp):
+    # was ValueError: Maximum allowed size exceeded (the box filter's weights)
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample=10**30)
+
+
+@case("io", raises=(InputError, r"voxel_size: a step of .* voxels is wider than the volume"))
+def export_for_ilastik_voxel_size_1e30(tmp):
+    ntc.export_for_ilastik(_vol(), tmp / "v.h5", downsample="isotropic", voxel_size=1e30)
+
+
+@case("io", raises=(InputError, r"path: .* contains a NUL character"))
+def export_for_ilastik_nul_in_path(tmp):
+    # was ValueError: embedded null byte, after h5py had left a file '.a' (the name cut at the NUL)
+    with unchanged(tmp):
+        ntc.export_for_ilastik(_vol(), str(tmp / "a") + "\0b.h5")
+
+
+@case("io", raises=(InputError, r"x\.h5: cannot write a file in /proc"))
+def export_for_ilastik_into_proc():
+    # was FileNotFoundError from h5py (its temporary file), even for root
+    ntc.export_for_ilastik(_vol(), "/proc/x.h5")
+
+
+@case("io", raises=(InputError, r"m\.off: face 0 uses vertex index 1e\+30, out of range \(the file has 3 vertices\)"))
+def read_mesh_off_index_past_int64(tmp):
+    # was reported as index -9223372036854775808 (the float cast wrapped)
+    (tmp / "m.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1e30\n")
+    ntc.read_mesh(tmp / "m.off")
+
+
+@case("io", raises=(InputError, r"m\.off: a face uses vertex index 99999999999999999999999, out of range"))
+def read_mesh_off_mixed_polygons_index_past_int64(tmp):
+    # was OverflowError: Python int too large to convert to C long
+    (tmp / "m.off").write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 99999999999999999999999\n4 0 1 2 3\n")
+    ntc.read_mesh(tmp / "m.off")
