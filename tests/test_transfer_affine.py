@@ -186,3 +186,19 @@ def test_propagate_with_landmarks_per_frame():
         ntc.propagate_uv(ref, 0, [ref, tgt], "affine", landmarks=[lm[0]])
     with pytest.raises(InputError, match="different numbers"):
         ntc.propagate_uv(ref, 0, [ref, tgt], "affine", landmarks=[lm[0], lm[1][:4]])
+
+
+def test_affine_overlap_is_judged_after_the_affine_fit():
+    """A target of other proportions (sheared, stretched 1.6 / 1 / 0.7) is farther than the
+    overlap limit from its best similarity: method="affine" must not refuse it for that, while
+    the similarity methods still do."""
+    ref = uv_sphere_ref()
+    A = np.array([[1.6, 0.3, 0.0], [0.0, 1.0, 0.2], [0.0, 0.0, 0.7]])
+    tgt = ntc.Mesh(ref.vertices @ A.T + T1, ref.faces)
+    idx = np.linspace(0, len(ref.vertices) - 1, 6).astype(int)
+    lm = (ref.vertices[idx], ref.vertices[idx] @ A.T + T1)
+    with pytest.raises(InputError, match="after rigid alignment"):
+        ntc.transfer_uv(ref, tgt, method="shrinkwrap", landmarks=lm)
+    out, rep = ntc.transfer_with_report(ref, tgt, method="affine", landmarks=lm)
+    e = _err(out, ref.vertices @ A.T + T1)
+    assert e.mean() <= 3.0 and rep["inverted_remaining"] == 0

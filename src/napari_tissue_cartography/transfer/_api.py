@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 
@@ -126,7 +127,15 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
     lw = opts.get("landmark_weight", 1.0)
     rig = _rigid_align(reference, tgt, scale=opts["scale"], seed=opts["seed"], n_samples=opts["icp_samples"],
                        landmarks=lm, landmark_weight=lw)
-    _check_overlap(rig, opts["max_rigid_distance"])
+    aff = None
+    if method == "affine":
+        # the overlap is judged after the affine fit: a target of other proportions (the very
+        # case of this method) can be farther than the limit from its best similarity
+        aff = _prealign_affine(reference, tgt, rig, opts)
+        _check_overlap(dataclasses.replace(rig, mean_distance=min(rig.mean_distance, aff["mean_distance"])),
+                       opts["max_rigid_distance"], after="affine")
+    else:
+        _check_overlap(rig, opts["max_rigid_distance"])
     report = {
         "method": method,
         "rigid_matrix": rig.matrix,
@@ -143,7 +152,6 @@ def _transfer(reference: Mesh, target: Mesh, opts: dict) -> tuple[Mesh, dict]:
     faces = reference.faces
     x0 = rig.vertices
     if method == "affine":
-        aff = _prealign_affine(reference, tgt, rig, opts)
         x0 = aff["vertices"]
         report.update(affine_matrix=aff["matrix"], affine_condition=aff["condition"], affine_det=aff["det"],
                       affine_mean_distance=aff["mean_distance"], affine_iterations=aff["iterations"],

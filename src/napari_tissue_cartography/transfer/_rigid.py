@@ -410,7 +410,7 @@ def _rigid_align(
     )
 
 
-def _check_overlap(rig: RigidResult, max_rigid_distance):
+def _check_overlap(rig: RigidResult, max_rigid_distance, after: str = "rigid"):
     """Refuse frames that rigid alignment cannot bring onto each other."""
     radius = rig.target_radius
     if max_rigid_distance is None:
@@ -425,7 +425,7 @@ def _check_overlap(rig: RigidResult, max_rigid_distance):
         )
     if rig.mean_distance > limit:
         raise InputError(
-            f"target: the frames do not overlap: after rigid alignment the mean surface distance is "
+            f"target: the frames do not overlap: after {after} alignment the mean surface distance is "
             f"{rig.mean_distance:.3g} µm, above the limit {limit:.3g} µm "
             f"(max_rigid_distance; default 15% of the target's radius of gyration {radius:.3g} µm)"
         )
