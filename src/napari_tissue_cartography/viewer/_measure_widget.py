@@ -46,6 +46,7 @@ from ._measure import (  # noqa: F401 -- layer_geometry & co. were importable fr
     _is_projection_source,
     _labels_plane,
     annotations_to_3d,
+    CURVATURE_FIELDS,
     attach_maps,
     curvature_step,
     layer_geometry,
@@ -55,7 +56,7 @@ from ._measure import (  # noqa: F401 -- layer_geometry & co. were importable fr
     thickness_step,
     write_csv_atomic,
 )
-from ._base import _StepWidget, status_label
+from ._base import _StepWidget, new_base_name, status_label
 from ._worker import error_message
 
 __all__ = ["MeasureWidget", "DistortionWidget", "layer_geometry", "write_csv_atomic", "layer_to_pixels",
@@ -367,7 +368,10 @@ class DistortionWidget(_StepWidget):
             return f"mean curvature: median {np.nanmedian(k):.4g} 1/µm (5-95%: {np.nanpercentile(k, 5):.3g} to " \
                    f"{np.nanpercentile(k, 95):.3g})"
 
-        return self._run(curvature_step, mesh, radius=int(self.radius.value), projection=proj, name=surf.name,
+        # a rerun (other fit rings) makes new layers ("<surface> 2 mean curvature"): never a silent replacement
+        name = new_base_name(self.viewer, surf.name,
+                             ["mean curvature", *(f"curvature {f} map" for f in CURVATURE_FIELDS)])
+        return self._run(curvature_step, mesh, radius=int(self.radius.value), projection=proj, name=name,
                          on_done=self._maps_done(proj, text), what="curvature")
 
     def show_thickness(self, _=None):
@@ -386,7 +390,8 @@ class DistortionWidget(_StepWidget):
             return f"thickness: median {np.nanmedian(d):.3g} µm (5-95%: {np.nanpercentile(d, 5):.3g} to " \
                    f"{np.nanpercentile(d, 95):.3g} µm)"
 
-        return self._run(thickness_step, mesh, outer, projection=proj, name=surf.name,
+        name = new_base_name(self.viewer, surf.name, ["thickness", "thickness map"])
+        return self._run(thickness_step, mesh, outer, projection=proj, name=name,
                          outer_name=self.outer_box.value.name, on_done=self._maps_done(proj, text), what="thickness")
 
     def run(self, _=None):
@@ -400,6 +405,7 @@ class DistortionWidget(_StepWidget):
         scale = tuple(np.asarray(src.scale)[-2:])
         translate = tuple(np.asarray(src.translate)[-2:])
         base = src.name.rsplit(" ", 1)[0] if isinstance(geom, Projection) else src.name
+        base = new_base_name(self.viewer, base, ["area factor (µm²/px)", "angle distortion"])
 
         def done(result):
             a, c = result
