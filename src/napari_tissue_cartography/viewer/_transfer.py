@@ -146,7 +146,11 @@ def transfer_inputs(viewer, reference_layer, target_layers, *, use_landmarks=Tru
         raise InputError("targets: select the Surface layers to transfer onto")
     if reference_layer is None:
         raise InputError("reference: choose the Surface layer with the UV map")
-    ref = surface_to_mesh(reference_layer, require_uv=True)
+    ref = surface_to_mesh(reference_layer)
+    if not ref.has_uv:  # in this step's words (the layer helper's message speaks of projecting)
+        why = "no UV map" if ref.uv is None else "a partial UV map (faces without UV)"
+        raise InputError(f"reference (UV): layer {reference_layer.name!r} has {why}; compute one with the UV map "
+                         "widget (or open an OBJ with UVs) first: its map is what is transferred")
     targets, names, lms = [], [], []
     if len(lays) == 1 and np.asarray(lays[0].data[0]).shape[1] == 4:  # a T-stack of surfaces
         base = lays[0].name
