@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import re
 
 import numpy as np
 import pytest
@@ -58,4 +59,9 @@ def test_every_button_in_odd_states(make_napari_viewer, qtbot, errors, mod, cls,
         b.native.click()
         qtbot.waitUntil(lambda: w.worker is None, timeout=60_000)
         qtbot.wait(20)
-    print(kind, cls, errors())
+    msgs = errors()
+    print(kind, cls, msgs)
+    # a bug shows as "<Type>Error: ..." (error_message's fallback); the library's errors are words
+    assert not [m for m in msgs if re.search(r"\b[A-Z]\w*(Error|Exception): ", m)], msgs
+    if kind in ("empty", "image2d"):  # nothing usable: every press was refused in words
+        assert msgs
