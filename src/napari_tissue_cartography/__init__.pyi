@@ -6,27 +6,26 @@ libigl, numba, ...) is imported when one of its names is first used. Type checke
 read this file as the package's interface.
 """
 
-# the subpackages and modules, loaded on first attribute access (``ntc.transfer.transfer_qc``)
-from . import (
-    batch,
-    calculus,
-    classifier,
-    cli,
-    datasets,
-    demo,
-    errors,
-    flow,
-    io,
-    measure,
-    mesh,
-    pipeline,
-    segmentation,
-    surface,
-    transfer,
-    types,
-    uv,
-    viewer,
-)
+# the subpackages and modules, loaded on first attribute access (``ntc.transfer.transfer_qc``);
+# ``as`` marks them re-exported for type checkers
+from . import batch as batch
+from . import calculus as calculus
+from . import classifier as classifier
+from . import cli as cli
+from . import datasets as datasets
+from . import demo as demo
+from . import errors as errors
+from . import flow as flow
+from . import io as io
+from . import measure as measure
+from . import mesh as mesh
+from . import pipeline as pipeline
+from . import segmentation as segmentation
+from . import surface as surface
+from . import transfer as transfer
+from . import types as types
+from . import uv as uv
+from . import viewer as viewer
 from ._version import __version__
 from .errors import (
     Cancelled,
@@ -130,7 +129,6 @@ from .flow import area_rate, flow_maps, flow_movie, surface_velocity, velocity_c
 from .pipeline import MeshRecipe, mesh_from_volume, replay_session
 from .classifier import PixelClassifier, load_pixel_classifier, predict_probabilities, train_pixel_classifier
 from .classifier import PixelFeatures, compute_pixel_features
-from . import datasets
 
 __all__ = [
     "__version__",
