@@ -559,6 +559,18 @@ def test_gui_words_cover_every_library_hint():
         shown = error_message(OutputExistsError(msg), "Save")
         assert want in shown and "pass " not in shown and "()" not in shown, shown
         assert shown.count("(") == shown.count(")"), shown
+    # advice naming library functions becomes advice a napari user can follow
+    from napari_tissue_cartography import InputError, Mesh
+    from napari_tissue_cartography.pipeline import uv_map
+
+    tet = Mesh(np.eye(4)[:, :3] * 10.0, np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]))
+    try:
+        uv_map(tet, "disk", solver="lscm")
+    except InputError as exc:
+        shown = error_message(exc, "UV map")
+    else:  # pragma: no cover - the tetrahedron's winding is inconsistent
+        raise AssertionError("inconsistent winding accepted")
+    assert "winding is inconsistent" in shown and "ntc." not in shown and "Re-Orient" in shown, shown
 
 
 def test_gui_messages_print_no_python():

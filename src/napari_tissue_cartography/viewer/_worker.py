@@ -75,6 +75,9 @@ _GUI_WORDS = (
     (re.compile(r"pass mesh= \(the mesh that made the projection\) for the exact per-face Jacobian, or use"),
      "use"),
     (re.compile(r"pass out= \(a memory-mapped array\) or a region="), "predict a smaller region"),
+    (re.compile(r"fix it with ntc\.mesh\.orient_consistently \(or ntc\.orient_outward\) first"),
+     "re-orient its faces coherently (MeshLab: Filters ▸ Normals ▸ Re-Orient all faces coherently; "
+     "Blender: Mesh ▸ Normals ▸ Recalculate Outside) and open it again, or mesh the volume again"),
     # a hint without its own wording above: its option's name, without Python syntax
     (re.compile(r"\bpass (\w+)=\S*"), r"set '\1'"),
 )
