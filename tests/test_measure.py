@@ -414,3 +414,24 @@ def test_outline_simplification_kernel_matches_its_reference():
     new = M._contours(img, 0.5)
     assert len(new) == len(raw) and all(len(a) <= len(b) for a, b in zip(new, raw))
     assert sum(len(a) for a in new) < 0.5 * sum(len(b) for b in raw)  # the staircase is simplified
+
+
+def test_a_mesh_other_than_the_projections_is_refused():
+    """mesh= must be the mesh that made the projection (its mesh_hash): another mesh's per-face
+    Jacobian would silently describe another map (a 10 % too small ellipsoid gave areas 19 %
+    off without a word)."""
+    from napari_tissue_cartography.mesh import mesh_hash
+
+    m = ellipsoid_mesh(CENTER, (R, R, R), 48, 96, polar_axis=0)
+    other = ellipsoid_mesh(CENTER, (0.9 * R, R, R), 48, 96, polar_axis=0)
+    proj = sphere_projection(64)
+    proj.metadata = {"mesh_hash": mesh_hash(m)}
+    ok = ntc.area_factor(proj, mesh=m)
+    assert np.nansum(ok) == pytest.approx(ntc.surface_area(m), rel=5e-2)
+    with pytest.raises(InputError, match=r"mesh: not the mesh that made the projection"):
+        ntc.area_factor(proj, mesh=other)
+    with pytest.raises(InputError, match=r"mesh: not the mesh that made the projection"):
+        ntc.velocity_divergence(proj, np.zeros((3,) + proj.positions.shape[1:]), mesh=other)
+    # without a recorded hash (a plain Projection built by hand) any mesh is taken as given
+    proj.metadata = {}
+    assert np.isfinite(ntc.area_factor(proj, mesh=other)).any()

@@ -119,6 +119,24 @@ def _face_jacobian_uv(mesh: Mesh) -> np.ndarray:
     return j
 
 
+def _check_same_mesh(projection, mesh) -> None:
+    """Refuse a ``mesh`` other than the one that made ``projection`` (its sidecar's
+    ``mesh_hash``): its per-face Jacobian would silently describe another map."""
+    stored = (getattr(projection, "metadata", None) or {}).get("mesh_hash")
+    if stored is None:
+        return
+    from ..mesh import mesh_hash
+
+    if not isinstance(mesh, Mesh):
+        raise InputError(f"mesh: expected a Mesh with a UV map, got {type(mesh).__name__}")
+    got = mesh_hash(mesh)
+    if got != stored:
+        raise InputError(
+            f"mesh: not the mesh that made the projection (its hash {got}, the projection's mesh_hash "
+            f"{stored}); pass the mesh the projection was made from, or leave mesh out to use the positions"
+        )
+
+
 def pixel_jacobian(projection, *, mesh: Mesh | None = None, grid: str | None = None) -> np.ndarray:
     """Jacobian of the pixel -> 3D map, (2, 3, H, W) µm per pixel.
 
@@ -149,6 +167,7 @@ def pixel_jacobian(projection, *, mesh: Mesh | None = None, grid: str | None = N
     jac[:, :, ~inside] = np.nan
     _fill_isolated(jac, inside)
     if mesh is not None:
+        _check_same_mesh(projection, mesh)
         fi = _rasterize_faces(mesh, (h, w), grid, where=inside)
         hit = fi >= 0
         juv = _face_jacobian_uv(mesh)  # (F, 3, 2)
@@ -206,6 +225,8 @@ def area_factor(projection, *, mesh: Mesh | None = None, grid: str | None = None
     (H, W) float64, µm² per pixel. Divide by the pixel's UV area (1/(H·W), or
     1/((H-1)(W-1)) for btc) for µm² per UV unit².
     """
+    if mesh is not None:
+        _check_same_mesh(projection, mesh)  # before the projection is reduced to its positions
     pos, g_ = _positions_of(projection, grid)
     g = metric_tensor(pos, mesh=mesh, grid=g_)
     a = _sqrt_det(g) * _cell_weights(*pos.shape[1:], g_)
