@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validate import as_int, available_bytes, check_alloc, count
-from ..errors import Cancelled, InputError
+from ..errors import InputError
 from . import _features as ft
 
 __all__ = ["PixelFeatures", "compute_pixel_features", "iter_pixel_features", "table_fits"]
@@ -166,18 +166,9 @@ def compute_pixel_features(volume, *, sigmas_um=None, features=None, spacing=Non
         The table does not fit in memory (then train and predict on the volume, block by
         block), bad options or volume.
     """
-    from ._forest import _cancelled, _check_callable, _check_cancel
+    from ._forest import _check_callable, _check_cancel, _drive
 
     _check_callable(progress, "progress")
     _check_cancel(cancel)
     gen = iter_pixel_features(volume, sigmas_um=sigmas_um, features=features, spacing=spacing, n_jobs=n_jobs)
-    while True:
-        try:
-            done, total, msg = next(gen)
-        except StopIteration as stop:
-            return stop.value
-        if progress is not None and done > 0:
-            progress(done, total, msg)
-        if done < total and _cancelled(cancel):
-            gen.close()
-            raise Cancelled("compute_pixel_features: cancelled")
+    return _drive(gen, progress, cancel, "compute_pixel_features")

@@ -526,6 +526,13 @@ def predict_probabilities(classifier: PixelClassifier, volume, *, spacing=None, 
     _check_callable(progress, "progress")
     _check_cancel(cancel)
     gen = iter_predict(classifier, volume, spacing=spacing, region=region, block_shape=block_shape, out=out)
+    return _drive(gen, progress, cancel, "predict_probabilities")
+
+
+def _drive(gen, progress, cancel, what: str):
+    """Run a ``(done, total, message)`` generator to its value, reporting ``progress`` and
+    honouring ``cancel`` before each next piece of work (the first yield comes once the inputs
+    are checked)."""
     while True:
         try:
             done, total, msg = next(gen)
@@ -533,10 +540,9 @@ def predict_probabilities(classifier: PixelClassifier, volume, *, spacing=None, 
             return stop.value
         if progress is not None and done > 0:
             progress(done, total, msg)
-        # checked before each block (the first yield comes once the inputs are checked)
         if done < total and _cancelled(cancel):
             gen.close()
-            raise Cancelled("predict_probabilities: cancelled")
+            raise Cancelled(f"{what}: cancelled")
 
 
 #: rows of precomputed features per forest call (progress and cancel between them)

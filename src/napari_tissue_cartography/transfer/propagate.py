@@ -70,6 +70,18 @@ def _check_frame_landmarks(landmarks, n: int) -> list:
     return out
 
 
+def _transfer_opts(method: str, options: dict, qc_thresholds) -> dict:
+    """The checked transfer options of one chain or one-to-all run (method, options, QC limits)."""
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    unknown = set(options) - set(_TRANSFER_OPTIONS)
+    if unknown:
+        raise InputError(f"options: unknown transfer option(s) {sorted(unknown)}; expected some of {_TRANSFER_OPTIONS}")
+    opts = _check_options(method, **{**_TRANSFER_DEFAULTS, **options})
+    _thresholds(qc_thresholds)
+    return opts
+
+
 def propagate_uv(
     reference: Mesh,
     key_frame_index: int,
@@ -135,13 +147,7 @@ def propagate_uv(
     n = len(frames)
     if n == 0:
         raise InputError("frames: the list of frame meshes is empty")
-    if method not in METHODS:
-        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
-    unknown = set(options) - set(_TRANSFER_OPTIONS)
-    if unknown:
-        raise InputError(f"options: unknown transfer option(s) {sorted(unknown)}; expected some of {_TRANSFER_OPTIONS}")
-    opts = _check_options(method, **{**_TRANSFER_DEFAULTS, **options})
-    _thresholds(qc_thresholds)
+    opts = _transfer_opts(method, options, qc_thresholds)
     if direction not in ("both", "forward", "backward"):
         raise InputError(f"direction: expected 'both', 'forward' or 'backward', got {direction!r}")
     k = int(key_frame_index)
@@ -282,13 +288,7 @@ def transfer_to_each(
     n = len(targets)
     if n == 0:
         raise InputError("targets: the list of target meshes is empty")
-    if method not in METHODS:
-        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
-    unknown = set(options) - set(_TRANSFER_OPTIONS)
-    if unknown:
-        raise InputError(f"options: unknown transfer option(s) {sorted(unknown)}; expected some of {_TRANSFER_OPTIONS}")
-    opts = _check_options(method, **{**_TRANSFER_DEFAULTS, **options})
-    _thresholds(qc_thresholds)
+    opts = _transfer_opts(method, options, qc_thresholds)
     for i, fr in enumerate(targets):
         if not isinstance(fr, Mesh):
             raise InputError(f"targets[{i}]: expected a Mesh, got {type(fr).__name__}")
